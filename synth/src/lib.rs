@@ -1,0 +1,12 @@
+//! `synth`: a simulator of the 4.8 MW benchmark wind turbine (DESIGN.md §3, thesis chapter 7).
+//!
+//! Data flow of one run, module by module:
+//! [`scenario`] (what to simulate) → [`wind`] (hub and per-blade wind) → [`plant`] (continuous
+//! turbine, fixed-step RK4) ⇄ [`sensors`] and [`controller`] (sampled at 100 Hz) with [`faults`]
+//! applied on the way → [`record`] (one [`record::Sample`] per tick) → [`output`] (MCAP, CSV).
+//! [`sim`] ties them together.
+
+pub mod output;
+pub mod record;
+pub mod scenario;
+pub mod sensors;

@@ -1,0 +1,1 @@
+//! Writers for runs: MCAP (JSON messages with JSON schemas) and CSV.

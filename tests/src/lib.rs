@@ -1,0 +1,2 @@
+//! End-to-end tests of the workspace's binaries live in `tests/tests/`; this library holds their
+//! shared helpers.
