@@ -88,7 +88,10 @@ impl LinearModel {
 pub fn a11(p: &TurbineParams, cq: f64, rotor_speed_rad_s: f64, tip_speed_ratio: f64) -> f64 {
     let j_r = p.rotor_inertia_kg_m2;
     -(p.drive_train_damping_nms_per_rad + p.rotor_damping_nms_per_rad) / j_r
-        + p.air_density_kg_m3 * std::f64::consts::PI * p.rotor_radius_m.powi(5) * cq
+        + p.air_density_kg_m3
+            * std::f64::consts::PI
+            * p.rotor_radius_m.powi(5)
+            * cq
             * rotor_speed_rad_s
             / (2.0 * j_r * tip_speed_ratio * tip_speed_ratio)
 }
