@@ -6,7 +6,15 @@
 //! applied on the way → [`record`] (one [`record::Sample`] per tick) → [`output`] (MCAP, CSV).
 //! [`sim`] ties them together.
 
+pub mod controller;
+pub mod faults;
 pub mod output;
+pub mod plant;
 pub mod record;
+pub mod rng;
+pub mod run;
 pub mod scenario;
 pub mod sensors;
+pub mod sim;
+pub mod summary;
+pub mod wind;

@@ -157,3 +157,35 @@ impl SensorId {
         }
     }
 }
+
+/// White measurement noise, one seeded stream per sensor.
+#[derive(Debug, Clone)]
+pub struct SensorNoise {
+    enabled: bool,
+    streams: Vec<rand_chacha::ChaCha8Rng>,
+}
+
+impl SensorNoise {
+    /// Noise for the run seeded with `seed`; all zeros when `enabled` is false.
+    pub fn new(seed: u64, enabled: bool) -> Self {
+        let streams = SensorId::ALL
+            .iter()
+            .map(|s| crate::rng::stream(seed, crate::rng::Stream::Sensor(s.index())))
+            .collect();
+        Self { enabled, streams }
+    }
+
+    /// Draws this tick's noise for every sensor.
+    pub fn draw(&mut self) -> [f64; SENSOR_COUNT] {
+        use rand_distr::Distribution as _;
+        let mut out = [0.0; SENSOR_COUNT];
+        if !self.enabled {
+            return out;
+        }
+        for ((value, rng), sensor) in out.iter_mut().zip(&mut self.streams).zip(SensorId::ALL) {
+            let z: f64 = rand_distr::StandardNormal.sample(rng);
+            *value = sensor.noise_std() * z;
+        }
+        out
+    }
+}

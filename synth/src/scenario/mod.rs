@@ -7,10 +7,11 @@
 
 pub mod builtin;
 pub mod parse;
+pub mod units;
 
 use std::path::PathBuf;
 
-pub use parse::{ScenarioError, parse_scenario};
+pub use parse::{ScenarioError, ScenarioErrorKind, load_scenario, parse_scenario};
 use turbine::CoefficientKind;
 
 use crate::sensors::SensorId;
@@ -190,6 +191,11 @@ impl FaultWindow {
         let rising = (t_s - self.start_s) / self.ramp_s;
         let falling = (self.end_s - t_s) / self.ramp_s;
         rising.min(falling).clamp(0.0, 1.0)
+    }
+
+    /// `true` when `t_s` lies in `[start_s, end_s)`, ramps included.
+    pub fn contains(&self, t_s: f64) -> bool {
+        t_s >= self.start_s && t_s < self.end_s
     }
 
     /// `true` when the two windows share any instant.

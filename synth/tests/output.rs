@@ -1,0 +1,738 @@
+//! Run writers: MCAP layout and contents, determinism, CSV layout, pending files.
+
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::io::Cursor;
+use std::time::Instant;
+
+use serde_json::{Value, json};
+use synth::output::{CsvRunWriter, McapRunWriter, OutputError, PendingFile, RunWriter};
+use synth::record::{Commands, FaultValue, Region, Sample, TruthSignals, TruthState};
+use synth::scenario::{
+    ActuatorFault, ActuatorId, AeroSpec, Disturbances, FaultKind, FaultSpec, FaultWindow, MeanWind,
+    NoiseSpec, Scenario, SensorFault, WindSpec,
+};
+use synth::sensors::{SENSOR_COUNT, SensorId};
+
+const TOPICS: [&str; 5] = [
+    "/truth/state",
+    "/truth/signals",
+    "/sensors/measured",
+    "/controller/commands",
+    "/faults/truth",
+];
+
+fn scenario(faults: Vec<FaultSpec>) -> Scenario {
+    Scenario {
+        name: "unit".to_string(),
+        description: "hand-built scenario for the output tests".to_string(),
+        duration_s: 1.0,
+        seed: 42,
+        sample_time_s: 0.01,
+        plant_step_s: 0.002,
+        wind: WindSpec {
+            mean: MeanWind::Constant { speed_m_s: 12.0 },
+            turbulence: None,
+            gusts: None,
+            shear_exponent: 0.1,
+            tower_shadow: true,
+        },
+        noise: NoiseSpec {
+            enabled: true,
+            anemometer_bias_m_s: 1.5,
+        },
+        aero: AeroSpec::Analytic,
+        disturbances: Disturbances::None,
+        stochastic: None,
+        faults,
+        source_text: "name = \"unit\"\n# some TOML text\n".to_string(),
+    }
+}
+
+fn two_faults() -> Vec<FaultSpec> {
+    vec![
+        FaultSpec {
+            name: "gen_speed_stuck".to_string(),
+            window: FaultWindow {
+                start_s: 0.1,
+                end_s: 0.3,
+                ramp_s: 0.0,
+            },
+            kind: FaultKind::Sensor {
+                sensor: SensorId::GeneratorSpeed1,
+                mode: SensorFault::FixedValue(150.0),
+            },
+        },
+        FaultSpec {
+            name: "pitch2_offset".to_string(),
+            window: FaultWindow {
+                start_s: 0.2,
+                end_s: 0.6,
+                ramp_s: 0.1,
+            },
+            kind: FaultKind::Actuator {
+                actuator: ActuatorId::Pitch(2),
+                mode: ActuatorFault::Offset(1.0),
+            },
+        },
+    ]
+}
+
+/// A value that changes with the sample and the slot, with all the digits of an f64.
+fn v(k: u64, slot: usize) -> f64 {
+    ((k as f64) * 0.37 + slot as f64 * 1.1).sin() * (1.0 + slot as f64 * 1000.0) / 3.0
+}
+
+fn sample(k: u64, scenario: &Scenario) -> Sample {
+    let time_s = k as f64 * scenario.sample_time_s;
+    Sample {
+        index: k,
+        time_s,
+        truth: TruthState {
+            rotor_speed_rad_s: v(k, 0),
+            generator_speed_rad_s: v(k, 1),
+            torsion_angle_rad: v(k, 2),
+            pitch_deg: [v(k, 3), v(k, 4), v(k, 5)],
+            pitch_rate_deg_s: [v(k, 6), v(k, 7), v(k, 8)],
+            generator_torque_nm: v(k, 9),
+            azimuth_rad: v(k, 10),
+        },
+        signals: TruthSignals {
+            hub_wind_m_s: v(k, 11),
+            mean_wind_m_s: v(k, 12),
+            blade_wind_m_s: [v(k, 13), v(k, 14), v(k, 15)],
+            tip_speed_ratio: v(k, 16),
+            aero_torque_nm: v(k, 17),
+            aero_power_w: v(k, 18),
+            generator_power_w: v(k, 19),
+            sensors: std::array::from_fn(|i| v(k, 20 + i)),
+        },
+        measured: std::array::from_fn(|i| v(k, 40 + i)),
+        commands: Commands {
+            generator_torque_ref_nm: v(k, 60),
+            pitch_ref_deg: v(k, 61),
+            region: if k % 3 == 0 {
+                Region::FullLoad
+            } else {
+                Region::PartialLoad
+            },
+            converter_input_nm: v(k, 62),
+            pitch_actuator_input_deg: [v(k, 63), v(k, 64), v(k, 65)],
+        },
+        faults: scenario
+            .faults
+            .iter()
+            .enumerate()
+            .map(|(i, f)| {
+                let severity = f.window.severity(time_s);
+                FaultValue {
+                    active: severity > 0.0,
+                    severity,
+                    magnitude: severity * v(k, 70 + i),
+                }
+            })
+            .collect(),
+    }
+}
+
+fn write_mcap(scenario: &Scenario, n: u64) -> Vec<u8> {
+    let mut w = McapRunWriter::new(Cursor::new(Vec::new()), scenario).unwrap();
+    for k in 0..n {
+        w.write_sample(&sample(k, scenario)).unwrap();
+    }
+    w.finish().unwrap().into_inner()
+}
+
+fn sensor_object(values: &[f64; SENSOR_COUNT]) -> Value {
+    Value::Object(
+        SensorId::ALL
+            .iter()
+            .map(|s| (s.name().to_string(), json!(values[s.index()])))
+            .collect(),
+    )
+}
+
+/// The message each topic should carry for `s`, built independently of the writer.
+fn expected(topic: &str, s: &Sample, scenario: &Scenario) -> Value {
+    let t = &s.truth;
+    let g = &s.signals;
+    let c = &s.commands;
+    match topic {
+        "/truth/state" => json!({
+            "time_s": s.time_s,
+            "rotor_speed_rad_s": t.rotor_speed_rad_s,
+            "generator_speed_rad_s": t.generator_speed_rad_s,
+            "torsion_angle_rad": t.torsion_angle_rad,
+            "pitch_deg": t.pitch_deg,
+            "pitch_rate_deg_s": t.pitch_rate_deg_s,
+            "generator_torque_nm": t.generator_torque_nm,
+            "azimuth_rad": t.azimuth_rad,
+        }),
+        "/truth/signals" => json!({
+            "time_s": s.time_s,
+            "hub_wind_m_s": g.hub_wind_m_s,
+            "mean_wind_m_s": g.mean_wind_m_s,
+            "blade_wind_m_s": g.blade_wind_m_s,
+            "tip_speed_ratio": g.tip_speed_ratio,
+            "aero_torque_nm": g.aero_torque_nm,
+            "aero_power_w": g.aero_power_w,
+            "generator_power_w": g.generator_power_w,
+            "sensors": sensor_object(&g.sensors),
+        }),
+        "/sensors/measured" => {
+            let mut m = sensor_object(&s.measured);
+            m["time_s"] = json!(s.time_s);
+            m
+        }
+        "/controller/commands" => json!({
+            "time_s": s.time_s,
+            "generator_torque_ref_nm": c.generator_torque_ref_nm,
+            "pitch_ref_deg": c.pitch_ref_deg,
+            "region": match c.region {
+                Region::PartialLoad => "partial_load",
+                Region::FullLoad => "full_load",
+            },
+            "converter_input_nm": c.converter_input_nm,
+            "pitch_actuator_input_deg": c.pitch_actuator_input_deg,
+        }),
+        "/faults/truth" => {
+            let labels = [
+                ("sensor_fixed", "generator_speed_m1", "rad/s"),
+                ("actuator_offset", "pitch2", "deg"),
+            ];
+            let faults: Vec<Value> = scenario
+                .faults
+                .iter()
+                .zip(&s.faults)
+                .zip(labels)
+                .map(|((spec, f), (kind, target, unit))| {
+                    json!({
+                        "name": spec.name,
+                        "kind": kind,
+                        "target": target,
+                        "active": f.active,
+                        "severity": f.severity,
+                        "magnitude": f.magnitude,
+                        "unit": unit,
+                    })
+                })
+                .collect();
+            json!({"time_s": s.time_s, "faults": faults})
+        }
+        other => panic!("unexpected topic {other}"),
+    }
+}
+
+/// `value` as it reads back through JSON text (serde_json's default float parsing is
+/// best-effort; going through the same text on both sides compares like with like).
+fn through_text(value: &Value) -> Value {
+    serde_json::from_str(&serde_json::to_string(value).unwrap()).unwrap()
+}
+
+#[test]
+fn output_mcap_round_trip() {
+    let scenario = scenario(two_faults());
+    let n = 60;
+    let bytes = write_mcap(&scenario, n);
+
+    let mut counts: BTreeMap<String, u64> = BTreeMap::new();
+    let mut active_seen = BTreeSet::new();
+    for (i, message) in mcap::MessageStream::new(&bytes).unwrap().enumerate() {
+        let message = message.unwrap();
+        let k = i as u64 / 5;
+        let topic = message.channel.topic.clone();
+        assert_eq!(topic, TOPICS[i % 5], "messages of a sample in topic order");
+        assert_eq!(message.channel.message_encoding, "json");
+        let schema = message.channel.schema.as_ref().unwrap();
+        assert_eq!(schema.encoding, "jsonschema");
+        assert_eq!(message.log_time, k * 10_000_000);
+        assert_eq!(message.publish_time, message.log_time);
+        assert_eq!(message.sequence, k as u32);
+
+        let s = sample(k, &scenario);
+        let got: Value = serde_json::from_slice(&message.data).unwrap();
+        assert_eq!(
+            got,
+            through_text(&expected(&topic, &s, &scenario)),
+            "{topic} #{k}"
+        );
+        // And the numbers are the written ones (to within serde_json's parsing precision).
+        let time = got["time_s"].as_f64().unwrap();
+        assert!((time - s.time_s).abs() <= 1e-15 * s.time_s.abs());
+        if topic == "/faults/truth" {
+            for f in got["faults"].as_array().unwrap() {
+                if f["active"].as_bool().unwrap() {
+                    active_seen.insert(f["name"].as_str().unwrap().to_string());
+                }
+            }
+        }
+        *counts.entry(topic).or_default() += 1;
+    }
+    assert_eq!(counts.len(), 5);
+    assert!(counts.values().all(|&c| c == n), "{counts:?}");
+    assert_eq!(active_seen.len(), 2, "both faults become active");
+
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let stats = summary.stats.as_ref().unwrap();
+    assert_eq!(stats.message_count, 5 * n);
+    assert_eq!(stats.channel_count, 5);
+    assert_eq!(stats.schema_count, 5);
+    assert_eq!(stats.message_start_time, 0);
+    assert_eq!(stats.message_end_time, (n - 1) * 10_000_000);
+    let topics: BTreeSet<&str> = summary
+        .channels
+        .values()
+        .map(|c| c.topic.as_str())
+        .collect();
+    assert_eq!(topics, TOPICS.into_iter().collect());
+    for channel in summary.channels.values() {
+        assert_eq!(stats.channel_message_counts[&channel.id], n);
+    }
+
+    assert_eq!(summary.metadata_indexes.len(), 1);
+    let metadata = mcap::read::metadata(&bytes, &summary.metadata_indexes[0]).unwrap();
+    assert_eq!(metadata.name, "scenario");
+    let m = &metadata.metadata;
+    assert_eq!(m["name"], "unit");
+    assert_eq!(m["description"], scenario.description);
+    assert_eq!(m["seed"], "42");
+    assert_eq!(m["duration_s"], "1");
+    assert_eq!(m["sample_time_s"], "0.01");
+    assert_eq!(m["plant_step_s"], "0.002");
+    assert_eq!(m["fault_count"], "2");
+    assert_eq!(m["synth_version"], env!("CARGO_PKG_VERSION"));
+
+    assert_eq!(summary.attachment_indexes.len(), 1);
+    let attachment = mcap::read::attachment(&bytes, &summary.attachment_indexes[0]).unwrap();
+    assert_eq!(attachment.name, "scenario.toml");
+    assert_eq!(attachment.media_type, "application/toml");
+    assert_eq!(&attachment.data[..], scenario.source_text.as_bytes());
+
+    // Header: profile "" and library "synth <version>".
+    let header = mcap::read::LinearReader::new(&bytes)
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap();
+    match header {
+        mcap::records::Record::Header(h) => {
+            assert_eq!(h.profile, "");
+            assert_eq!(h.library, format!("synth {}", env!("CARGO_PKG_VERSION")));
+        }
+        other => panic!("first record is {other:?}"),
+    }
+    // zstd chunks.
+    assert!(!summary.chunk_indexes.is_empty());
+    assert!(
+        summary
+            .chunk_indexes
+            .iter()
+            .all(|c| c.compression == "zstd")
+    );
+}
+
+#[test]
+fn output_mcap_is_deterministic() {
+    // Enough samples for several chunks (compressed on zstd's worker thread).
+    let scenario = scenario(two_faults());
+    let n = 15_000;
+    let a = write_mcap(&scenario, n);
+    let b = write_mcap(&scenario, n);
+    assert_eq!(a.len(), b.len());
+    assert!(a == b, "two writes of the same run differ");
+    let summary = mcap::Summary::read(&a).unwrap().unwrap();
+    assert!(
+        summary.chunk_indexes.len() >= 2,
+        "{}",
+        summary.chunk_indexes.len()
+    );
+    let mut count = 0u64;
+    for (i, message) in mcap::MessageStream::new(&a).unwrap().enumerate() {
+        assert_eq!(message.unwrap().log_time, (i as u64 / 5) * 10_000_000);
+        count += 1;
+    }
+    assert_eq!(count, 5 * n);
+}
+
+/// The property names of an object schema and whether they are all required.
+fn schema_properties(schema: &Value) -> BTreeSet<String> {
+    assert_eq!(schema["type"], "object");
+    let properties: BTreeSet<String> = schema["properties"]
+        .as_object()
+        .unwrap()
+        .keys()
+        .cloned()
+        .collect();
+    let required: BTreeSet<String> = schema["required"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r.as_str().unwrap().to_string())
+        .collect();
+    assert_eq!(properties, required);
+    properties
+}
+
+fn keys(value: &Value) -> BTreeSet<String> {
+    value.as_object().unwrap().keys().cloned().collect()
+}
+
+#[test]
+fn output_mcap_schemas_describe_the_messages() {
+    let scenario = scenario(two_faults());
+    let bytes = write_mcap(&scenario, 30);
+    let mut checked = BTreeSet::new();
+    for message in mcap::MessageStream::new(&bytes).unwrap() {
+        let message = message.unwrap();
+        let schema_record = message.channel.schema.as_ref().unwrap();
+        let schema: Value = serde_json::from_slice(&schema_record.data).unwrap();
+        assert_eq!(
+            schema["$schema"],
+            "https://json-schema.org/draft/2020-12/schema"
+        );
+        assert_eq!(schema["title"], schema_record.name.as_str());
+        let got: Value = serde_json::from_slice(&message.data).unwrap();
+        assert_eq!(
+            schema_properties(&schema),
+            keys(&got),
+            "{}",
+            message.channel.topic
+        );
+        for (name, property) in schema["properties"].as_object().unwrap() {
+            assert!(
+                property["description"]
+                    .as_str()
+                    .is_some_and(|d| !d.is_empty()),
+                "{name} has a description"
+            );
+            match property["type"].as_str().unwrap() {
+                "number" => {
+                    assert!(got[name].is_number());
+                    // Units in brackets at the end of numeric descriptions.
+                    assert!(property["description"].as_str().unwrap().ends_with(']'));
+                }
+                "array" => {
+                    let len = got[name].as_array().unwrap().len() as u64;
+                    if let Some(n) = property["minItems"].as_u64() {
+                        assert_eq!(len, n, "{name}");
+                        assert_eq!(property["maxItems"].as_u64(), Some(n));
+                    }
+                }
+                "string" => {
+                    let allowed = property["enum"].as_array().unwrap();
+                    assert!(allowed.contains(&got[name]), "{name} = {}", got[name]);
+                }
+                "object" => assert_eq!(schema_properties(property), keys(&got[name])),
+                other => panic!("{name}: unexpected type {other}"),
+            }
+        }
+        if message.channel.topic == "/faults/truth" {
+            let entry = &schema["properties"]["faults"]["items"];
+            for f in got["faults"].as_array().unwrap() {
+                assert_eq!(schema_properties(entry), keys(f));
+                assert!(
+                    entry["properties"]["kind"]["enum"]
+                        .as_array()
+                        .unwrap()
+                        .contains(&f["kind"])
+                );
+            }
+        }
+        checked.insert(message.channel.topic.clone());
+    }
+    assert_eq!(checked.len(), 5);
+}
+
+#[test]
+fn output_mcap_without_faults_has_every_topic() {
+    let scenario = scenario(Vec::new());
+    let bytes = write_mcap(&scenario, 10);
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    assert_eq!(summary.channels.len(), 5);
+    let stats = summary.stats.unwrap();
+    assert_eq!(stats.message_count, 50);
+    for message in mcap::MessageStream::new(&bytes).unwrap() {
+        let message = message.unwrap();
+        if message.channel.topic == "/faults/truth" {
+            let got: Value = serde_json::from_slice(&message.data).unwrap();
+            assert_eq!(got["faults"], json!([]));
+        }
+    }
+}
+
+#[test]
+fn output_mcap_fault_labels_for_every_kind() {
+    let window = FaultWindow {
+        start_s: 0.0,
+        end_s: 1.0,
+        ramp_s: 0.0,
+    };
+    let kinds = [
+        (
+            FaultKind::Sensor {
+                sensor: SensorId::WindSpeed,
+                mode: SensorFault::Gain(1.2),
+            },
+            ("sensor_gain", "wind_speed", "m/s"),
+        ),
+        (
+            FaultKind::Sensor {
+                sensor: SensorId::GeneratorTorque,
+                mode: SensorFault::Offset(100.0),
+            },
+            ("sensor_offset", "generator_torque", "N*m"),
+        ),
+        (
+            FaultKind::Sensor {
+                sensor: SensorId::Pitch3Sensor2,
+                mode: SensorFault::Drift { rate_per_s: 0.1 },
+            },
+            ("sensor_drift", "pitch3_m2", "deg"),
+        ),
+        (
+            FaultKind::Actuator {
+                actuator: ActuatorId::GeneratorTorque,
+                mode: ActuatorFault::LossOfEffectiveness { loss: 0.5 },
+            },
+            ("actuator_loss", "generator_torque", "N*m"),
+        ),
+        (
+            FaultKind::PitchDynamics {
+                blade: 3,
+                natural_frequency_rad_s: 5.73,
+                damping_ratio: 0.45,
+            },
+            ("pitch_dynamics", "pitch3", "rad/s"),
+        ),
+        (
+            FaultKind::DriveTrainEfficiency { efficiency: 0.95 },
+            ("drivetrain_efficiency", "drive_train", "1"),
+        ),
+    ];
+    let faults = kinds
+        .iter()
+        .enumerate()
+        .map(|(i, (kind, _))| FaultSpec {
+            name: format!("f{i}"),
+            window,
+            kind: *kind,
+        })
+        .collect();
+    let scenario = scenario(faults);
+    let bytes = write_mcap(&scenario, 1);
+    let message = mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(|m| m.unwrap())
+        .find(|m| m.channel.topic == "/faults/truth")
+        .unwrap();
+    let got: Value = serde_json::from_slice(&message.data).unwrap();
+    let got = got["faults"].as_array().unwrap();
+    assert_eq!(got.len(), kinds.len());
+    for (i, (f, (_, (kind, target, unit)))) in got.iter().zip(&kinds).enumerate() {
+        assert_eq!(f["name"], format!("f{i}"));
+        assert_eq!(f["kind"], *kind);
+        assert_eq!(f["target"], *target);
+        assert_eq!(f["unit"], *unit);
+    }
+}
+
+#[test]
+fn output_writers_reject_a_wrong_fault_count() {
+    let scenario = scenario(two_faults());
+    let mut s = sample(0, &scenario);
+    s.faults.pop();
+    let mut mcap = McapRunWriter::new(Cursor::new(Vec::new()), &scenario).unwrap();
+    let mut csv = CsvRunWriter::new(Vec::new(), &scenario).unwrap();
+    let writers: [&mut dyn RunWriter; 2] = [&mut mcap, &mut csv];
+    for w in writers {
+        assert!(matches!(
+            w.write_sample(&s),
+            Err(OutputError::FaultCount {
+                index: 0,
+                expected: 2,
+                found: 1
+            })
+        ));
+    }
+}
+
+fn write_csv(scenario: &Scenario, samples: &[Sample]) -> String {
+    let mut w = CsvRunWriter::new(Vec::new(), scenario).unwrap();
+    for s in samples {
+        w.write_sample(s).unwrap();
+    }
+    String::from_utf8(w.finish().unwrap()).unwrap()
+}
+
+#[test]
+fn output_csv_layout_and_round_trip() {
+    let scenario = scenario(two_faults());
+    let mut samples: Vec<Sample> = (0..40).map(|k| sample(k, &scenario)).collect();
+    // Awkward values must come back exactly.
+    let awkward = [0.1 + 0.2, 1e-20, -1.2345678901234567e10, 5e-324, f64::MAX];
+    for (s, x) in samples.iter_mut().zip(awkward) {
+        s.measured[SensorId::RotorSpeed1.index()] = x;
+    }
+    let text = write_csv(&scenario, &samples);
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), samples.len());
+    assert!(rows.iter().all(|r| r.len() == header.len()));
+    assert_eq!(
+        header,
+        CsvRunWriter::<Vec<u8>>::columns(&scenario)
+            .iter()
+            .map(String::as_str)
+            .collect::<Vec<_>>()
+    );
+    // 1 + 11 truth + 9 signals + 13 true + 13 measured + 7 commands + 3 per fault.
+    assert_eq!(header.len(), 1 + 11 + 9 + 13 + 13 + 7 + 3 * 2);
+    let unique: BTreeSet<&&str> = header.iter().collect();
+    assert_eq!(unique.len(), header.len(), "column names are unique");
+
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    assert_eq!(col("time_s[s]"), 0);
+    let rotor = col("measured.rotor_speed_m1[rad/s]");
+    let pitch2 = col("truth.pitch_deg.2[deg]");
+    let true_power = col("true.generator_power[W]");
+    let region = col("commands.region");
+    let actuator3 = col("commands.pitch_actuator_input_deg.3[deg]");
+    let active = col("fault.pitch2_offset.active");
+    let magnitude = col("fault.gen_speed_stuck.magnitude[rad/s]");
+    col("fault.pitch2_offset.magnitude[deg]");
+    col("fault.pitch2_offset.severity[1]");
+    col("signals.tip_speed_ratio[1]");
+    col("signals.blade_wind_m_s.3[m/s]");
+    for (s, row) in samples.iter().zip(&rows) {
+        let num = |i: usize| row[i].parse::<f64>().unwrap();
+        assert_eq!(num(0).to_bits(), s.time_s.to_bits());
+        assert_eq!(num(rotor).to_bits(), s.measured[1].to_bits());
+        assert_eq!(num(pitch2).to_bits(), s.truth.pitch_deg[1].to_bits());
+        assert_eq!(
+            num(true_power).to_bits(),
+            s.signals.sensors[SensorId::GeneratorPower.index()].to_bits()
+        );
+        assert_eq!(
+            num(actuator3).to_bits(),
+            s.commands.pitch_actuator_input_deg[2].to_bits()
+        );
+        let expected_region = match s.commands.region {
+            Region::PartialLoad => "0",
+            Region::FullLoad => "1",
+        };
+        assert_eq!(row[region], expected_region);
+        assert_eq!(row[active], if s.faults[1].active { "1" } else { "0" });
+        assert_eq!(num(magnitude).to_bits(), s.faults[0].magnitude.to_bits());
+    }
+    // Every value of the first row parses as a number.
+    assert!(rows[0].iter().all(|x| x.parse::<f64>().is_ok()));
+}
+
+#[test]
+fn output_csv_quotes_awkward_fault_names() {
+    let mut faults = two_faults();
+    faults[0].name = "a,\"b\"".to_string();
+    let scenario = scenario(faults);
+    let text = write_csv(&scenario, &[]);
+    assert!(text.contains(r#","fault.a,""b"".active","#), "{text}");
+}
+
+#[test]
+fn output_pending_file_commit_makes_the_file_appear() {
+    use std::io::Write;
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("run.mcap");
+    std::fs::write(&path, b"old").unwrap();
+
+    let scenario = scenario(two_faults());
+    let mut pending = PendingFile::create(&path).unwrap();
+    assert!(
+        pending
+            .temp_path()
+            .file_name()
+            .unwrap()
+            .to_string_lossy()
+            .starts_with(".run.mcap.partial-")
+    );
+    pending.file().write_all(b"").unwrap();
+    let mut w = McapRunWriter::new(pending, &scenario).unwrap();
+    for k in 0..20 {
+        w.write_sample(&sample(k, &scenario)).unwrap();
+    }
+    let pending = w.finish().unwrap();
+    // Still the old file under the final name until the commit.
+    assert_eq!(std::fs::read(&path).unwrap(), b"old");
+    pending.commit().unwrap();
+
+    let bytes = std::fs::read(&path).unwrap();
+    assert_eq!(bytes, write_mcap(&scenario, 20));
+    let names: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(names, ["run.mcap"], "no temporary file left");
+}
+
+#[test]
+fn output_pending_file_dropped_leaves_nothing() {
+    use std::io::Write;
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("run.csv");
+    {
+        let mut pending = PendingFile::create(&path).unwrap();
+        pending.write_all(b"time_s[s]\n0\n").unwrap();
+        assert!(pending.temp_path().exists());
+        assert_eq!(pending.final_path(), path);
+    }
+    assert!(!path.exists());
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
+}
+
+#[test]
+fn output_pending_file_rejects_a_path_without_file_name() {
+    let e = PendingFile::create(std::path::Path::new("/")).unwrap_err();
+    assert!(e.to_string().starts_with('/'), "{e}");
+}
+
+/// Prints the write throughput (not asserted: machines differ). Run with `--nocapture`.
+#[test]
+fn output_write_throughput() {
+    let scenario = scenario(two_faults());
+    let n = 20_000u64;
+    let samples: Vec<Sample> = (0..n).map(|k| sample(k, &scenario)).collect();
+
+    let start = Instant::now();
+    let mut w = McapRunWriter::new(Cursor::new(Vec::with_capacity(64 << 20)), &scenario).unwrap();
+    for s in &samples {
+        w.write_sample(s).unwrap();
+    }
+    let bytes = w.finish().unwrap().into_inner();
+    let mcap_s = start.elapsed().as_secs_f64();
+
+    let start = Instant::now();
+    let mut w = CsvRunWriter::new(Vec::with_capacity(64 << 20), &scenario).unwrap();
+    for s in &samples {
+        w.write_sample(s).unwrap();
+    }
+    let csv = w.finish().unwrap();
+    let csv_s = start.elapsed().as_secs_f64();
+
+    let per_run = 440_000.0 / n as f64;
+    println!(
+        "MCAP: {n} samples in {:.3} s ({:.0} samples/s, {:.2} s per 440 000), {} bytes \
+         ({:.0} bytes/sample)",
+        mcap_s,
+        n as f64 / mcap_s,
+        mcap_s * per_run,
+        bytes.len(),
+        bytes.len() as f64 / n as f64
+    );
+    println!(
+        "CSV: {n} samples in {:.3} s ({:.2} s per 440 000), {} bytes",
+        csv_s,
+        csv_s * per_run,
+        csv.len()
+    );
+}

@@ -1,0 +1,17 @@
+#!/usr/bin/env bash
+# The whole test suite: formatting, lints, and every test of the workspace.
+# Run from anywhere; `../shared/` (reference data) must sit beside the checkout.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+if [ ! -d ../shared/benchmark ]; then
+  echo "error: ../shared/benchmark (reference data for the tests) is missing beside the checkout" >&2
+  exit 1
+fi
+
+echo "== cargo fmt --check"
+cargo fmt --all -- --check
+echo "== cargo clippy"
+cargo clippy --workspace --all-targets --locked -- -D warnings
+echo "== cargo test"
+cargo test --workspace --locked
