@@ -1,6 +1,49 @@
-//! Pure estimation mathematics for the fault-monitoring daemon (thesis chapters 3–7): models,
-//! existence analysis, LMI design of the augmented unknown-input observers, the runtime
-//! observer, signal compensation and alarm logic. No tokio, no sockets, no files.
+//! Pure estimation mathematics for the fault-monitoring daemon, after Liu 2017 (the thesis in
+//! `shared/seed/thesis.md`): simultaneous state and fault estimation with an unknown-input
+//! observer (UIO) on the augmented state `x̄ = [x; ḟ; f]`, with the unknown inputs split into a
+//! decoupled part `d_1` and an attenuated part `d_2`.
 //!
-//! Empty until the observer-design issue lands; the workspace reserves its place so that the
-//! design tool, the daemon and offline analysis share one implementation.
+//! No tokio, no sockets, no LAPACK; the only file access is [`Model::load`].
+//!
+//! # What is here
+//!
+//! - [`model`]: the plant description, read from TOML (format and examples in `MODELS.md`;
+//!   thesis examples in the workspace's `examples/`): `A, B, C, D`, faults (`B_f`, `D_f`, built
+//!   from actuator/sensor fault lists or given), unknown inputs `B_d1`, `B_d2`, `D_d`, and the
+//!   class: linear (3-1), Lipschitz (3-23), quadratic inner-bounded (5-3-1), stochastic
+//!   (`W`, `G`), Takagi-Sugeno fuzzy (4-1) with premises, grid and triangular memberships.
+//!   Validation reports every problem with file, line, matrix and sizes.
+//! - [`augmented`]: the augmented system (3-3)/(4-3)/(5-3-4): `Ā`, `B̄`, `C̄ = [C 0 D_f]`,
+//!   `B̄_d1`, `B̄_d2`, `W̄`, per rule.
+//! - [`gains`]: `H*` (3-12), `B̄_M` and the general `H` (4-11)/(4-12) with theorem 4.1's `F`,
+//!   `G`, `Q`; `T = I − HC̄` (3-9), `Ā_1 = TĀ`; given `K_1` from an LMI, `R` (3-8)/(4-7) and
+//!   `K_2 = RH` (3-10)/(4-9), per rule.
+//! - [`analysis`]: the existence conditions of theorem 3.1.1 and assumptions 4.1.1–4.1.3, each
+//!   with its verdict and the ranks behind it, and the reduced system pencil of condition (iii)
+//!   whose generalised eigenvalues the LAPACK-linked design crate computes.
+//! - [`linalg`]: SVD-based rank decisions (relative tolerance [`linalg::DEFAULT_RANK_TOLERANCE`]
+//!   after row/column equilibration), full-column-rank pseudo-inverses, kernels.
+//!
+//! # What comes later
+//!
+//! The LMI design itself ((3-15), (3-29), (3-42), (4-13), (5-4-15)) lives in a separate,
+//! LAPACK-linked design crate built on this one, which also finishes condition (iii) from the
+//! pencils of [`analysis`]. Still to come in this crate: the runtime observer (discretised
+//! (3-4)/(4-4) stepping with the T-S weights of [`model::Fuzzy::weights`]), signal compensation
+//! (section 4.2) and alarm logic.
+
+pub mod analysis;
+pub mod augmented;
+pub mod discrete;
+pub mod gains;
+pub mod gains_file;
+pub mod linalg;
+pub mod model;
+pub mod turbine_ts;
+
+pub use analysis::{
+    Condition, ConditionId, Existence, Verdict, ZeroPencil, analyse, system_pencil,
+};
+pub use augmented::{AugmentError, Augmented, AugmentedRule};
+pub use gains::{DecouplingBasis, FixedGains, GainError, ObserverGains, RuleGains, h_star};
+pub use model::{Fault, FaultKind, Fuzzy, LocalModel, Model, ModelError, Nonlinearity, Premise};
