@@ -1,0 +1,730 @@
+//! Section 6.1: the pole-region state feedback (6-1-41)–(6-1-43) and the joint
+//! observer-controller LMIs (6-1-21)+(6-1-22) for stochastic linear systems.
+
+use estimation::augmented::Augmented;
+use estimation::gains::{DecouplingBasis, FixedGains};
+use estimation::linalg::DEFAULT_RANK_TOLERANCE;
+use estimation::model::Model;
+use nalgebra::DMatrix;
+
+use super::observer::{
+    check_options, check_rules, eigenvalues, lmi_checks, time_constants, two_stage,
+};
+use super::{Design, DesignError, DesignOptions, Gamma, Method, Verification};
+use crate::sdp::{BlockMatrix, Expr, LmiProblem, SdpError, SolveSettings, he};
+
+/// The region `D(c, μ, δ) = {x + jy : x < −c, |x + jy| < μ, tan(δ)·x < −|y|}` of remark
+/// 6.1.1 (minimum decay rate `c`, radius `μ` about the origin, sector half-angle `δ` about the
+/// negative real axis, i.e. damping ratio ≥ `cos δ`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PoleRegion {
+    /// Minimum decay rate `c > 0` [1/s].
+    pub c: f64,
+    /// Radius `μ > c` [1/s].
+    pub mu: f64,
+    /// Sector half-angle `δ` in degrees, `0 < δ < 90` (the thesis's `D(0.25, 2, 60)`).
+    pub delta_deg: f64,
+}
+
+/// A state feedback `u = Kx` from (6-1-41)–(6-1-43).
+#[derive(Clone, Debug)]
+pub struct ControllerDesign {
+    /// `K = ZX⁻¹` (`m×n`).
+    pub k: DMatrix<f64>,
+    /// `X` (`n×n`).
+    pub x: DMatrix<f64>,
+    /// Eigenvalues of `A + BK` as `(re, im)`.
+    pub eigenvalues: Vec<(f64, f64)>,
+    /// `θ_l = −min Re λ(A + BK)` of theorem 6.1.1 (the fastest closed-loop rate).
+    pub theta_l: f64,
+}
+
+/// Designs `K` with LMIs (6-1-41)–(6-1-43) (remark 6.1.1, after Chilali–Gahinet, thesis ref. 149) so
+/// that every eigenvalue of `A + BK` lies in `region`:
+///
+/// ```text
+/// (6-1-41)  AX + BZ + XAᵀ + ZᵀBᵀ + 2cX ≺ 0
+/// (6-1-42)  [−μX, AX + BZ; *, −μX] ≺ 0
+/// (6-1-43)  [sin δ·(M + Mᵀ), cos δ·(M − Mᵀ); *, sin δ·(M + Mᵀ)] ≺ 0,  M = AX + BZ
+/// X ≻ 0,  K = ZX⁻¹.
+/// ```
+///
+/// The print of (6-1-41) ends in `+ XZᵀ`, which is not even square-compatible (`Z` is `m×n`);
+/// the Lyapunov form `he(AX + BZ)` needs `ZᵀBᵀ`, used here.
+///
+/// # Parameters
+/// `a` (`n×n`), `b` (`n×m`), the region, the margin of the strict inequalities.
+///
+/// # Decision variables
+/// `X` (`n×n`, symmetric), `Z = KX` (`m×n`).
+///
+/// # Errors
+/// [`DesignError::InvalidOption`] for a bad region or sizes, [`DesignError::Infeasible`],
+/// [`DesignError::Verification`] (an eigenvalue of `A + BK` outside the region).
+pub fn design_controller_6_1_41(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    region: PoleRegion,
+    margin: f64,
+) -> Result<ControllerDesign, DesignError> {
+    const LABEL: &str = "(6-1-41)–(6-1-43) pole region";
+    let n = a.nrows();
+    if a.ncols() != n || b.nrows() != n || b.ncols() == 0 {
+        return Err(DesignError::InvalidOption(format!(
+            "A must be square and B have its rows: A {}×{}, B {}×{}",
+            a.nrows(),
+            a.ncols(),
+            b.nrows(),
+            b.ncols()
+        )));
+    }
+    let PoleRegion { c, mu, delta_deg } = region;
+    if !(c >= 0.0 && mu > c && delta_deg > 0.0 && delta_deg < 90.0) {
+        return Err(DesignError::InvalidOption(format!(
+            "the region needs 0 ≤ c < μ and 0 < δ < 90°, got c {c}, μ {mu}, δ {delta_deg}"
+        )));
+    }
+    let sdp_err = |source: SdpError| DesignError::Sdp {
+        method: LABEL,
+        source,
+    };
+    let (s, co) = delta_deg.to_radians().sin_cos();
+    let mut lmi = LmiProblem::new();
+    let x = lmi.symmetric("X", n);
+    let z = lmi.matrix("Z", b.ncols(), n);
+    let m = a * x + b * z;
+    lmi.negative_definite("(6-1-41)", he(m.clone()) + 2.0 * c * Expr::from(x), margin)
+        .map_err(sdp_err)?;
+    let disk = BlockMatrix::new(&[n, n])
+        .block(0, 0, -mu * Expr::from(x))
+        .block(0, 1, m.clone())
+        .block(1, 1, -mu * Expr::from(x));
+    lmi.negative_definite("(6-1-42)", disk, margin)
+        .map_err(sdp_err)?;
+    let sector = BlockMatrix::new(&[n, n])
+        .block(0, 0, s * he(m.clone()))
+        .block(0, 1, co * (m.clone() - m.clone().transpose()))
+        .block(1, 1, s * he(m));
+    lmi.negative_definite("(6-1-43)", sector, margin)
+        .map_err(sdp_err)?;
+    lmi.positive_definite("X ≻ 0", x, margin).map_err(sdp_err)?;
+    let solution = match lmi.solve(&SolveSettings::default()) {
+        Ok(s) => s,
+        Err(
+            source @ (SdpError::Infeasible { .. }
+            | SdpError::Unbounded { .. }
+            | SdpError::NotSolved { .. }),
+        ) => {
+            return Err(DesignError::Infeasible {
+                method: LABEL,
+                detail: format!("c = {c}, μ = {mu}, δ = {delta_deg}°"),
+                source,
+            });
+        }
+        Err(source) => return Err(sdp_err(source)),
+    };
+    let x_val = solution.value(x).map_err(sdp_err)?.clone();
+    let z_val = solution.value(z).map_err(sdp_err)?.clone();
+    let Some(inv) = x_val.clone().try_inverse() else {
+        return Err(DesignError::Verification {
+            method: LABEL,
+            failures: vec!["X is singular".into()],
+        });
+    };
+    let k = z_val * inv;
+    let closed = a + b * &k;
+    let Some(eigs) = eigenvalues(&closed) else {
+        return Err(DesignError::Verification {
+            method: LABEL,
+            failures: vec!["the eigenvalues of A + BK did not converge".into()],
+        });
+    };
+    let tol = 1e-6;
+    let tan = delta_deg.to_radians().tan();
+    let mut failures = Vec::new();
+    for (re, im) in &eigs {
+        if !(*re < -c * (1.0 - tol) && re.hypot(*im) < mu * (1.0 + tol) && tan * re <= -im.abs()) {
+            failures.push(format!(
+                "eigenvalue {re} + {im}j of A + BK is outside the region"
+            ));
+        }
+    }
+    if !failures.is_empty() {
+        return Err(DesignError::Verification {
+            method: LABEL,
+            failures,
+        });
+    }
+    let theta_l = -eigs.iter().map(|e| e.0).fold(f64::INFINITY, f64::min);
+    Ok(ControllerDesign {
+        k,
+        x: x_val,
+        eigenvalues: eigs,
+        theta_l,
+    })
+}
+
+/// Designs the observer gain `L_1` of the joint observer-controller of theorem 6.1.1 for a
+/// given state feedback `K` (step iv of procedure 6.1.1), with LMIs (6-1-21) and (6-1-22):
+///
+/// ```text
+/// ⎡ Ω11   −PB_e + CᵀD_e   PB_d1      PB_d2      ⎤
+/// ⎢ *     Ω22             0          P̄TB̄_d2     ⎥ ≺ 0,
+/// ⎢ *     *              −γ₁²I_ld1   0          ⎥
+/// ⎣ *     *               *         −γ₂²I_ld2   ⎦
+/// Ω11 = he(P(A + BK)) + WᵀPW + W̄ᵀTᵀP̄TW̄ + Q + CᵀC,
+/// Ω22 = he(P̄TĀ − YC̄) + Q̄ + D_eᵀD_e,
+/// (6-1-22)  he(P̄TĀ − YC̄) + 2aP̄ ≺ 0,   a = β·θ_l,  θ_l = −min Re λ(A + BK),
+/// ```
+///
+/// with `B_e = BKJ_0 − B_fJ_2`, `D_e = D_fJ_2` (6-1-18), `W̄ = [W; 0; 0]` (`n̄×n`).
+///
+/// # Parameters
+/// * `model`: a one-rule stochastic model (`W`); its drift is treated as linear (section 6.1;
+///   the Lipschitz and quadratic inner-bounded versions of sections 6.2/6.3 are not
+///   implemented), `B_d1`/`B_d2` as in the model;
+/// * `k`: the state feedback (`m×n`), e.g. from [`design_controller_6_1_41`];
+/// * `beta`: `β > 1` of theorem 6.1.1 (thesis 2–5);
+/// * `options`: the attenuation levels are `γ₁ = s·γ₁⁰`, `γ₂ = s·γ₂⁰` with `γ₁⁰`, `γ₂⁰` the
+///   class parameters [`super::ClassParams::gamma1`], [`super::ClassParams::gamma2`]
+///   (thesis 10, 20): [`Gamma::Fixed`]`(s)` fixes the factor (`Fixed(1.0)` is the thesis's
+///   `γ₁`, `γ₂`), [`Gamma::Minimize`] minimises `s` with their ratio kept. `decay_rate`, if
+///   given, overrides `a = βθ_l`; disk, `free_n`, `scale` are ignored.
+///
+/// # Decision variables
+/// `P`, `Q` (`n×n`), `P̄`, `Q̄` (`n̄×n̄`), `Y = P̄L_1` (`n̄×p`), `s²` when minimised.
+///
+/// # Returns
+/// A [`Design`] with `L_1 = P̄⁻¹Y` as `K_1`, `R` (6-1-6), `L_2 = RH` (6-1-8) as `K_2`; `p` is
+/// `P̄`; `gamma` is the factor `s` (`γ₁ = s·γ₁⁰`, `γ₂ = s·γ₂⁰`).
+///
+/// # Errors
+/// [`DesignError::Unsupported`] (no `W`, several rules), [`DesignError::InvalidOption`],
+/// [`DesignError::Infeasible`], [`DesignError::Verification`].
+pub fn design_6_1_21(
+    model: &Model,
+    k: &DMatrix<f64>,
+    beta: f64,
+    options: &DesignOptions,
+) -> Result<Design, DesignError> {
+    check_options(options)?;
+    two_stage(options, true, |o| solve_6_1_21(model, k, beta, o))
+}
+
+#[allow(clippy::too_many_lines)]
+fn solve_6_1_21(
+    model: &Model,
+    k: &DMatrix<f64>,
+    beta: f64,
+    options: &DesignOptions,
+) -> Result<Design, DesignError> {
+    let method = Method::JointStochastic6_1_21;
+    let label = method.label();
+    let sdp_err = |source: SdpError| DesignError::Sdp {
+        method: label,
+        source,
+    };
+    let (Some(rule), true) = (model.rules.first(), model.rules.len() == 1) else {
+        return Err(DesignError::Unsupported {
+            class: model.class_name(),
+            detail: "(6-1-21) is for one-rule models".into(),
+        });
+    };
+    let Some(w) = rule.w.clone() else {
+        return Err(DesignError::Unsupported {
+            class: model.class_name(),
+            detail: "(6-1-21) needs the Brownian term W".into(),
+        });
+    };
+    let n = model.n();
+    if k.shape() != (model.m(), n) {
+        return Err(DesignError::InvalidOption(format!(
+            "K must be {}×{n}, got {}×{}",
+            model.m(),
+            k.nrows(),
+            k.ncols()
+        )));
+    }
+    if !(beta.is_finite() && beta > 1.0) {
+        return Err(DesignError::InvalidOption(format!(
+            "β must be > 1, got {beta}"
+        )));
+    }
+    let aug = Augmented::new(model)?;
+    let basis = DecouplingBasis::of(&aug, DEFAULT_RANK_TOLERANCE)?;
+    let fixed = FixedGains::new(&aug, basis.h_particular())?;
+    let nb = aug.n_bar();
+    let l_f = aug.l_f;
+    let a_cl = &rule.a + &rule.b * k;
+    let Some(cl_eigs) = eigenvalues(&a_cl) else {
+        return Err(DesignError::InvalidOption(
+            "the eigenvalues of A + BK did not converge".into(),
+        ));
+    };
+    let theta_l = -cl_eigs.iter().map(|e| e.0).fold(f64::INFINITY, f64::min);
+    if cl_eigs.iter().any(|e| e.0 >= 0.0) {
+        return Err(DesignError::InvalidOption(
+            "A + BK is not Hurwitz (theorem 6.1.1 needs θ_l > 0 and a stable plant)".into(),
+        ));
+    }
+    let a_rate = options.decay_rate.unwrap_or(beta * theta_l);
+    // J_0 = [I_n 0 0], J_2 = [0 0 I_lf].
+    let mut j0 = DMatrix::zeros(n, nb);
+    j0.view_mut((0, 0), (n, n)).fill_with_identity();
+    let mut j2 = DMatrix::zeros(l_f, nb);
+    j2.view_mut((0, n + l_f), (l_f, l_f)).fill_with_identity();
+    let b_e = &rule.b * k * &j0 - &rule.b_f * &j2;
+    let d_e = &model.d_f * &j2;
+    let c = &rule.c;
+    let t = &fixed.t;
+    // W̄ = [W; 0; 0] (n̄×n); TW̄.
+    let mut w_bar = DMatrix::zeros(nb, n);
+    w_bar.view_mut((0, 0), (n, n)).copy_from(&w);
+    let tw = t * &w_bar;
+    let ar = &aug.rules[0];
+    let (l_d1, l_d2) = (rule.b_d1.ncols(), rule.b_d2.ncols());
+
+    let mut lmi = LmiProblem::new();
+    let p = lmi.symmetric("P", n);
+    let q = lmi.symmetric("Q", n);
+    let pb = lmi.symmetric("P̄", nb);
+    let qb = lmi.symmetric("Q̄", nb);
+    let y = lmi.matrix("Y", nb, aug.p);
+    // γ₁ = s·γ₁⁰, γ₂ = s·γ₂⁰ with the ratio of the class parameters; s² is the variable.
+    let s2 = (options.gamma == Gamma::Minimize).then(|| lmi.scalar("s²"));
+    let scale = match options.gamma {
+        Gamma::Fixed(s) => s,
+        Gamma::Minimize => 1.0,
+    };
+    let neg = |g0: f64, k: usize| -> Expr {
+        let eye = DMatrix::identity(k, k);
+        match s2 {
+            Some(v) => -(v * &(eye * (g0 * g0))),
+            None => Expr::constant(eye * (-(scale * g0).powi(2))),
+        }
+    };
+    let omega11 = he(p * &a_cl)
+        + Expr::product(&w.transpose(), p, &w)
+        + Expr::product(&tw.transpose(), pb, &tw)
+        + Expr::from(q)
+        + Expr::constant(c.transpose() * c);
+    let pr = pb * &fixed.a1[0] - y * &aug.c_bar;
+    let omega22 = he(pr.clone()) + Expr::from(qb) + Expr::constant(d_e.transpose() * &d_e);
+    let mut sizes = vec![n, nb];
+    if l_d1 > 0 {
+        sizes.push(l_d1);
+    }
+    if l_d2 > 0 {
+        sizes.push(l_d2);
+    }
+    let mut bm = BlockMatrix::new(&sizes)
+        .block(0, 0, omega11)
+        .block(0, 1, -(p * &b_e) + Expr::constant(c.transpose() * &d_e))
+        .block(1, 1, omega22);
+    let mut at = 2;
+    if l_d1 > 0 {
+        bm = bm
+            .block(0, at, p * &rule.b_d1)
+            .block(at, at, neg(options.extra.gamma1, l_d1));
+        at += 1;
+    }
+    if l_d2 > 0 {
+        bm = bm
+            .block(0, at, p * &rule.b_d2)
+            .block(1, at, pb * &(t * &ar.b_d2_bar))
+            .block(at, at, neg(options.extra.gamma2, l_d2));
+    }
+    lmi.negative_definite("(6-1-21)", bm, options.margin)
+        .map_err(sdp_err)?;
+    lmi.negative_definite(
+        "(6-1-22)",
+        he(pr) + 2.0 * a_rate * Expr::from(pb),
+        options.margin,
+    )
+    .map_err(sdp_err)?;
+    for (name, v) in [("P ≻ 0", p), ("Q ≻ 0", q), ("P̄ ≻ 0", pb), ("Q̄ ≻ 0", qb)] {
+        lmi.positive_definite(name, v, options.margin)
+            .map_err(sdp_err)?;
+    }
+    if let Some(v) = s2 {
+        lmi.minimize(v).map_err(sdp_err)?;
+    }
+    let solution = match lmi.solve(&SolveSettings::default()) {
+        Ok(s) => s,
+        Err(
+            source @ (SdpError::Infeasible { .. }
+            | SdpError::Unbounded { .. }
+            | SdpError::NotSolved { .. }),
+        ) => {
+            return Err(DesignError::Infeasible {
+                method: label,
+                detail: format!(
+                    "a = {a_rate} (β = {beta}, θ_l = {theta_l}), γ₁ = s·{}, γ₂ = s·{} with \
+                     s {}",
+                    options.extra.gamma1,
+                    options.extra.gamma2,
+                    match options.gamma {
+                        Gamma::Fixed(s) => format!("= {s}"),
+                        Gamma::Minimize => "minimised".to_owned(),
+                    }
+                ),
+                source,
+            });
+        }
+        Err(SdpError::VerificationFailed { report, .. }) => {
+            return Err(DesignError::Verification {
+                method: label,
+                failures: report.failures().map(|c| c.name.clone()).collect(),
+            });
+        }
+        Err(source) => return Err(sdp_err(source)),
+    };
+    let pb_val = solution.value(pb).map_err(sdp_err)?;
+    let pb_sym = (pb_val + pb_val.transpose()) * 0.5;
+    let p_min = nalgebra::SymmetricEigen::new(pb_sym.clone())
+        .eigenvalues
+        .min();
+    let Some(chol) = pb_sym.clone().cholesky() else {
+        return Err(DesignError::Verification {
+            method: label,
+            failures: vec![format!("P̄ is not positive definite (λ_min = {p_min:e})")],
+        });
+    };
+    let l1 = chol.solve(solution.value(y).map_err(sdp_err)?);
+    let gains = fixed.complete(&aug, &[l1])?;
+    let gamma = match s2 {
+        Some(v) => solution.scalar(v).map_err(sdp_err)?.max(0.0).sqrt(),
+        None => scale,
+    };
+    let mut failures = Vec::new();
+    let opts = DesignOptions {
+        decay_rate: Some(a_rate),
+        disk: None,
+        ..*options
+    };
+    let (max_re, all_eigs) = check_rules(&gains, &opts, &mut failures);
+    let lmis = lmi_checks(&solution);
+    for c in lmis.iter().filter(|c| !c.passed) {
+        failures.push(format!("{}: worst eigenvalue {:e}", c.name, c.worst));
+    }
+    if !failures.is_empty() {
+        return Err(DesignError::Verification {
+            method: label,
+            failures,
+        });
+    }
+    let time_constants_s = time_constants(&all_eigs);
+    Ok(Design {
+        method: label,
+        kind: method,
+        gains,
+        p: pb_sym,
+        n: None,
+        gamma: Some(gamma),
+        gamma_min: None,
+        info: solution.info.clone(),
+        verification: Verification {
+            lmis,
+            p_min_eigenvalue: p_min,
+            max_re_r: max_re,
+            r_eigenvalues: all_eigs,
+            passed: true,
+            failures: Vec::new(),
+        },
+        time_constants_s,
+    })
+}
+
+/// Scalars of theorem 6.4.3 that the thesis leaves to the designer.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SlidingParams {
+    /// `σ > 0` of (6-4-38)/(6-4-42) (splits the closed-loop Lyapunov inequality between the
+    /// two stages).
+    pub sigma: f64,
+    /// `γ` of (6-4-25), `> γ₁`.
+    pub gamma: f64,
+    /// `γ₁` of (6-4-38), `0 < γ₁ < γ`.
+    pub gamma1: f64,
+}
+
+/// The sequential design of theorem 6.4.3 (section 6.4: T-S stochastic system with the
+/// sliding-mode UIO (6-4-7)).
+#[derive(Clone, Debug)]
+pub struct SlidingModeDesign {
+    /// Per rule `j`, the state feedback `K_j = Y_jX⁻¹` (`m×n`) of (6-4-19).
+    pub k: Vec<DMatrix<f64>>,
+    /// `P = X⁻¹` (`n×n`) of stage 1.
+    pub p_plant: DMatrix<f64>,
+    /// The observer: `L_i1 = P̄⁻¹Q_i` as `K_1`, `R_i` (6-4-10), `L_i2 = R_iH` (6-4-12);
+    /// its `p` is `P̄`.
+    pub observer: Design,
+    /// `N` (`l_f×p`) of the sliding surface `s = Ny − NC̄x̂` (6-4-16)/(6-4-17).
+    pub n: DMatrix<f64>,
+    /// `L_si = TJ_1` (`n̄×l_f`), the same for every rule (the thesis's choice).
+    pub l_s: DMatrix<f64>,
+    /// The minimised `θ` of (6-4-53).
+    pub theta: f64,
+    /// `‖J_1ᵀTᵀP̄ − NC̄‖_F / ‖J_1ᵀTᵀP̄‖_F`: how far (6-4-44) is from holding.
+    pub surface_residual: f64,
+}
+
+/// Theorem 6.4.3 (section 6.4), solved in its two stages.
+///
+/// **Stage 1**, LMIs (6-4-42) for every pair of rules `(i, j)`, as corrected below:
+///
+/// ```text
+/// ⎡ Ψ_ij   XW_iᵀ   XCᵀ    B_di            ⎤
+/// ⎢ *      −X      0      0               ⎥ ≺ 0,   X ≻ 0,
+/// ⎢ *      *      −I_p    0               ⎥
+/// ⎣ *      *      *      (γ₁² − γ²)I_ld   ⎦
+/// Ψ_ij = A_iX + XA_iᵀ + B_iY_j + Y_jᵀB_iᵀ + σI_n,   K_j = Y_jX⁻¹,  P = X⁻¹.
+/// ```
+///
+/// **Stage 2**, LMIs (6-4-43) for every `(i, j)` and (6-4-52), minimising `θ` (6-4-53):
+///
+/// ```text
+/// ⎡ −σPP + W̄_iᵀTᵀP̄TW̄_i   −PB_eij + CᵀD_e ⎤ ≺ 0,    ⎡ −θI_n̄   Mᵀ    ⎤ ≺ 0,
+/// ⎣ *                    Φ_i33          ⎦          ⎣ *       −I_lf ⎦
+/// Φ_i33 = he(P̄TĀ_i − Q_iC̄) + D_eᵀD_e,  M = J_1ᵀTᵀP̄ − NC̄,  B_eij = B_iK_jJ_0 − B_fiJ_2,
+/// L_i1 = P̄⁻¹Q_i.
+/// ```
+///
+/// # Corrections and choices (what the thesis leaves undefined)
+/// * (6-4-42) as printed has `XA_i` for `XA_iᵀ`, `Y_iᵀB_iᵀ` for `Y_jᵀB_iᵀ`, `−I_n` for the
+///   `XCᵀ` block (it is `p×p`) and `PB_di` in the (1,4) block, which after the congruence
+///   with `X = P⁻¹` of its own proof (6-4-46) is `B_di`. `B_di` is `[B_d1 B_d2]` of rule `i`.
+/// * The `−γ₁²I` row/column of (6-4-43) has no coupling to the others, so it holds trivially
+///   and is dropped.
+/// * (6-4-44) is an equality the thesis only relaxes to `MᵀM ≺ θI` with `θ` minimised; the
+///   design reports how far it is from holding ([`SlidingModeDesign::surface_residual`]), so
+///   the sliding surface is only approximately `s = NC̄ē`.
+/// * The sliding gain `u_s = (δ + ε)sgn(s)` (6-4-18) needs `δ ≥ ‖f̈‖` and `ε > 0`, which are
+///   runtime choices not designed here; `L_si = TJ_1` (the thesis's choice) is returned.
+/// * `σ`, `γ`, `γ₁` are not given by the thesis for its example: [`SlidingParams`].
+///
+/// # Parameters
+/// A stochastic model (`W_i` per rule), `params`, and `options.margin` (the rest of
+/// `options` is not used).
+///
+/// # Errors
+/// [`DesignError::Unsupported`] without `W`, [`DesignError::InvalidOption`],
+/// [`DesignError::Infeasible`] (either stage), [`DesignError::Verification`].
+#[allow(clippy::too_many_lines)]
+pub fn design_6_4_sliding(
+    model: &Model,
+    params: SlidingParams,
+    options: &DesignOptions,
+) -> Result<SlidingModeDesign, DesignError> {
+    check_options(options)?;
+    const S1: &str = "(6-4-42) stage 1";
+    const S2: &str = "(6-4-43)+(6-4-52) stage 2";
+    let SlidingParams {
+        sigma,
+        gamma,
+        gamma1,
+    } = params;
+    if !(sigma > 0.0 && gamma1 > 0.0 && gamma > gamma1 && gamma.is_finite()) {
+        return Err(DesignError::InvalidOption(format!(
+            "theorem 6.4.3 needs σ > 0 and 0 < γ₁ < γ, got σ {sigma}, γ {gamma}, γ₁ {gamma1}"
+        )));
+    }
+    let mut ws = Vec::with_capacity(model.rules.len());
+    for rule in &model.rules {
+        match &rule.w {
+            Some(w) => ws.push(w.clone()),
+            None => {
+                return Err(DesignError::Unsupported {
+                    class: model.class_name(),
+                    detail: "theorem 6.4.3 needs the Brownian terms W_i".into(),
+                });
+            }
+        }
+    }
+    let margin = options.margin;
+    let n = model.n();
+    let m = model.m();
+    let p_out = model.p();
+    let r = model.rules.len();
+    let e1 = |source: SdpError| DesignError::Sdp { method: S1, source };
+    let e2 = |source: SdpError| DesignError::Sdp { method: S2, source };
+    let infeasible = |method: &'static str, source: SdpError| DesignError::Infeasible {
+        method,
+        detail: format!("σ = {sigma}, γ = {gamma}, γ₁ = {gamma1}"),
+        source,
+    };
+
+    // Stage 1.
+    let mut lmi = LmiProblem::new();
+    let x = lmi.symmetric("X", n);
+    let ys: Vec<_> = (0..r)
+        .map(|j| lmi.matrix(&format!("Y_{}", j + 1), m, n))
+        .collect();
+    for (i, rule) in model.rules.iter().enumerate() {
+        let b_d = {
+            let (l1, l2) = (rule.b_d1.ncols(), rule.b_d2.ncols());
+            let mut b = DMatrix::zeros(n, l1 + l2);
+            b.view_mut((0, 0), (n, l1)).copy_from(&rule.b_d1);
+            b.view_mut((0, l1), (n, l2)).copy_from(&rule.b_d2);
+            b
+        };
+        for (j, y) in ys.iter().enumerate() {
+            let psi = he(&rule.a * x + &rule.b * *y) + Expr::identity(n) * sigma;
+            let mut sizes = vec![n, n, p_out];
+            if b_d.ncols() > 0 {
+                sizes.push(b_d.ncols());
+            }
+            let mut bm = BlockMatrix::new(&sizes)
+                .block(0, 0, psi)
+                .block(0, 1, x * &ws[i].transpose())
+                .block(0, 2, x * &rule.c.transpose())
+                .block(1, 1, -Expr::from(x))
+                .block(2, 2, -Expr::identity(p_out));
+            if b_d.ncols() > 0 {
+                bm = bm.block(0, 3, Expr::constant(b_d.clone())).block(
+                    3,
+                    3,
+                    Expr::identity(b_d.ncols()) * (gamma1 * gamma1 - gamma * gamma),
+                );
+            }
+            lmi.negative_definite(&format!("(6-4-42) i={} j={}", i + 1, j + 1), bm, margin)
+                .map_err(e1)?;
+        }
+    }
+    lmi.positive_definite("X ≻ 0", x, margin).map_err(e1)?;
+    let sol1 = lmi.solve(&SolveSettings::default()).map_err(|e| match e {
+        e @ (SdpError::Infeasible { .. } | SdpError::NotSolved { .. }) => infeasible(S1, e),
+        e => e1(e),
+    })?;
+    let x_val = sol1.value(x).map_err(e1)?.clone();
+    let Some(p_plant) = x_val.clone().try_inverse() else {
+        return Err(DesignError::Verification {
+            method: S1,
+            failures: vec!["X is singular".into()],
+        });
+    };
+    let mut ks = Vec::with_capacity(r);
+    for y in &ys {
+        ks.push(sol1.value(*y).map_err(e1)? * &p_plant);
+    }
+
+    // Stage 2.
+    let aug = Augmented::new(model)?;
+    let basis = DecouplingBasis::of(&aug, DEFAULT_RANK_TOLERANCE)?;
+    let fixed = FixedGains::new(&aug, basis.h_particular())?;
+    let nb = aug.n_bar();
+    let l_f = aug.l_f;
+    let t = &fixed.t;
+    let mut j0 = DMatrix::zeros(n, nb);
+    j0.view_mut((0, 0), (n, n)).fill_with_identity();
+    let mut j1 = DMatrix::zeros(nb, l_f);
+    j1.view_mut((n, 0), (l_f, l_f)).fill_with_identity();
+    let mut j2 = DMatrix::zeros(l_f, nb);
+    j2.view_mut((0, n + l_f), (l_f, l_f)).fill_with_identity();
+    let d_e = &model.d_f * &j2;
+    let c = &aug.c_bar.columns(0, n).into_owned();
+    let mut lmi = LmiProblem::new();
+    let pb = lmi.symmetric("P̄", nb);
+    let qs: Vec<_> = (0..r)
+        .map(|i| lmi.matrix(&format!("Q_{}", i + 1), nb, p_out))
+        .collect();
+    let nv = lmi.matrix("N", l_f, p_out);
+    let theta = lmi.scalar("θ");
+    let spp = &p_plant * &p_plant * sigma;
+    for (i, rule) in model.rules.iter().enumerate() {
+        let mut w_bar = DMatrix::zeros(nb, n);
+        w_bar.view_mut((0, 0), (n, n)).copy_from(&ws[i]);
+        let tw = t * &w_bar;
+        let phi =
+            he(pb * &fixed.a1[i] - qs[i] * &aug.c_bar) + Expr::constant(d_e.transpose() * &d_e);
+        for (j, k) in ks.iter().enumerate() {
+            let b_e = &rule.b * k * &j0 - &rule.b_f * &j2;
+            let off = -(&p_plant * &b_e) + c.transpose() * &d_e;
+            let bm = BlockMatrix::new(&[n, nb])
+                .block(
+                    0,
+                    0,
+                    Expr::constant(-spp.clone()) + Expr::product(&tw.transpose(), pb, &tw),
+                )
+                .block(0, 1, Expr::constant(off))
+                .block(1, 1, phi.clone());
+            lmi.negative_definite(&format!("(6-4-43) i={} j={}", i + 1, j + 1), bm, margin)
+                .map_err(e2)?;
+        }
+    }
+    // (6-4-52): M = J_1ᵀTᵀP̄ − NC̄.
+    let jt = j1.transpose() * t.transpose();
+    let m_expr = &jt * pb - nv * &aug.c_bar;
+    let relax = BlockMatrix::new(&[nb, l_f])
+        .block(0, 0, -(theta * &DMatrix::identity(nb, nb)))
+        .block(0, 1, m_expr.transpose())
+        .block(1, 1, -Expr::identity(l_f));
+    lmi.negative_definite("(6-4-52)", relax, 0.0).map_err(e2)?;
+    lmi.positive_definite("P̄ ≻ 0", pb, margin).map_err(e2)?;
+    lmi.minimize(theta).map_err(e2)?;
+    let sol2 = lmi.solve(&SolveSettings::default()).map_err(|e| match e {
+        e @ (SdpError::Infeasible { .. } | SdpError::NotSolved { .. }) => infeasible(S2, e),
+        e => e2(e),
+    })?;
+    let pb_val = sol2.value(pb).map_err(e2)?;
+    let pb_sym = (pb_val + pb_val.transpose()) * 0.5;
+    let p_min = nalgebra::SymmetricEigen::new(pb_sym.clone())
+        .eigenvalues
+        .min();
+    let Some(chol) = pb_sym.clone().cholesky() else {
+        return Err(DesignError::Verification {
+            method: S2,
+            failures: vec![format!("P̄ is not positive definite (λ_min = {p_min:e})")],
+        });
+    };
+    let mut l1 = Vec::with_capacity(r);
+    for q in &qs {
+        l1.push(chol.solve(sol2.value(*q).map_err(e2)?));
+    }
+    let gains = fixed.complete(&aug, &l1)?;
+    let n_val = sol2.value(nv).map_err(e2)?.clone();
+    let lhs = &jt * &pb_sym;
+    let surface_residual = (&lhs - &n_val * &aug.c_bar).norm() / lhs.norm().max(f64::MIN_POSITIVE);
+    let theta_val = sol2.scalar(theta).map_err(e2)?;
+    let mut failures = Vec::new();
+    let (max_re, all_eigs) = check_rules(&gains, options, &mut failures);
+    let mut lmis = lmi_checks(&sol1);
+    lmis.extend(lmi_checks(&sol2));
+    for c in lmis.iter().filter(|c| !c.passed) {
+        failures.push(format!("{}: worst eigenvalue {:e}", c.name, c.worst));
+    }
+    if !failures.is_empty() {
+        return Err(DesignError::Verification {
+            method: S2,
+            failures,
+        });
+    }
+    let time_constants_s = time_constants(&all_eigs);
+    let observer = Design {
+        method: Method::SlidingMode6_4.label(),
+        kind: Method::SlidingMode6_4,
+        gains,
+        p: pb_sym,
+        n: None,
+        gamma: Some(gamma),
+        gamma_min: None,
+        info: sol2.info.clone(),
+        verification: Verification {
+            lmis,
+            p_min_eigenvalue: p_min,
+            max_re_r: max_re,
+            r_eigenvalues: all_eigs,
+            passed: true,
+            failures: Vec::new(),
+        },
+        time_constants_s,
+    };
+    Ok(SlidingModeDesign {
+        k: ks,
+        p_plant,
+        observer,
+        n: n_val,
+        l_s: t * &j1,
+        theta: theta_val,
+        surface_residual,
+    })
+}

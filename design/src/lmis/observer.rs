@@ -1,0 +1,740 @@
+//! LMIs (3-15), (3-29), (3-42) and (4-13): one builder, since they share the structure
+//!
+//! ```text
+//!  ⎡ Λ_i + 2αP   (PT)B̄_di2   [PT]     [−Y_iD_d   −(PH)D_d] ⎤
+//!  ⎢ *           −γ²I_ld2     0        0          0       ⎥
+//!  ⎢ *           *           −εI_n̄     0          0       ⎥  ≺ 0,   P ≻ 0,
+//!  ⎢ *           *           *        −γ²I_s      0       ⎥
+//!  ⎣ *           *           *        *          −γ²I_s   ⎦
+//! ```
+//!
+//! `Λ_i = c·I_n̄ + he(PTĀ_i − Y_iC̄)` with `c = 1` ((3-15), (4-13)) or `c = 1 + εθ²` ((3-29),
+//! (3-42)); the bracketed Lipschitz column is in (3-29) and (3-42) only; the sensor-noise
+//! columns are in (3-42) and in (4-13) (when the model has `D_d`). With `H` fixed (`H*` of
+//! (3-12)) `PT` and `PH` are `P·T` and `P·H`; with `N` free ((4-12)) `PT = PF − ZGC̄` and
+//! `PH = PB̄_MQ + ZG`, both affine in `(P, Z)`.
+
+use estimation::augmented::Augmented;
+use estimation::gains::{DecouplingBasis, FixedGains, ObserverGains};
+use estimation::linalg::DEFAULT_RANK_TOLERANCE;
+use estimation::model::{Model, Nonlinearity};
+use nalgebra::{DMatrix, DVector, Schur};
+
+use super::{Design, DesignError, DesignOptions, Gamma, LmiCheck, Method, Verification};
+use crate::sdp::{
+    BlockMatrix, ConstraintId, Expr, LmiProblem, Scaling, SdpError, SolveSettings, Var,
+    balancing_scale, he, stack,
+};
+
+/// Designs `K_1` with LMI (3-15) of theorem 3.1.2 (linear system (3-3), `H = H*`):
+///
+/// ```text
+/// ⎡ I_n̄ + Ā_1ᵀP + PĀ_1 − C̄ᵀQᵀ − QC̄ + 2αP   P(I − HC̄)B̄_d2 ⎤
+/// ⎣ *                                      −r²I_ld2        ⎦ ≺ 0,   P ≻ 0.
+/// ```
+///
+/// # Parameters
+/// * `model`: a linear model (`n` states, `p` outputs, `l_f` faults; `n̄ = n + 2l_f`); its
+///   `D_d`, if any, is ignored (use [`design_3_42`]).
+/// * `options`: `γ` (= the thesis's `r`) fixed or minimised; `α`, disk, margin, `free_n`
+///   (general `H` of (4-12), the thesis uses `H*`), scaling.
+///
+/// # Decision variables
+/// `P` (`n̄×n̄`, symmetric), `Q = PK_1` (`n̄×p`), `γ²` when minimised, `Z = PN` (`n̄×p`) with
+/// `free_n`.
+///
+/// # Returns
+/// A [`Design`] with `K_1 = P⁻¹Q`, `R = Ā_1 − K_1C̄` (3-8), `K_2 = RH` (3-10).
+///
+/// # Errors
+/// [`DesignError::Infeasible`], [`DesignError::Verification`], [`DesignError::Gain`] (no
+/// `H*`: theorem 3.1.1 (i) fails), [`DesignError::InvalidOption`].
+///
+/// # Limitations
+/// The thesis states the LMI for `d_2` only; a model with no `B_d2` gives just
+/// `I + he(PR) + 2αP ≺ 0` and `γ = None`.
+pub fn design_3_15(model: &Model, options: &DesignOptions) -> Result<Design, DesignError> {
+    solve_observer(model, options, Method::Linear3_15, None)
+}
+
+/// Designs `K_1` with LMI (3-29) of theorem 3.2.1 (Lipschitz system (3-25), `H = H*`):
+///
+/// ```text
+/// ⎡ Λ + 2αP   P(I − HC̄)B̄_d2   P(I − HC̄) ⎤
+/// ⎢ *         −r²I_ld2         0         ⎥ ≺ 0,   Λ = (εθ² + 1)I_n̄ + he(PĀ_1 − QC̄).
+/// ⎣ *         *               −εI_n̄      ⎦
+/// ```
+///
+/// # Parameters
+/// * `model`: any one-rule model; `θ` is the model's Lipschitz constant (0 for a linear
+///   model) unless [`super::ClassParams::theta`] overrides it; `D_d` is ignored.
+/// * `options`: `γ = r`, `ε` ([`super::ClassParams::epsilon`], thesis 50), `α`, disk, …
+///
+/// # Decision variables
+/// `P` (`n̄×n̄`), `Q = PK_1` (`n̄×p`), `γ²` when minimised, `Z` with `free_n`.
+///
+/// # Returns
+/// `K_1 = P⁻¹Q`, `R`, `K_2`, as for [`design_3_15`].
+///
+/// # Errors
+/// As [`design_3_15`].
+///
+/// # Limitations
+/// `ε` is fixed (the LMI is not jointly affine in `ε` and `P` in this form; it is affine in
+/// `ε` alone, so a line search over `ε` is possible but not done).
+pub fn design_3_29(model: &Model, options: &DesignOptions) -> Result<Design, DesignError> {
+    solve_observer(model, options, Method::Lipschitz3_29, None)
+}
+
+/// Designs `K_1` with LMI (3-42) of theorem 3.3.1 (Lipschitz system with sensor noise
+/// (3-39), `H = H*`), `d̄ = [d_2; d_s; ḋ_s]`:
+///
+/// ```text
+/// ⎡ Λ + 2αP   P(I − HC̄)B̄_d2   P(I − HC̄)   −QD_d     −PHD_d  ⎤
+/// ⎢ *         −r²I_ld2         0           0         0       ⎥
+/// ⎢ *         *               −εI_n̄        0         0       ⎥ ≺ 0
+/// ⎢ *         *               *           −r²I_s     0       ⎥
+/// ⎣ *         *               *           *         −r²I_s   ⎦
+/// ```
+///
+/// with `Λ` as in (3-29). For a linear model (`θ = 0`) the Lipschitz column is dropped (it
+/// is only there to bound `Φ̃`).
+///
+/// # Parameters, decision variables, returns, errors
+/// As [`design_3_29`]; `D_d` (`p×s`) is the model's.
+pub fn design_3_42(model: &Model, options: &DesignOptions) -> Result<Design, DesignError> {
+    solve_observer(model, options, Method::SensorNoise3_42, None)
+}
+
+/// Designs `K_i1` (per rule) and optionally `N` with LMI (4-13) of theorem 4.1 (T-S system
+/// (4-3), `H` of (4-12)), `d̄ = [d_2; d_w; ḋ_w]`, for every rule `i`:
+///
+/// ```text
+/// ⎡ Λ_i + 2αP   (PF − ZGC̄)B̄_di2   −Y_iD_d    −(PB̄_MQ + ZG)D_d ⎤
+/// ⎢ *           −γ²I_ld2           0          0                ⎥ ≺ 0,
+/// ⎢ *           *                 −γ²I_s      0                ⎥
+/// ⎣ *           *                 *          −γ²I_s            ⎦
+/// Λ_i = I_n̄ + he(PFĀ_i − ZGC̄Ā_i − Y_iC̄),   P ≻ 0.
+/// ```
+///
+/// **Corrections to the printed LMI** (both from the thesis's own proof (4-14)/(4-15)):
+/// the (1,4) block is printed `−(PB̄_MQ − ZG)D_d`, but `PH = P(B̄_MQ + NG) = PB̄_MQ + ZG`, and
+/// the proof has `−2ēᵀP(B̄_MQ + NG)D_dḋ_w`: the sign is `+`. The (1,3) block is printed `−Y_i`,
+/// which is `−Y_iD_d` for `D_d = I`; the error equation (4-10) has `−K_i1D_d d_w`, so `−Y_iD_d`
+/// is used. When the rules' `C_i` differ, (4-19) is applied: `D_d = I_p`.
+///
+/// # Parameters
+/// * `model`: a T-S model (`r` rules; also accepts a one-rule model);
+/// * `options`: `γ` fixed or minimised, `free_n` (with `false`, `Z = 0`, i.e. `H = H*`), `α`,
+///   disk, margin, scaling.
+///
+/// # Decision variables
+/// `P` (`n̄×n̄`), `Y_i = PK_i1` (`n̄×p`, per rule), `Z = PN` (`n̄×p`, with `free_n`), `γ²`.
+///
+/// # Returns
+/// `K_i1 = P⁻¹Y_i`, `N = P⁻¹Z`, `H` (4-12), `R_i` (4-7), `K_i2 = R_iH` (4-9).
+///
+/// # Errors
+/// As [`design_3_15`] (assumption 4.1.1 failing is [`DesignError::Gain`]).
+///
+/// # Limitations
+/// One common `P` for all rules and all regions (the thesis's choice; conservative).
+pub fn design_4_13(model: &Model, options: &DesignOptions) -> Result<Design, DesignError> {
+    solve_observer(model, options, Method::TsFuzzy4_13, None)
+}
+
+/// Checks given gains against LMI `method`: `H` and every `K_i1` are taken from `gains`
+/// (`Y_i = P·K_i1`), and a Lyapunov certificate `P ≻ 0` is searched with the same options
+/// (`free_n` is ignored). For the thesis's printed gains this is the check that they satisfy
+/// the thesis's own LMI.
+///
+/// # Returns
+/// A [`Design`] holding `gains` unchanged, the certificate `P`, and the verification.
+///
+/// # Errors
+/// [`DesignError::Infeasible`] when no `P` exists (the gains do not satisfy the LMI, e.g. a
+/// non-Hurwitz `R_i`), [`DesignError::Verification`], [`DesignError::Gain`] when the gains do
+/// not fit the model.
+pub fn verify_gains(
+    model: &Model,
+    options: &DesignOptions,
+    method: Method,
+    gains: &ObserverGains,
+) -> Result<Design, DesignError> {
+    solve_observer(model, options, method, Some(gains))
+}
+
+/// Unwraps a builder result.
+fn sdp(method: Method, r: Result<ConstraintId, SdpError>) -> Result<ConstraintId, DesignError> {
+    r.map_err(|source| DesignError::Sdp {
+        method: method.label(),
+        source,
+    })
+}
+
+fn ones(n: usize) -> DVector<f64> {
+    DVector::from_element(n, 1.0)
+}
+
+/// Eigenvalues of a real square matrix as `(re, im)`.
+pub(crate) fn eigenvalues(m: &DMatrix<f64>) -> Option<Vec<(f64, f64)>> {
+    if m.nrows() == 0 {
+        return Some(Vec::new());
+    }
+    let schur = Schur::try_new(m.clone(), f64::EPSILON, 10_000)?;
+    Some(
+        schur
+            .complex_eigenvalues()
+            .iter()
+            .map(|c| (c.re, c.im))
+            .collect(),
+    )
+}
+
+pub(crate) fn check_options(options: &DesignOptions) -> Result<(), DesignError> {
+    let bad = |s: String| Err(DesignError::InvalidOption(s));
+    if let Gamma::Fixed(g) = options.gamma
+        && !(g.is_finite() && g > 0.0)
+    {
+        return bad(format!("γ must be finite and > 0, got {g}"));
+    }
+    if let Some(a) = options.decay_rate
+        && !(a.is_finite() && a >= 0.0)
+    {
+        return bad(format!("the decay rate α must be finite and ≥ 0, got {a}"));
+    }
+    if let Some(d) = options.disk
+        && !(d.centre.is_finite() && d.radius.is_finite() && d.radius > 0.0)
+    {
+        return bad(format!(
+            "the disk needs a finite centre and a radius > 0, got centre {} radius {}",
+            d.centre, d.radius
+        ));
+    }
+    if !(options.margin.is_finite() && options.margin >= 0.0) {
+        return bad(format!("the margin must be ≥ 0, got {}", options.margin));
+    }
+    if !(options.extra.epsilon.is_finite() && options.extra.epsilon > 0.0) {
+        return bad(format!("ε must be > 0, got {}", options.extra.epsilon));
+    }
+    Ok(())
+}
+
+/// Relative back-off of `γ` from its minimum for the final, well-conditioned solve.
+const GAMMA_BACKOFF: f64 = 1e-2;
+
+/// Whether the LMI of `method` has a `γ` at all for `model`.
+fn has_gamma(model: &Model, method: Method) -> bool {
+    let l_d2 = model.l_d2();
+    let noise = matches!(method, Method::SensorNoise3_42 | Method::TsFuzzy4_13)
+        && (model.l_dw() > 0 || model.has_rule_outputs());
+    l_d2 > 0 || noise
+}
+
+/// `γ` fixed: one solve. `γ` minimised: `min γ²` first (falling back to bisection on `γ`
+/// when the optimum does not pass verification, as happens when the minimiser drives `P`
+/// towards singularity), then a feasibility solve at `γ_min·(1 + GAMMA_BACKOFF)`, whose
+/// interior solution has far better conditioned gains than the optimum itself.
+fn solve_observer(
+    model: &Model,
+    options: &DesignOptions,
+    method: Method,
+    given: Option<&ObserverGains>,
+) -> Result<Design, DesignError> {
+    two_stage(options, has_gamma(model, method), |o| {
+        solve_once(model, o, method, given)
+    })
+}
+
+/// The `γ` strategy shared by every LMI (see [`solve_observer`]): `solve` is one SDP with
+/// the given options.
+pub(crate) fn two_stage(
+    options: &DesignOptions,
+    has_gamma: bool,
+    solve: impl Fn(&DesignOptions) -> Result<Design, DesignError>,
+) -> Result<Design, DesignError> {
+    if options.gamma != Gamma::Minimize || !has_gamma {
+        return solve(options);
+    }
+    let with = |g: f64| DesignOptions {
+        gamma: Gamma::Fixed(g),
+        ..*options
+    };
+    let gamma_min = match solve(options) {
+        Ok(d) => d.gamma.unwrap_or(0.0),
+        Err(e @ (DesignError::Infeasible { .. } | DesignError::InvalidOption(_))) => {
+            return Err(e);
+        }
+        Err(e @ (DesignError::Sdp { .. } | DesignError::Verification { .. })) => {
+            // Bisection on γ with feasibility problems.
+            let mut hi = 1.0;
+            let mut found = false;
+            for _ in 0..40 {
+                if solve(&with(hi)).is_ok() {
+                    found = true;
+                    break;
+                }
+                hi *= 4.0;
+            }
+            if !found {
+                return Err(e);
+            }
+            let mut lo = 0.0;
+            while hi - lo > 1e-3 * hi {
+                let mid = 0.5 * (lo + hi);
+                if solve(&with(mid)).is_ok() {
+                    hi = mid;
+                } else {
+                    lo = mid;
+                }
+            }
+            hi
+        }
+        Err(e) => return Err(e),
+    };
+    let mut design = solve(&with(gamma_min * (1.0 + GAMMA_BACKOFF)))?;
+    design.gamma_min = Some(gamma_min);
+    Ok(design)
+}
+
+/// The shared builder, solver and verifier (one SDP).
+#[allow(clippy::too_many_lines)]
+fn solve_once(
+    model: &Model,
+    options: &DesignOptions,
+    method: Method,
+    given: Option<&ObserverGains>,
+) -> Result<Design, DesignError> {
+    check_options(options)?;
+    let aug = Augmented::new(model)?;
+    let basis = DecouplingBasis::of(&aug, DEFAULT_RANK_TOLERANCE)?;
+    let nb = aug.n_bar();
+    let p_out = aug.p;
+    let c_bar = &aug.c_bar;
+    let rules = aug.rules.len();
+    if method != Method::TsFuzzy4_13 && rules != 1 {
+        return Err(DesignError::Unsupported {
+            class: model.class_name(),
+            detail: format!("{} is for one-rule models; use (4-13)", method.label()),
+        });
+    }
+    let theta = options.extra.theta.unwrap_or(match model.nonlinearity {
+        Nonlinearity::Lipschitz { theta } => theta,
+        _ => 0.0,
+    });
+    let eps = options.extra.epsilon;
+    let lipschitz_column = matches!(method, Method::Lipschitz3_29)
+        || (method == Method::SensorNoise3_42 && theta > 0.0);
+    let c_id = if lipschitz_column {
+        1.0 + eps * theta * theta
+    } else {
+        1.0
+    };
+    // Sensor noise distribution: D_d, or I_p under (4-19).
+    let d_d = if aug.output_blended {
+        DMatrix::identity(p_out, p_out)
+    } else {
+        aug.d_d.clone()
+    };
+    let noise = matches!(method, Method::SensorNoise3_42 | Method::TsFuzzy4_13) && d_d.ncols() > 0;
+    let l_d2 = aug.rules.first().map_or(0, |r| r.b_d2_bar.ncols());
+    let has_gamma = l_d2 > 0 || noise;
+    let free_n = options.free_n && given.is_none();
+
+    // H-dependent data.
+    let fixed = match given {
+        Some(g) => {
+            if g.rules.len() != rules {
+                return Err(DesignError::InvalidOption(format!(
+                    "{} gain sets for {rules} rules",
+                    g.rules.len()
+                )));
+            }
+            g.fixed.clone()
+        }
+        None => FixedGains::new(&aug, basis.h_particular())?,
+    };
+    let t_mat = fixed.t.clone();
+    let h_mat = fixed.h.clone();
+
+    // Scaling of the states: balance Σ|TĀ_i| (the part of R fixed before the LMI).
+    let scale_t = if options.scale {
+        let mut sum = DMatrix::<f64>::zeros(nb, nb);
+        for a1 in &fixed.a1 {
+            sum += a1.abs();
+        }
+        balancing_scale(&sum).ok()
+    } else {
+        None
+    };
+
+    let mut lmi = LmiProblem::new();
+    let p = lmi.symmetric("P", nb);
+    let z: Option<Var> = free_n.then(|| lmi.matrix("Z", nb, p_out));
+    let y_vars: Vec<Option<Var>> = (0..rules)
+        .map(|i| {
+            given
+                .is_none()
+                .then(|| lmi.matrix(&format!("Y_{}", i + 1), nb, p_out))
+        })
+        .collect();
+    let gamma2: Option<Var> =
+        (has_gamma && options.gamma == Gamma::Minimize).then(|| lmi.scalar("γ²"));
+
+    // PT and PH.
+    let (e_pt, e_ph) = match z {
+        Some(z) => {
+            let gc = &basis.g * c_bar;
+            (
+                p * &basis.f - z * &gc,
+                p * &basis.h_particular() + z * &basis.g,
+            )
+        }
+        None => (p * &t_mat, p * &h_mat),
+    };
+    let neg_gamma = |k: usize| -> Expr {
+        let eye = DMatrix::identity(k, k);
+        match (gamma2, options.gamma) {
+            (Some(g2), _) => -(g2 * &eye),
+            (None, Gamma::Fixed(g)) => Expr::constant(eye * (-g * g)),
+            (None, Gamma::Minimize) => Expr::constant(eye * -1.0),
+        }
+    };
+
+    let mut main_ids = Vec::with_capacity(rules);
+    let mut main_sizes = Vec::with_capacity(rules);
+    let mut disk_ids = Vec::new();
+    for (i, rule) in aug.rules.iter().enumerate() {
+        let y_i: Expr = match (y_vars.get(i).copied().flatten(), given) {
+            (Some(y), _) => Expr::from(y),
+            (None, Some(g)) => match g.rules.get(i) {
+                Some(rg) => p * &rg.k1,
+                None => continue,
+            },
+            (None, None) => continue,
+        };
+        // PR_i = PTĀ_i − Y_iC̄.
+        let pr = e_pt.clone() * &rule.a_bar - y_i.clone() * c_bar;
+        let mut lam = he(pr.clone()) + Expr::constant(DMatrix::identity(nb, nb) * c_id);
+        if let Some(a) = options.decay_rate
+            && a > 0.0
+        {
+            lam = lam + 2.0 * a * Expr::from(p);
+        }
+        let mut sizes = vec![nb];
+        let mut blocks: Vec<(usize, Expr, Expr)> = Vec::new();
+        if l_d2 > 0 {
+            blocks.push((l_d2, e_pt.clone() * &rule.b_d2_bar, neg_gamma(l_d2)));
+        }
+        if lipschitz_column {
+            blocks.push((
+                nb,
+                e_pt.clone(),
+                Expr::constant(DMatrix::identity(nb, nb) * -eps),
+            ));
+        }
+        if noise {
+            let s = d_d.ncols();
+            blocks.push((s, -(y_i.clone() * &d_d), neg_gamma(s)));
+            blocks.push((s, -(e_ph.clone() * &d_d), neg_gamma(s)));
+        }
+        for (k, _, _) in &blocks {
+            sizes.push(*k);
+        }
+        let mut bm = BlockMatrix::new(&sizes).block(0, 0, lam);
+        for (j, (_, off, diag)) in blocks.into_iter().enumerate() {
+            bm = bm.block(0, j + 1, off).block(j + 1, j + 1, diag);
+        }
+        let name = if rules > 1 {
+            format!("{} rule {}", method.label(), i + 1)
+        } else {
+            method.label().to_owned()
+        };
+        main_ids.push(sdp(
+            method,
+            lmi.negative_definite(&name, bm, options.margin),
+        )?);
+        main_sizes.push(sizes);
+        if let Some(d) = options.disk {
+            // [−ρP, P(R − cI); *, −ρP] ≺ 0.
+            let off = pr - d.centre * Expr::from(p);
+            let bm = BlockMatrix::new(&[nb, nb])
+                .block(0, 0, -d.radius * Expr::from(p))
+                .block(0, 1, off)
+                .block(1, 1, -d.radius * Expr::from(p));
+            disk_ids.push(sdp(
+                method,
+                lmi.negative_definite(&format!("disk rule {}", i + 1), bm, options.margin),
+            )?);
+        }
+    }
+    let pos = sdp(method, lmi.positive_definite("P ≻ 0", p, options.margin))?;
+    if let Some(g2) = gamma2 {
+        lmi.minimize(g2).map_err(|source| DesignError::Sdp {
+            method: method.label(),
+            source,
+        })?;
+    }
+
+    let settings = SolveSettings::default();
+    let result = match &scale_t {
+        Some(t) => {
+            let t_inv = t.map(|v| 1.0 / v);
+            let mut scaling = Scaling::new(&lmi);
+            let map = |r: Result<&mut Scaling, SdpError>| -> Result<(), DesignError> {
+                r.map(|_| ()).map_err(|source| DesignError::Sdp {
+                    method: method.label(),
+                    source,
+                })
+            };
+            map(scaling.symmetric(p, &t_inv))?;
+            if let Some(z) = z {
+                map(scaling.full(z, &t_inv, &ones(p_out)))?;
+            }
+            for y in y_vars.iter().flatten() {
+                map(scaling.full(*y, &t_inv, &ones(p_out)))?;
+            }
+            for (id, sizes) in main_ids.iter().zip(&main_sizes) {
+                let parts: Vec<DVector<f64>> = std::iter::once(t.clone())
+                    .chain(sizes.iter().skip(1).map(|k| ones(*k)))
+                    .collect();
+                let refs: Vec<&DVector<f64>> = parts.iter().collect();
+                map(scaling.congruence(*id, &stack(&refs)))?;
+            }
+            for id in &disk_ids {
+                map(scaling.congruence(*id, &stack(&[t, t])))?;
+            }
+            map(scaling.congruence(pos, t))?;
+            lmi.solve_scaled(&scaling, &settings)
+        }
+        None => lmi.solve(&settings),
+    };
+    let detail = || {
+        let mut s = match options.gamma {
+            Gamma::Fixed(g) => format!("γ = {g}"),
+            Gamma::Minimize => "γ minimised".to_owned(),
+        };
+        if lipschitz_column {
+            s.push_str(&format!(", ε = {eps}, θ = {theta}"));
+        }
+        if let Some(a) = options.decay_rate {
+            s.push_str(&format!(", α = {a}"));
+        }
+        if let Some(d) = options.disk {
+            s.push_str(&format!(", disk centre {} radius {}", d.centre, d.radius));
+        }
+        s
+    };
+    let solution = match result {
+        Ok(s) => s,
+        Err(
+            source @ (SdpError::Infeasible { .. }
+            | SdpError::Unbounded { .. }
+            | SdpError::NotSolved { .. }),
+        ) => {
+            return Err(DesignError::Infeasible {
+                method: method.label(),
+                detail: detail(),
+                source,
+            });
+        }
+        Err(SdpError::VerificationFailed { report, .. }) => {
+            return Err(DesignError::Verification {
+                method: method.label(),
+                failures: report
+                    .failures()
+                    .map(|c| {
+                        format!(
+                            "{}: worst eigenvalue {:e} (bound {:e})",
+                            c.name, c.worst, c.bound
+                        )
+                    })
+                    .collect(),
+            });
+        }
+        Err(source) => {
+            return Err(DesignError::Sdp {
+                method: method.label(),
+                source,
+            });
+        }
+    };
+    let value = |v: Var| -> Result<DMatrix<f64>, DesignError> {
+        solution
+            .value(v)
+            .cloned()
+            .map_err(|source| DesignError::Sdp {
+                method: method.label(),
+                source,
+            })
+    };
+    let p_val = value(p)?;
+    let p_sym = (&p_val + p_val.transpose()) * 0.5;
+    let mut failures = Vec::new();
+    let p_min = nalgebra::SymmetricEigen::new(p_sym.clone())
+        .eigenvalues
+        .min();
+    if p_min.is_nan() || p_min <= 0.0 {
+        failures.push(format!("P is not positive definite (λ_min = {p_min:e})"));
+    }
+    let chol = p_sym.clone().cholesky();
+
+    // Recover the gains.
+    let (gains, n_val) = match given {
+        Some(g) => (g.clone(), None),
+        None => {
+            let Some(chol) = chol else {
+                return Err(DesignError::Verification {
+                    method: method.label(),
+                    failures,
+                });
+            };
+            let n_val = match z {
+                Some(z) => Some(chol.solve(&value(z)?)),
+                None => None,
+            };
+            let h = match &n_val {
+                Some(n) => basis.h(n)?,
+                None => h_mat.clone(),
+            };
+            let fixed = FixedGains::new(&aug, h)?;
+            let mut k1 = Vec::with_capacity(rules);
+            for y in y_vars.iter().flatten() {
+                k1.push(chol.solve(&value(*y)?));
+            }
+            (fixed.complete(&aug, &k1)?, n_val)
+        }
+    };
+    let gamma = if has_gamma {
+        match (gamma2, options.gamma) {
+            (Some(g2), _) => Some(
+                solution
+                    .scalar(g2)
+                    .map_err(|source| DesignError::Sdp {
+                        method: method.label(),
+                        source,
+                    })?
+                    .max(0.0)
+                    .sqrt(),
+            ),
+            (None, Gamma::Fixed(g)) => Some(g),
+            (None, Gamma::Minimize) => None,
+        }
+    } else {
+        None
+    };
+
+    // Independent checks of R_i.
+    let (max_re, all_eigs) = check_rules(&gains, options, &mut failures);
+    let lmis = lmi_checks(&solution);
+    for c in lmis.iter().filter(|c| !c.passed) {
+        failures.push(format!("{}: worst eigenvalue {:e}", c.name, c.worst));
+    }
+    if !failures.is_empty() {
+        return Err(DesignError::Verification {
+            method: method.label(),
+            failures,
+        });
+    }
+    let time_constants_s = time_constants(&all_eigs);
+    let verification = Verification {
+        lmis,
+        p_min_eigenvalue: p_min,
+        max_re_r: max_re,
+        r_eigenvalues: all_eigs,
+        passed: true,
+        failures: Vec::new(),
+    };
+    Ok(Design {
+        method: method.label(),
+        kind: method,
+        gains,
+        p: p_sym,
+        n: n_val,
+        gamma,
+        gamma_min: None,
+        info: solution.info.clone(),
+        verification,
+        time_constants_s,
+    })
+}
+
+/// `(slowest, fastest)` time constants `1/|Re λ|` [s] over all eigenvalues.
+pub(crate) fn time_constants(all_eigs: &[Vec<(f64, f64)>]) -> (f64, f64) {
+    let rates: Vec<f64> = all_eigs.iter().flatten().map(|e| -e.0).collect();
+    let slow = rates.iter().copied().fold(f64::INFINITY, f64::min);
+    let fast = rates.iter().copied().fold(0.0_f64, f64::max);
+    (1.0 / slow, 1.0 / fast)
+}
+
+/// The sdp layer's independent check of every constraint, summarised.
+pub(crate) fn lmi_checks(solution: &crate::sdp::Solution) -> Vec<LmiCheck> {
+    solution
+        .verification
+        .checks
+        .iter()
+        .map(|c| LmiCheck {
+            name: c.name.clone(),
+            dim: c.shape.0,
+            negative: c.kind == crate::sdp::ConstraintKind::NegativeDefinite,
+            worst: c.worst,
+            worst_unscaled: c.original_worst.unwrap_or(c.worst),
+            passed: c.passed,
+        })
+        .collect()
+}
+
+/// Eigenvalues of every `R_i`; pushes a failure for a non-Hurwitz `R_i` or one outside the
+/// requested decay rate or disk. Returns `max Re λ(R_i)` and the eigenvalues per rule.
+pub(crate) fn check_rules(
+    gains: &ObserverGains,
+    options: &DesignOptions,
+    failures: &mut Vec<String>,
+) -> (Vec<f64>, Vec<Vec<(f64, f64)>>) {
+    let rules = gains.rules.len();
+    let mut max_re = Vec::with_capacity(rules);
+    let mut all_eigs = Vec::with_capacity(rules);
+    for (i, rg) in gains.rules.iter().enumerate() {
+        let Some(eigs) = eigenvalues(&rg.r) else {
+            failures.push(format!(
+                "rule {}: the eigenvalues of R did not converge",
+                i + 1
+            ));
+            max_re.push(f64::NAN);
+            all_eigs.push(Vec::new());
+            continue;
+        };
+        let m = eigs.iter().map(|e| e.0).fold(f64::NEG_INFINITY, f64::max);
+        if m.is_nan() || m >= 0.0 {
+            failures.push(format!(
+                "rule {}: R is not Hurwitz (max Re λ = {m:e})",
+                i + 1
+            ));
+        }
+        if let Some(a) = options.decay_rate
+            && m > -a * (1.0 - 1e-6)
+        {
+            failures.push(format!(
+                "rule {}: max Re λ(R) = {m:e} is not below −α = {:e}",
+                i + 1,
+                -a
+            ));
+        }
+        if let Some(d) = options.disk {
+            let far = eigs
+                .iter()
+                .map(|e| (e.0 - d.centre).hypot(e.1))
+                .fold(0.0_f64, f64::max);
+            if far > d.radius * (1.0 + 1e-6) {
+                failures.push(format!(
+                    "rule {}: an eigenvalue of R is {far:e} from the disk centre, radius {:e}",
+                    i + 1,
+                    d.radius
+                ));
+            }
+        }
+        max_re.push(m);
+        all_eigs.push(eigs);
+    }
+    (max_re, all_eigs)
+}

@@ -1,0 +1,348 @@
+//! Solving with clarabel, mapping the solution back, and checking it.
+
+use std::fmt;
+use std::time::{Duration, Instant};
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver as _, SolverStatus};
+use nalgebra::DMatrix;
+
+use super::error::SdpError;
+use super::expr::Var;
+use super::lower::{Layout, assemble};
+use super::problem::LmiProblem;
+use super::scaling::Scaling;
+use super::values::VarValues;
+use super::verify::{VerificationReport, VerifyTolerance};
+
+/// Settings of a solve: the clarabel options that matter for LMI design, and the tolerances of
+/// the verification that follows every solve.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SolveSettings {
+    /// Print clarabel's iteration log.
+    pub verbose: bool,
+    /// Iteration limit.
+    pub max_iter: u32,
+    /// Time limit in seconds (`f64::INFINITY`: none).
+    pub time_limit: f64,
+    /// Absolute duality-gap tolerance.
+    pub tol_gap_abs: f64,
+    /// Relative duality-gap tolerance.
+    pub tol_gap_rel: f64,
+    /// Feasibility tolerance (relative primal and dual residuals).
+    pub tol_feas: f64,
+    /// Let clarabel split sparse PSD cones (chordal decomposition).
+    pub chordal_decomposition: bool,
+    /// Relative back-off of the margins: clarabel is asked for `F ⪯ −margin·(1 + backoff)·I`
+    /// while the verification accepts `λ_max(F) ≤ −margin·(1 − verify.margin_rel)`. An
+    /// interior-point answer is feasible only up to clarabel's residual (relative to
+    /// `1 + ‖b‖ + ‖x‖ + ‖s‖`), and at an optimum the margin is active; the back-off keeps that
+    /// residual from pushing the rebuilt matrix past the verified bound.
+    pub margin_backoff: f64,
+    /// Tolerances of the verification.
+    pub verify: VerifyTolerance,
+}
+
+impl Default for SolveSettings {
+    /// clarabel's defaults (tolerances 1e-8, 200 iterations, no time limit), quiet; margins
+    /// backed off by 1 %, verified to within 1 %.
+    fn default() -> Self {
+        let d = DefaultSettings::<f64>::default();
+        Self {
+            verbose: false,
+            max_iter: d.max_iter,
+            time_limit: d.time_limit,
+            tol_gap_abs: d.tol_gap_abs,
+            tol_gap_rel: d.tol_gap_rel,
+            tol_feas: d.tol_feas,
+            chordal_decomposition: d.chordal_decomposition_enable,
+            margin_backoff: 1e-2,
+            verify: VerifyTolerance::default(),
+        }
+    }
+}
+
+impl SolveSettings {
+    fn clarabel(&self) -> DefaultSettings<f64> {
+        DefaultSettings {
+            verbose: self.verbose,
+            max_iter: self.max_iter,
+            time_limit: self.time_limit,
+            tol_gap_abs: self.tol_gap_abs,
+            tol_gap_rel: self.tol_gap_rel,
+            tol_feas: self.tol_feas,
+            chordal_decomposition_enable: self.chordal_decomposition,
+            ..DefaultSettings::default()
+        }
+    }
+}
+
+/// What the solver reported, and how long each stage took.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SolveInfo {
+    /// clarabel's termination status.
+    pub status: SolverStatus,
+    /// Interior-point iterations.
+    pub iterations: u32,
+    /// Primal objective (`qᵀx` plus the objective's constant; 0 for a feasibility problem).
+    pub primal_objective: f64,
+    /// Dual objective (plus the objective's constant).
+    pub dual_objective: f64,
+    /// clarabel's relative primal residual.
+    pub primal_residual: f64,
+    /// clarabel's relative dual residual.
+    pub dual_residual: f64,
+    /// Time clarabel reports for setup and solve.
+    pub solve_time: Duration,
+    /// Time to lower the expressions to `(q, A, b, cones)`.
+    pub build_time: Duration,
+    /// Time of the verification.
+    pub verify_time: Duration,
+    /// Wall-clock time of the whole call (build, clarabel, mapping back, verification).
+    pub wall_time: Duration,
+    /// Number of scalar unknowns.
+    pub unknowns: usize,
+    /// Rows of `A` (the total cone dimension).
+    pub rows: usize,
+    /// Side of each PSD cone, in constraint order.
+    pub psd_sides: Vec<usize>,
+}
+
+impl fmt::Display for SolveInfo {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "{:?} in {} iterations; primal {:.10e}, dual {:.10e}; residuals {:.1e}/{:.1e}; \
+             {} unknowns, {} rows, PSD sides {:?}; build {:.2?}, clarabel {:.2?}, verify {:.2?}, \
+             total {:.2?}",
+            self.status,
+            self.iterations,
+            self.primal_objective,
+            self.dual_objective,
+            self.primal_residual,
+            self.dual_residual,
+            self.unknowns,
+            self.rows,
+            self.psd_sides,
+            self.build_time,
+            self.solve_time,
+            self.verify_time,
+            self.wall_time
+        )
+    }
+}
+
+/// A verified solution: the variables' values, the solver's report and the verification.
+#[derive(Clone, Debug)]
+pub struct Solution {
+    /// The value of every variable (in original coordinates when the problem was scaled).
+    pub values: VarValues,
+    /// What the solver reported.
+    pub info: SolveInfo,
+    /// The independent check of every constraint at `values`.
+    pub verification: VerificationReport,
+}
+
+impl Solution {
+    /// The value of a variable.
+    ///
+    /// # Errors
+    /// [`SdpError::ForeignVariable`] if `var` is not a variable of the solved problem.
+    pub fn value(&self, var: Var) -> Result<&DMatrix<f64>, SdpError> {
+        self.values
+            .get(var)
+            .ok_or_else(|| SdpError::ForeignVariable {
+                context: "Solution::value".into(),
+            })
+    }
+
+    /// The value of a scalar variable (or entry (0, 0) of a matrix one).
+    ///
+    /// # Errors
+    /// As [`value`](Self::value).
+    pub fn scalar(&self, var: Var) -> Result<f64, SdpError> {
+        let m = self.value(var)?;
+        m.get(0).copied().ok_or_else(|| SdpError::ForeignVariable {
+            context: "Solution::scalar".into(),
+        })
+    }
+}
+
+impl LmiProblem {
+    /// Solves the problem with clarabel and verifies the answer.
+    ///
+    /// Builds `min qᵀx s.t. s = b − A x ∈ K` (`P = 0`; `K` a product of PSD triangle cones,
+    /// one per LMI, and zero cones for equalities; see [`super::svec`] for the vectorisation),
+    /// runs `DefaultSolver`, maps `x` back to the variables' matrices and checks every
+    /// constraint with [`verify`](Self::verify).
+    ///
+    /// # Errors
+    /// [`SdpError::Infeasible`], [`SdpError::Unbounded`], [`SdpError::NotSolved`] (with the
+    /// last iterate), [`SdpError::VerificationFailed`] (clarabel reported success but the
+    /// check failed), [`SdpError::Empty`], [`SdpError::Setup`].
+    pub fn solve(&self, settings: &SolveSettings) -> Result<Solution, SdpError> {
+        self.solve_impl(None, settings, std::f64::consts::SQRT_2)
+    }
+
+    /// As [`solve`](Self::solve), after applying `scaling` (variable substitutions and
+    /// constraint congruences, see [`Scaling`]) to the data; the values are mapped back to the
+    /// original variables and verified against the original expressions.
+    ///
+    /// # Errors
+    /// As [`solve`](Self::solve), and [`SdpError::ForeignVariable`] if `scaling` was made for
+    /// another problem.
+    pub fn solve_scaled(
+        &self,
+        scaling: &Scaling,
+        settings: &SolveSettings,
+    ) -> Result<Solution, SdpError> {
+        scaling.check_for(self)?;
+        self.solve_impl(Some(scaling), settings, std::f64::consts::SQRT_2)
+    }
+
+    /// The solve, with the off-diagonal factor of the PSD vectorisation as a parameter (√2 is
+    /// right; tests use another value to show that verification catches the mistake).
+    pub(crate) fn solve_impl(
+        &self,
+        scaling: Option<&Scaling>,
+        settings: &SolveSettings,
+        offdiag: f64,
+    ) -> Result<Solution, SdpError> {
+        if self.unknowns() == 0 {
+            return Err(SdpError::Empty);
+        }
+        let wall = Instant::now();
+        let start = Instant::now();
+        let data = assemble(self, scaling, settings.margin_backoff, offdiag);
+        let layout = Layout::new(self);
+        let build_time = start.elapsed();
+
+        let p = CscMatrix::zeros((layout.total, layout.total));
+        let mut solver = DefaultSolver::new(
+            &p,
+            &data.q,
+            &data.a,
+            &data.b,
+            &data.cones,
+            settings.clarabel(),
+        )?;
+        solver.solve();
+        let sol = &solver.solution;
+
+        let values = VarValues {
+            problem: self.tag,
+            values: layout.unpack(&sol.x, scaling),
+        };
+        let start = Instant::now();
+        let verification = self.verify(&values, scaling, settings.verify)?;
+        let verify_time = start.elapsed();
+
+        let info = SolveInfo {
+            status: sol.status,
+            iterations: sol.iterations,
+            primal_objective: sol.obj_val + data.objective_constant,
+            dual_objective: sol.obj_val_dual + data.objective_constant,
+            primal_residual: sol.r_prim,
+            dual_residual: sol.r_dual,
+            solve_time: Duration::from_secs_f64(sol.solve_time.max(0.0)),
+            build_time,
+            verify_time,
+            wall_time: wall.elapsed(),
+            unknowns: layout.total,
+            rows: data.b.len(),
+            psd_sides: data
+                .cones
+                .iter()
+                .filter_map(|c| match c {
+                    clarabel::solver::SupportedConeT::PSDTriangleConeT(n) => Some(*n),
+                    _ => None,
+                })
+                .collect(),
+        };
+        let (status, iterations) = (info.status, info.iterations);
+        match status {
+            SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
+                Err(SdpError::Infeasible { status, iterations })
+            }
+            SolverStatus::DualInfeasible | SolverStatus::AlmostDualInfeasible => {
+                Err(SdpError::Unbounded { status, iterations })
+            }
+            SolverStatus::Solved | SolverStatus::AlmostSolved => {
+                if verification.passed() {
+                    Ok(Solution {
+                        values,
+                        info,
+                        verification,
+                    })
+                } else {
+                    Err(SdpError::VerificationFailed {
+                        status,
+                        report: Box::new(verification),
+                    })
+                }
+            }
+            _ => Err(SdpError::NotSolved {
+                partial: Box::new(Solution {
+                    values,
+                    info,
+                    verification,
+                }),
+            }),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sdp::{BlockMatrix, Expr, he};
+    use nalgebra::dmatrix;
+
+    /// The bounded-real LMI of `1/(s² + 0.2s + 1)`, `min γ²` (‖G‖∞ ≈ 5.025).
+    fn brl() -> (LmiProblem, Var) {
+        let a = dmatrix![0.0, 1.0; -1.0, -0.2];
+        let (b, c) = (dmatrix![0.0; 1.0], dmatrix![1.0, 0.0]);
+        let mut lmi = LmiProblem::new();
+        let p = lmi.symmetric("P", 2);
+        let g = lmi.scalar("gamma2");
+        let m = BlockMatrix::new(&[2, 1, 1])
+            .block(0, 0, he(p * &a))
+            .block(0, 1, p * &b)
+            .block(0, 2, c.transpose())
+            .block(1, 1, -(g * &DMatrix::identity(1, 1)))
+            .block(2, 2, -Expr::identity(1));
+        lmi.negative_definite("bounded real", m, 1e-6).unwrap();
+        lmi.positive_definite("P > 0", p, 1e-6).unwrap();
+        lmi.minimize(g).unwrap();
+        (lmi, g)
+    }
+
+    #[test]
+    fn right_vectorisation_solves_and_verifies() {
+        let (lmi, g) = brl();
+        let s = lmi.solve(&SolveSettings::default()).unwrap();
+        let exact = 1.0 / (2.0 * 0.1 * (1.0_f64 - 0.01).sqrt());
+        assert!((s.scalar(g).unwrap().sqrt() - exact).abs() < 1e-4 * exact);
+    }
+
+    #[test]
+    fn wrong_vectorisation_reports_solved_but_fails_verification() {
+        // Off-diagonal entries without the √2: clarabel solves a different problem and says
+        // so with confidence; only the independent check notices.
+        let (lmi, _) = brl();
+        let err = lmi
+            .solve_impl(None, &SolveSettings::default(), 1.0)
+            .unwrap_err();
+        println!("{err}");
+        match err {
+            SdpError::VerificationFailed { status, report } => {
+                assert!(matches!(
+                    status,
+                    SolverStatus::Solved | SolverStatus::AlmostSolved
+                ));
+                assert!(!report.passed());
+            }
+            other => panic!("expected a verification failure, got {other:?}"),
+        }
+    }
+}
