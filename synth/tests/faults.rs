@@ -323,3 +323,41 @@ fn drive_train_efficiency_fault_lowers_the_power_and_nothing_differs_before_it()
     println!("efficiency fault: mean power {ratio:.4} × fault-free");
     assert!(ratio < 0.99, "power ratio {ratio}");
 }
+
+#[test]
+fn the_stochastic_drive_train_scenario_has_its_fault_and_a_seeded_brownian_perturbation() {
+    let scenario = builtin::resolve("drivetrain-stochastic").unwrap();
+    let stochastic = run(&scenario);
+    let (i, start, end) = fault("drivetrain-stochastic", "torque-actuator-loss");
+    assert_window(&stochastic, i, start, end);
+    for s in inside(&stochastic, start, end) {
+        let c = &s.commands;
+        assert!((c.converter_input_nm - 0.5 * c.generator_torque_ref_nm).abs() < 1e-6);
+    }
+    // The Brownian term `W x dw` (7-4-1) agitates the drive train well beyond what shear, tower
+    // shadow and the thesis 7.4 disturbances do on their own, and its path is seeded.
+    let mut short = scenario.clone();
+    short.duration_s = 200.0;
+    short.faults.clear();
+    let mut deterministic = short.clone();
+    deterministic.stochastic = None;
+    let twist = |run: &[Sample]| {
+        mean_and_std(
+            run.iter()
+                .map(|s| s.truth.rotor_speed_rad_s - s.truth.generator_speed_rad_s / 95.0),
+        )
+        .1
+    };
+    let with_noise = run(&short);
+    let without = run(&deterministic);
+    println!(
+        "σ(ω_r − ω_g/N_g): {:.3e} rad/s with W x dw, {:.3e} without",
+        twist(&with_noise),
+        twist(&without)
+    );
+    assert!(twist(&with_noise) > 2.0 * twist(&without));
+    assert_eq!(run(&short), with_noise, "the Brownian path is not seeded");
+    let mut other_seed = short.clone();
+    other_seed.seed += 1;
+    assert_ne!(run(&other_seed), with_noise);
+}
