@@ -45,14 +45,7 @@ use crate::model::{Fault, FaultKind, Fuzzy, LocalModel, Model, Nonlinearity, Pre
 pub use turbine::{AeroModel, AeroTable, TurbineParams};
 
 /// `B_u` of section 7.3 (`n×2`): the distribution of `d_u = [0.01 sin t, 0.03 sin 2t]`.
-pub const B_U: [[f64; 2]; 6] = [
-    [0.2, 0.4],
-    [0.25, 0.5],
-    [0.0, 0.0],
-    [0.0, 0.0],
-    [-0.3, -0.6],
-    [0.4, 0.8],
-];
+pub const B_U: [[f64; 2]; 6] = turbine::linear::THESIS_7_3_B_U;
 
 /// Premise names, in the order of [`TsGrid`]'s axes and of `μ` at run time.
 pub const PREMISES: [&str; 3] = ["omega_r", "beta_deg", "lambda"];

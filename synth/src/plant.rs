@@ -80,14 +80,7 @@ pub struct Plant {
 }
 
 /// `B_u` of thesis section 7.3.1 (6×2), rows `[ω_r, ω_g, θ_Δ, β̇, β, τ_g]`.
-const THESIS73_B_U: [[f64; 2]; 6] = [
-    [0.2, 0.4],
-    [0.25, 0.5],
-    [0.0, 0.0],
-    [0.0, 0.0],
-    [-0.3, -0.6],
-    [0.4, 0.8],
-];
+const THESIS73_B_U: [[f64; 2]; 6] = turbine::linear::THESIS_7_3_B_U;
 
 /// `d_u(t) = [0.01 sin t, 0.03 sin 2t]` of thesis section 7.3.1.
 pub fn thesis73_state_disturbance(t_s: f64) -> [f64; 2] {

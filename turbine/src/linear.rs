@@ -18,6 +18,18 @@ pub const INPUTS: usize = 2;
 /// Number of outputs of (7-1-7).
 pub const OUTPUTS: usize = 4;
 
+/// `B_u` of thesis section 7.3.1 (6×2) on the state of (7-1-7): how the disturbances
+/// `d_u = [0.01 sin t, 0.03 sin 2t]` enter `ẋ`. Shared by the simulator (which applies them) and
+/// the T-S model builder (which declares them as un-decoupled unknown inputs).
+pub const THESIS_7_3_B_U: [[f64; 2]; STATES] = [
+    [0.2, 0.4],
+    [0.25, 0.5],
+    [0.0, 0.0],
+    [0.0, 0.0],
+    [-0.3, -0.6],
+    [0.4, 0.8],
+];
+
 /// `ẋ = A x + B u`, `y = C x` at one operating point (7-1-7).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LinearModel {
