@@ -5,7 +5,7 @@
 //! cargo run --release -p turbine --example fit_aero [-- OPTIONS]
 //!   --table PATH            C_p (or C_q) table to fit, default the benchmark's cp_table.csv
 //!   --starts N              unconstrained starts (default 8)
-//!   --operating-weight W    weight of operating-region cells (default 3)
+//!   --operating-weight W    weight of operating-region cells (default 4)
 //!   --unconstrained         skip the monotonicity stage
 //! ```
 //!
@@ -13,6 +13,8 @@
 //! Levenberg–Marquardt with a forward-difference Jacobian, evaluated through
 //! `AnalyticAero::from_coefficients(..).cp(..)` so the fit uses exactly the shipped formula.
 //!
+//! 0. The table has no data below λ = 1; `C_q(0, β)` is anchored (weight 1) to the linear
+//!    extrapolation of the table's `C_q` from its first two rows, so standstill stays sane.
 //! 1. Unconstrained stage, from the textbook Heier coefficients (other terms zero) and
 //!    `--starts − 1` deterministic random perturbations of them: cells of the operating region
 //!    (λ ∈ [3, 13], β ∈ [−2°, 30°]) weigh `--operating-weight`, the others 1, and a penalty pins
@@ -22,7 +24,8 @@
 //!    stalled rotor, and up to β ≈ 0.6° at λ = 9), so those rows are replaced by their isotonic
 //!    (non-increasing in β) regression, hinge penalties enforce a strict decrease on a 0.25 grid
 //!    and keep `C_p,max` at β > −1°, and their weight is raised stepwise (continuation) from each
-//!    of the three best unconstrained fits; the best constrained result is printed.
+//!    of the four best unconstrained fits; of these, the one whose worse RMS (whole table or
+//!    operating region) is smallest is printed.
 //!
 //! The run is deterministic; it takes a few minutes in release mode.
 
@@ -40,9 +43,11 @@ const RATES: [usize; 3] = [8, 11, 28];
 /// Largest rate of a smooth step or of the logistic [1/deg].
 const MAX_RATE: f64 = 2.0;
 /// Default weight of the operating-region cells (the others weigh 1).
-const OPERATING_WEIGHT: f64 = 3.0;
+const OPERATING_WEIGHT: f64 = 4.0;
 const PEAK_WEIGHT: f64 = 300.0;
 const TABLE_CP_MAX: f64 = 0.4554;
+/// Constrained continuation starts from this many of the best unconstrained fits.
+const CONTINUATIONS: usize = 4;
 
 fn in_operating_region(lambda: f64, pitch_deg: f64) -> bool {
     (3.0..=13.0).contains(&lambda) && (-2.0..=30.0).contains(&pitch_deg)
@@ -88,6 +93,8 @@ struct Point {
 
 struct Problem {
     points: Vec<Point>,
+    /// `(β, C_q)` anchors at standstill (λ = 0), see [`standstill_anchors`].
+    standstill: Vec<(f64, f64)>,
     monotone_weight: f64,
 }
 
@@ -101,13 +108,18 @@ impl Problem {
                 .map(|p| p.weight * (m.cp(p.lambda, p.pitch_deg) - p.target)),
         );
         let mut peak = f64::MIN;
-        for il in 0..=60 {
-            for ib in 0..=80 {
-                let cp = m.cp(7.0 + 0.05 * f64::from(il), -2.0 + 0.05 * f64::from(ib));
+        for il in 0..=30 {
+            for ib in 0..=40 {
+                let cp = m.cp(7.0 + 0.1 * f64::from(il), -2.0 + 0.1 * f64::from(ib));
                 peak = peak.max(cp);
             }
         }
         out.push(PEAK_WEIGHT * (peak - TABLE_CP_MAX));
+        out.extend(
+            self.standstill
+                .iter()
+                .map(|&(pitch, cq)| m.cq(0.0, pitch) - cq),
+        );
         if self.monotone_weight > 0.0 {
             let w = self.monotone_weight;
             // Strictly falling with β for β ∈ [0°, 30°] at λ ∈ [3, 9] (and a little beyond).
@@ -116,7 +128,7 @@ impl Problem {
                 let mut previous = m.cp(lambda, 0.0);
                 for ib in 1..=120 {
                     let cp = m.cp(lambda, 0.25 * f64::from(ib));
-                    out.push(w * (cp - previous + 5e-4).max(0.0));
+                    out.push(w * (cp - previous + 5e-5).max(0.0));
                     previous = cp;
                 }
             }
@@ -269,6 +281,21 @@ fn isotonic_non_increasing(y: &[f64]) -> Vec<f64> {
         .collect()
 }
 
+/// The table has no row below λ = 1, so nothing would tie `C_q` at standstill: anchor `C_q(0, β)`
+/// to the linear extrapolation of the table's `C_q` from its first two rows.
+fn standstill_anchors(table: &AeroTable) -> Vec<(f64, f64)> {
+    let lambdas = table.tip_speed_ratios();
+    let (l0, l1) = (lambdas[0], lambdas[1]);
+    table
+        .pitches_deg()
+        .iter()
+        .map(|&pitch| {
+            let (q0, q1) = (table.cq(l0, pitch), table.cq(l1, pitch));
+            (pitch, q0 - l0 / (l1 - l0) * (q1 - q0))
+        })
+        .collect()
+}
+
 fn points(table: &AeroTable, monotone_targets: bool, operating_weight: f64) -> Vec<Point> {
     let lambdas = table.tip_speed_ratios();
     let pitches = table.pitches_deg();
@@ -309,6 +336,29 @@ fn points(table: &AeroTable, monotone_targets: bool, operating_weight: f64) -> V
         }
     }
     out
+}
+
+/// RMS distance from the table over the whole table and over the operating region.
+fn rms(table: &AeroTable, m: &AnalyticAero) -> (f64, f64) {
+    let (mut n, mut se, mut n_op, mut se_op) = (0.0, 0.0, 0.0, 0.0);
+    for &lambda in table.tip_speed_ratios() {
+        for &pitch in table.pitches_deg() {
+            let e = m.cp(lambda, pitch) - table.cp(lambda, pitch);
+            n += 1.0;
+            se += e * e;
+            if in_operating_region(lambda, pitch) {
+                n_op += 1.0;
+                se_op += e * e;
+            }
+        }
+    }
+    ((se / n).sqrt(), (se_op / n_op).sqrt())
+}
+
+/// Selection among constrained fits: the worse of the whole-table and the operating-region RMS.
+fn score(table: &AeroTable, m: &AnalyticAero) -> f64 {
+    let (whole, operating) = rms(table, m);
+    whole.max(operating)
 }
 
 fn report(table: &AeroTable, m: &AnalyticAero) {
@@ -360,9 +410,14 @@ fn report(table: &AeroTable, m: &AnalyticAero) {
             b = mid;
         }
     }
+    let standstill = table
+        .pitches_deg()
+        .iter()
+        .map(|&pitch| m.cq(0.0, pitch).abs())
+        .fold(0.0, f64::max);
     println!(
         "  min C_p(λ ∈ [6, 9], β = 0) = {low_at_optimum:.4} (must be > 0.35); \
-         C_p(3.9, β) = 0.063 at β = {a:.2}°"
+         C_p(3.9, β) = 0.063 at β = {a:.2}°; max |C_q(0, β)| = {standstill:.4}"
     );
     println!(
         "  RMS {:.4} whole table ({n} cells), {:.4} operating region ({n_op} cells); \
@@ -408,6 +463,7 @@ fn main() -> Result<(), Box<dyn Error>> {
 
     let mut problem = Problem {
         points: points(&table, false, operating_weight),
+        standstill: standstill_anchors(&table),
         monotone_weight: 0.0,
     };
     let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
@@ -434,21 +490,25 @@ fn main() -> Result<(), Box<dyn Error>> {
     report(&table, &model(&best.0));
 
     if constrained {
-        // Continuation from the three best unconstrained fits; keep the best constrained one.
+        // Continuation from the best unconstrained fits; keep the constrained one whose worse
+        // RMS (whole table or operating region) is smallest.
         problem.points = points(&table, true, operating_weight);
         let mut constrained_best: Option<([f64; N], f64)> = None;
-        for (rank, &(theta, _)) in fits.iter().take(3).enumerate() {
+        for (rank, &(theta, _)) in fits.iter().take(CONTINUATIONS).enumerate() {
             let mut fit = (theta, f64::INFINITY);
             for weight in [10.0, 100.0, 1000.0, 3000.0, 10000.0, 100_000.0] {
                 problem.monotone_weight = weight;
                 fit = levenberg_marquardt(&problem, fit.0, 400);
             }
+            let (whole, operating) = rms(&table, &model(&fit.0));
             println!(
-                "constrained from unconstrained fit #{rank}: cost {:.6}",
+                "constrained from unconstrained fit #{rank}: cost {:.6}, RMS {whole:.4} whole, \
+                 {operating:.4} operating region",
                 fit.1
             );
-            if constrained_best.is_none_or(|b| fit.1 < b.1) {
-                constrained_best = Some(fit);
+            let s = score(&table, &model(&fit.0));
+            if constrained_best.is_none_or(|b| s < b.1) {
+                constrained_best = Some((fit.0, s));
             }
         }
         if let Some(fit) = constrained_best {

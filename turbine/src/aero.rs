@@ -105,46 +105,52 @@ impl AnalyticAero {
     /// Number of coefficients of the form, in the order of [`AnalyticAero::coefficients`].
     pub const COEFFICIENT_COUNT: usize = 35;
 
-    /// The coefficients shipped with the product (placeholder until fitted).
-    // Printed by `cargo run --release -p turbine --example fit_aero` (the constrained fit to
-    // the benchmark C_p table, default options): RMS 0.0260 over the whole table, 0.0275 over
-    // the operating region, C_p,max 0.4555 at λ = 8.01, β = −0.60°.
+    /// The coefficients shipped with the product, fitted by `examples/fit_aero.rs` (see below).
+    // Printed by `cargo run --release -p turbine --example fit_aero` (deterministic, default
+    // options): Levenberg–Marquardt on the benchmark's C_p table (operating region λ ∈ [3, 13],
+    // β ∈ [−2°, 30°] weighted 4, C_p,max pinned to 0.4554, C_q at standstill anchored to the
+    // table's first two rows), then constrained so that C_p falls strictly with β for
+    // β ∈ [0°, 30°] at λ ∈ [3, 9], which the table itself does not do at λ ≤ 5.5. Against the
+    // table: RMS 0.0238 over all 825 cells, 0.0249 over the operating region, max |error| 0.122;
+    // C_p,max 0.4556 at λ = 8.00, β = −0.65°. The terms act as a flexible basis rather than as
+    // Heier's physical constants (c₂ < 0 here); S₂ ended as a steep step at β ≈ 35° (rate at the
+    // fit's cap of 2 /deg), where the table changes regime.
     pub const SHIPPED: Self = Self::from_coefficients([
-        2.248141398819286,
-        46.299988626755024,
-        -0.024715327946689895,
-        5.940156890675864,
-        22.975029579556782,
-        0.15170300195952566,
-        -0.004003070622019742,
-        0.3232622617258414,
-        0.42253874606196545,
-        0.0036614944482378634,
-        25.25378042882026,
-        1.9999999999999907,
-        0.5424184420744331,
-        0.0331115179469411,
-        -0.9071899112981464,
-        1.9673793028143844,
-        -0.6563465111537132,
-        -0.23160729697707483,
-        -0.00501763886244101,
-        0.2497188644479725,
-        -0.6846263857838633,
-        0.5791139996986344,
-        -0.17540478442847035,
-        -0.0009376635167807239,
-        0.013130419887281608,
-        0.006464794890047919,
-        -0.01236650627557369,
-        36.95411845125569,
-        0.33842083230519776,
-        -0.021083006646659228,
-        0.0198494440350713,
-        0.0019307847399207074,
-        -0.06477843882818221,
-        0.02577336575224816,
-        0.0019905114895727573,
+        9.047433172450173e-2,
+        -1.904517739675837e1,
+        2.2168383796827985e-2,
+        2.1611033767784087e0,
+        4.347248611738989e1,
+        2.3822203543395007e-1,
+        1.0507629363719391e-1,
+        3.1219572542545876e1,
+        1.0072629582057258e-1,
+        3.8872369585990794e-2,
+        3.5255956517864526e1,
+        1.9999999999999851e0,
+        1.5738621768140492e1,
+        -3.8651216060952465e-1,
+        1.7845611132903136e0,
+        2.8988158990094686e0,
+        -8.927822261840214e0,
+        5.141908150144783e0,
+        5.6344418240738825e-2,
+        -6.425690712733017e-1,
+        2.0283285423318084e-1,
+        8.563711419304127e-1,
+        -6.379133907566046e-1,
+        3.940750303352059e-3,
+        -4.883750143230196e-2,
+        9.669123748815618e-2,
+        -5.298918914444038e-2,
+        7.46642184921204e0,
+        2.0368978588161818e-1,
+        -4.557619402998778e-1,
+        1.5050127942277186e-1,
+        9.601118033757152e-3,
+        4.4001341811951034e-1,
+        -6.0822503466712946e-2,
+        -4.841059856731599e-3,
     ]);
 
     /// The same functional form with other coefficients (for refits such as
@@ -646,7 +652,7 @@ impl AeroTable {
         &self.tip_speed_ratios
     }
 
-    /// The pitch axis [deg], strictly increasing.
+    /// The pitch axis in degrees, strictly increasing.
     #[must_use]
     pub fn pitches_deg(&self) -> &[f64] {
         &self.pitches_deg
@@ -832,12 +838,12 @@ mod tests {
 
     #[test]
     fn shipped_cp_falls_with_pitch_in_the_operating_region() {
-        // λ ∈ [3, 9], β ∈ [0°, 25°] (the pitch the controller uses up to 25 m/s is below 20°):
-        // pitching to feather always sheds power.
+        // λ ∈ [3, 9], β ∈ [0°, 30°] (the operating region; the pitch the controller uses up to
+        // 25 m/s is below 20°): pitching to feather always sheds power.
         for il in 0..=120 {
             let lambda = 3.0 + 0.05 * f64::from(il);
             let mut previous = SHIPPED.cp(lambda, 0.0);
-            for ib in 1..=500 {
+            for ib in 1..=600 {
                 let beta = 0.05 * f64::from(ib);
                 let cp = SHIPPED.cp(lambda, beta);
                 assert!(
@@ -871,10 +877,16 @@ mod tests {
             );
             assert_eq!(SHIPPED.cq(-3.0, beta), at_zero);
             assert_eq!(SHIPPED.cp(0.0, beta), 0.0);
-            // The standstill torque coefficient stays bounded. It is not accurate: the table's
-            // C_q at λ = 1 is within ±0.03, the fit has no data below λ = 1 and reaches ≈ 0.15
-            // near feathered pitch, so start-up from standstill is outside the model's scope.
-            assert!(at_zero.abs() < 0.2, "C_q(0, {beta}) = {at_zero}");
+            // The standstill torque coefficient stays modest. The table has no data below
+            // λ = 1 (its C_q there is within ±0.03); the fit anchors C_q(0, β) to the linear
+            // extrapolation of its first two rows, so this is plausible, not validated.
+            // Within the table's pitch range the bound is tighter than in the extrapolation.
+            let bound = if (-2.0..=95.0).contains(&beta) {
+                0.06
+            } else {
+                0.15
+            };
+            assert!(at_zero.abs() < bound, "C_q(0, {beta}) = {at_zero}");
         }
     }
 

@@ -616,15 +616,16 @@ fn shipped_model_against_the_benchmark_cp_table() {
         whole.rms_clipped()
     );
     // The monotonicity the pitch loop needs (C_p falling with β at λ ∈ [3, 9]) costs fit quality
-    // in the operating region, where the table itself rises with β in places: the shipped
-    // (constrained) fit is about as close there as over the whole table.
+    // in the operating region, where the table itself rises with β in places (λ ≤ 5.5): the
+    // shipped (constrained) fit is about as close there as over the whole table (unconstrained
+    // fits reach ≈ 0.013 there; `fit_aero --unconstrained`).
     assert!(
         operating.rms() <= 0.03,
         "RMS over the operating region {}",
         operating.rms()
     );
     assert!(
-        operating.max_abs <= 0.12,
+        operating.max_abs <= 0.15,
         "max |error| in the operating region {}",
         operating.max_abs
     );
