@@ -90,7 +90,8 @@ def build(d: dict, gamma: float | None, margin: float, scale: bool):
 
     p_t = cp.Variable((nb, nb), symmetric=True, name="P~")
     y_t = [cp.Variable((nb, p), name=f"Y~_{i + 1}") for i in range(len(a_bars))]
-    z_t = cp.Variable((nb, p), name="Z~") if d["free_n"] else None
+    # Z = P·N' with N = N'·Uᵀ: "g" holds Uᵀ (r×p), G = U·Uᵀ (see the Rust export).
+    z_t = cp.Variable((nb, arr(d["g"]).shape[0]), name="Z~") if d["free_n"] else None
     g2 = cp.Variable(name="gamma2") if gamma is None else None
     P = dinv @ p_t @ dinv
     Y = [dinv @ y for y in y_t]

@@ -17,7 +17,7 @@
 //! the Python script on that file (scaled as ours, and unscaled), and prints a table.
 //!
 //! Same data: Python reads the numbers this bench computed with the crate's own
-//! `Augmented`/`DecouplingBasis`/`FixedGains`/`balancing_scale` (the steps of `solve_once`
+//! `Augmented`/`DecouplingBasis`/`FixedGains`/`state_scaling` (the steps of `solve_once`
 //! in `design/src/lmis/observer.rs`); nothing is re-derived from the TOML.
 
 #![allow(missing_docs, clippy::print_stdout)]
@@ -30,8 +30,10 @@ use estimation::augmented::Augmented;
 use estimation::gains::{DecouplingBasis, FixedGains};
 use estimation::linalg::DEFAULT_RANK_TOLERANCE;
 use estimation::model::Model;
-use fdid_design::lmis::{Design, DesignOptions, Gamma, design_4_13};
-use fdid_design::sdp::{SolveSettings, balancing_scale};
+use fdid_design::lmis::{
+    Design, DesignOptions, Gamma, design_4_13, projector_range, state_scaling,
+};
+use fdid_design::sdp::SolveSettings;
 use nalgebra::DMatrix;
 use serde_json::{Value, json};
 
@@ -115,13 +117,7 @@ fn export(model: &Model, label: &str, options: &DesignOptions) -> Result<Value, 
         aug.d_d.clone()
     };
     let scale = if options.scale {
-        let mut sum = DMatrix::<f64>::zeros(nb, nb);
-        for a1 in &fixed.a1 {
-            sum += a1.abs();
-        }
-        balancing_scale(&sum)
-            .ok()
-            .map(|t| t.iter().copied().collect::<Vec<_>>())
+        state_scaling(&fixed).map(|t| t.iter().copied().collect::<Vec<_>>())
     } else {
         None
     };
@@ -137,7 +133,8 @@ fn export(model: &Model, label: &str, options: &DesignOptions) -> Result<Value, 
         "t_mat": mat(&fixed.t),
         "h_mat": mat(&fixed.h),
         "f": mat(&basis.f),
-        "g": mat(&basis.g),
+        // `Uᵀ` with `G = UUᵀ`: `Z = PN'` is `n̄×r` (see `projector_range`).
+        "g": mat(&projector_range(&basis.g).transpose()),
         "h_particular": mat(&basis.h_particular()),
         "a_bar": aug.rules.iter().map(|r| mat(&r.a_bar)).collect::<Vec<_>>(),
         "b_d2_bar": aug.rules.iter().map(|r| mat(&r.b_d2_bar)).collect::<Vec<_>>(),

@@ -8,6 +8,8 @@ use std::time::Instant;
 
 use estimation::Model;
 use estimation::discrete::{self, SampleCheck};
+use estimation::gains::FixedGains;
+use estimation::gains_file::Value;
 use estimation::turbine_ts::{self, AeroModel, AeroTable, TsGrid, TurbineParams};
 use fdid_design::lmis::{self, Design, DesignOptions, Disk, Gamma};
 
@@ -22,17 +24,20 @@ fn shipped_model() -> Model {
     Model::load(&path).unwrap_or_else(|e| panic!("{e}"))
 }
 
-/// The same model built in code on the benchmark's `C_q` table (reference data of the
-/// workspace), when it is present.
-fn benchmark_table_model(grid: &TsGrid) -> Option<Model> {
-    let path = format!(
+/// The benchmark's `C_q` table (reference data beside the workspace, `../shared/benchmark/`).
+fn benchmark_table_path() -> String {
+    format!(
         "{}/../../shared/benchmark/cq_table.csv",
         env!("CARGO_MANIFEST_DIR")
-    );
-    let table = AeroTable::load(std::path::Path::new(&path), None).ok()?;
-    Some(
-        turbine_ts::build_model(&TurbineParams::BENCHMARK, &AeroModel::Table(table), grid).unwrap(),
     )
+}
+
+/// The same T-S model built in code on the benchmark's `C_q` table.
+fn benchmark_table_model(grid: &TsGrid) -> Model {
+    let path = benchmark_table_path();
+    let table = AeroTable::load(std::path::Path::new(&path), None)
+        .unwrap_or_else(|e| panic!("the benchmark table is needed here: {e}"));
+    turbine_ts::build_model(&TurbineParams::BENCHMARK, &AeroModel::Table(table), grid).unwrap()
 }
 
 /// Designs, checks verification and the discrete error dynamics at `TS`, prints the numbers.
@@ -149,17 +154,33 @@ fn check_decay(label: &str, d: &Design) {
     );
 }
 
-/// The acceptance design: 24 rules, α = 0.5 s⁻¹ and the disk, scaling on, `γ` minimised;
-/// feasible, verified, decay rate ≥ 0.5 s⁻¹, stable and resolvable at `Ts = 0.01 s`.
+/// The acceptance design with `H = H*`: 24 rules, α = 0.5 s⁻¹ and the disk, scaling on, `γ`
+/// minimised; feasible, verified, decay rate ≥ 0.5 s⁻¹, stable and resolvable at `Ts = 0.01 s`.
 #[test]
 fn turbine_design_with_decay_rate() {
     let model = shipped_model();
     assert_eq!(model.rules.len(), 24);
     let base = options(Gamma::Minimize, Some(ALPHA), Some(DISK), true);
-    let d = run("α = 0.5, disk, min γ²", &model, &base);
+    let d = run("H*, α = 0.5, disk, min γ²", &model, &base);
     check_decay("α = 0.5", &d);
     let gamma = d.gamma.unwrap();
     assert!(gamma < 2.0, "γ = {gamma}");
+}
+
+/// The shipped design (`examples/turbine-gains.toml`): as above with `N` free ((4-12)), which
+/// buys a smaller `γ` than `H*` under the same decay rate and disk.
+#[test]
+fn turbine_design_with_decay_rate_and_free_n() {
+    let model = shipped_model();
+    let base = DesignOptions {
+        free_n: true,
+        ..options(Gamma::Minimize, Some(ALPHA), Some(DISK), true)
+    };
+    let d = run("N free, α = 0.5, disk, min γ²", &model, &base);
+    check_decay("N free, α = 0.5", &d);
+    assert!(d.n.is_some());
+    let gamma = d.gamma.unwrap();
+    assert!(gamma < 1.6, "γ = {gamma}");
 }
 
 /// The decay-rate design's `γ` by bisection on fixed `γ` (a cross-check of the minimiser,
@@ -185,38 +206,45 @@ fn turbine_design_with_decay_rate_bisection() {
     assert!(g < 1.8);
 }
 
-/// Without the decay rate. The LMI optimum (no disk) is γ ≈ 1.43 (solved unscaled: the
-/// scaled minimiser stops early), but that observer has modes near 4·10⁵ rad/s and a slowest
-/// time constant of seconds to minutes: unusable at `Ts = 0.01 s`. With the disk it runs at
-/// `Ts`; its smallest γ is found by bisection.
+/// Without the decay rate. The LMI optimum (no disk) is γ ≈ 1.414, found alike with and
+/// without state scaling (full balancing once made clarabel stop at 3.64 here: see
+/// `fdid_design::sdp::half_balancing_scale`). That observer has modes near 10⁴–10⁵ rad/s and a
+/// slowest time constant of tens of seconds; only the disk makes it usable at `Ts`.
 #[test]
 fn turbine_design_without_decay_rate() {
     let model = shipped_model();
-    // The plain LMI optimum, unscaled.
-    let started = Instant::now();
-    let d = lmis::design(&model, &options(Gamma::Minimize, None, None, false)).unwrap();
-    assert!(d.verification.passed);
-    let report = discrete::discretise(&d.gains, TS).unwrap();
-    eprintln!(
-        "no α, no disk, unscaled min γ²: γ = {:?} (γ_min {:?}); time constants {:?} s; \
-         max |λ(R_i)| {:.3e} rad/s; ρ(Φ_i) max {:.6}; Nyquist check: {}; {:.2?}",
-        d.gamma,
-        d.gamma_min,
-        d.time_constants_s,
-        report
-            .rules
-            .iter()
-            .map(|r| r.max_modulus)
-            .fold(0.0_f64, f64::max),
-        report.max_radius(),
-        report
-            .check(&SampleCheck::default())
-            .map_or_else(|e| format!("refused ({e})"), |()| "passed".to_owned()),
-        started.elapsed()
+    let mut gamma_min = Vec::new();
+    for scale in [true, false] {
+        let started = Instant::now();
+        let d = lmis::design(&model, &options(Gamma::Minimize, None, None, scale)).unwrap();
+        assert!(d.verification.passed);
+        let report = discrete::discretise(&d.gains, TS).unwrap();
+        eprintln!(
+            "no α, no disk, scaled {scale}, min γ²: γ = {:?} (γ_min {:?}); time constants {:?} s; \
+             max |λ(R_i)| {:.3e} rad/s; ρ(Φ_i) max {:.6}; Nyquist check: {}; {:.2?}",
+            d.gamma,
+            d.gamma_min,
+            d.time_constants_s,
+            report
+                .rules
+                .iter()
+                .map(|r| r.max_modulus)
+                .fold(0.0_f64, f64::max),
+            report.max_radius(),
+            report
+                .check(&SampleCheck::default())
+                .map_or_else(|e| format!("refused ({e})"), |()| "passed".to_owned()),
+            started.elapsed()
+        );
+        assert!(report.max_radius() < 1.0);
+        gamma_min.push(d.gamma_min.unwrap());
+    }
+    let (scaled, unscaled) = (gamma_min[0], gamma_min[1]);
+    assert!(scaled < 1.42, "scaled γ_min = {scaled}");
+    assert!(
+        (scaled - unscaled).abs() < 5e-3 * unscaled,
+        "scaled {scaled} vs unscaled {unscaled}"
     );
-    let gamma_lmi = d.gamma_min.unwrap();
-    assert!(gamma_lmi < 1.45, "γ_min = {gamma_lmi}");
-    assert!(report.max_radius() < 1.0);
 }
 
 /// Without the decay rate but with the disk (usable at `Ts`), scaling on: smallest `γ` by
@@ -241,25 +269,26 @@ fn turbine_design_without_decay_rate_with_disk() {
     assert!(g < 1.45);
 }
 
-/// The model built in code on the benchmark table equals the shipped file (same grid, same
-/// C_q), so the design above is the design of the builder's model.
+/// The shipped file is the builder's model on the default grid with the shipped analytic
+/// aerodynamics (`fdid-turbine-model` without `--aero-table`), so the designs above are the
+/// designs of what the daemon runs.
 #[test]
 fn shipped_file_is_the_builders_model() {
-    let Some(built) = benchmark_table_model(&TsGrid::default()) else {
-        return;
-    };
-    let text = std::fs::read_to_string(format!(
-        "{}/../examples/turbine-ts-model.toml",
-        env!("CARGO_MANIFEST_DIR")
-    ))
+    let built = turbine_ts::build_model(
+        &TurbineParams::BENCHMARK,
+        &AeroModel::default(),
+        &TsGrid::default(),
+    )
     .unwrap();
-    if text.contains("cq_table.csv") {
-        assert_eq!(shipped_model().rules, built.rules);
-    }
+    let shipped = shipped_model();
+    assert_eq!(shipped.rules, built.rules);
+    assert_eq!(shipped.fuzzy(), built.fuzzy());
 }
 
 /// The shipped gains file (written by the `fdid-design` command in `examples/README.md`)
-/// loads against the shipped model (hash and sizes match) and is the α = 0.5 design.
+/// loads against the shipped model (hash and sizes match), is the α = 0.5 design with `N`
+/// free, and its gains pass the verifier of (4-13) (a new certificate `P` is searched for
+/// the file's `H` and `K_i1`).
 #[test]
 fn shipped_gains_file_matches_the_model() {
     let path = format!(
@@ -267,22 +296,42 @@ fn shipped_gains_file_matches_the_model() {
         env!("CARGO_MANIFEST_DIR")
     );
     let text = std::fs::read_to_string(&path).unwrap();
-    let file = estimation::gains_file::GainsFile::load_for(&text, &path, &shipped_model())
+    let model = shipped_model();
+    let file = estimation::gains_file::GainsFile::load_for(&text, &path, &model)
         .unwrap_or_else(|e| panic!("{e}"));
     let (slow, _) = file.time_constants_s.unwrap();
     assert!(slow <= 1.0 / ALPHA, "slowest time constant {slow} s");
+    assert_eq!(file.options.get("free_n"), Some(&Value::Bool(true)));
+    // The file's H and K_i1 rebuild the observer; the verifier searches a new certificate.
+    let aug = model.augment().unwrap();
+    let k1: Vec<_> = file.rules.iter().map(|r| r.k1.clone()).collect();
+    let gains = FixedGains::new(&aug, file.h.clone())
+        .unwrap()
+        .complete(&aug, &k1)
+        .unwrap();
+    for (rebuilt, stored) in gains.rules.iter().zip(&file.rules) {
+        assert!((&rebuilt.r - &stored.r).amax() <= 1e-9 * stored.r.amax());
+    }
+    let gamma = file.gamma.unwrap();
+    let checked = lmis::verify_gains(
+        &model,
+        &options(Gamma::Fixed(gamma), Some(ALPHA), Some(DISK), true),
+        lmis::Method::TsFuzzy4_13,
+        &gains,
+    )
+    .unwrap_or_else(|e| panic!("the shipped gains fail (4-13) at γ = {gamma}: {e}"));
+    assert!(checked.verification.passed);
+    let ts = file.discrete.as_ref().unwrap().ts;
+    assert_eq!(ts, TS);
+    let report = discrete::discretise(&gains, ts).unwrap();
+    assert!(report.max_radius() < 1.0);
 }
 
-/// `fdid-turbine-model` writes a file that loads and equals the builder's model.
+/// `fdid-turbine-model` writes a file that loads and equals the builder's model, with a
+/// user-supplied table (`--aero-table`, the benchmark's) and on the appendix grid.
 #[test]
 fn turbine_model_binary_writes_the_model() {
-    let table = format!(
-        "{}/../../shared/benchmark/cq_table.csv",
-        env!("CARGO_MANIFEST_DIR")
-    );
-    if !std::path::Path::new(&table).exists() {
-        return;
-    }
+    let table = benchmark_table_path();
     let out = std::env::temp_dir().join(format!("turbine-model-{}.toml", std::process::id()));
     let status = std::process::Command::new(env!("CARGO_BIN_EXE_fdid-turbine-model"))
         .args(["--grid", "thesis-appendix", "--aero-table", &table, "--out"])
@@ -292,16 +341,7 @@ fn turbine_model_binary_writes_the_model() {
     assert!(status.success());
     let written = Model::load(&out).unwrap_or_else(|e| panic!("{e}"));
     let _ = std::fs::remove_file(&out);
-    let built = benchmark_table_model(&TsGrid::thesis_appendix()).unwrap();
+    let built = benchmark_table_model(&TsGrid::thesis_appendix());
     assert_eq!(written.rules, built.rules);
     assert_eq!(written.fuzzy(), built.fuzzy());
-    // Without a fitted analytic model (all-zero C_q) the tool refuses.
-    if AeroModel::default().cq(7.0, 0.0) == 0.0 {
-        let status = std::process::Command::new(env!("CARGO_BIN_EXE_fdid-turbine-model"))
-            .arg("--out")
-            .arg(&out)
-            .status()
-            .unwrap();
-        assert!(!status.success());
-    }
 }

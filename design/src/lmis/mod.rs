@@ -40,12 +40,20 @@
 //! * After every solve the LMIs are rebuilt in f64 from the returned values and checked
 //!   (`P ≻ 0`, every LMI `≺ 0`, worst eigenvalue reported), and every `R_i` must be Hurwitz (and
 //!   satisfy the requested region); a failed check is [`DesignError::Verification`].
-//! * [`Gamma::Minimize`]: `min γ²` first (bisection on `γ` with feasibility problems when the
-//!   optimum fails verification), then the design is re-solved as a feasibility problem at
-//!   `1.01·γ_min`; [`Design::gamma_min`] holds the minimum, [`Design::gamma`] the certified
-//!   level. The optimum itself drives `P` towards singularity and gives badly conditioned gains.
-//! * State scaling ([`DesignOptions::scale`]) is applied to (3-15), (3-29), (3-42), (4-13);
-//!   the stochastic and chapter-6 LMIs are solved unscaled (verified all the same).
+//! * [`Gamma::Minimize`]: `min γ²` first, stopped once clarabel's relative duality gap is below
+//!   10⁻³ ([`crate::sdp::EarlyStop`]; the iterate is verified like any answer), with bisection
+//!   on `γ` by feasibility problems when that answer fails verification or clarabel stops
+//!   without one; then the design is re-solved as a feasibility problem at `1.01·γ_min`.
+//!   [`Design::gamma_min`] holds the minimum found, [`Design::gamma`] the certified level. The
+//!   optimum itself drives `P` towards singularity and gives badly conditioned gains.
+//! * State scaling ([`DesignOptions::scale`]) is applied to (3-15), (3-29), (3-42), (4-13)
+//!   ([`state_scaling`]: half balancing of `Σ|TĀ_i|`); the stochastic and chapter-6 LMIs are
+//!   solved unscaled (verified all the same).
+//! * With `N` free, `N = N'Uᵀ` where `G = UUᵀ` ([`projector_range`]): `Z = PN'` has only the
+//!   columns that reach the LMI.
+//! * Failures are typed: [`DesignError::Infeasible`] only with clarabel's certificate of
+//!   infeasibility; a stop without an answer (iteration limit, numerical error) is
+//!   [`DesignError::NotSolved`].
 
 mod controller;
 mod existence;
@@ -65,7 +73,10 @@ pub use controller::{
     design_6_4_sliding, design_controller_6_1_41,
 };
 pub use existence::{ZeroVerdict, existence, pencil_zeros};
-pub use observer::{design_3_15, design_3_29, design_3_42, design_4_13, verify_gains};
+pub use observer::{
+    design_3_15, design_3_29, design_3_42, design_4_13, projector_range, state_scaling,
+    verify_gains,
+};
 pub use stochastic::{design_5_3_14, design_5_4_15};
 
 /// How the attenuation level `γ` (the thesis's `r` in chapter 3, `γ` in chapter 4) is set.
@@ -297,6 +308,18 @@ pub enum DesignError {
         /// clarabel's verdict.
         source: SdpError,
     },
+    /// clarabel stopped without an answer (iteration or time limit, numerical error, slow
+    /// progress): nothing is known about feasibility. Often a sign of bad scaling; try
+    /// another scaling, margin or γ.
+    #[error("{method} with {detail}: no answer, and no proof of infeasibility: {source}")]
+    NotSolved {
+        /// The LMI.
+        method: &'static str,
+        /// The options that matter (γ, α, disk, ε).
+        detail: String,
+        /// clarabel's report (status, iterations).
+        source: SdpError,
+    },
     /// The solution failed the independent check.
     #[error("{method}: the solution fails verification: {}", failures.join("; "))]
     Verification {
@@ -316,6 +339,40 @@ pub enum DesignError {
     /// Options out of range.
     #[error("invalid option: {0}")]
     InvalidOption(String),
+}
+
+impl DesignError {
+    /// Maps a failed solve of the LMI `method` to a design error: a certificate of
+    /// infeasibility is [`DesignError::Infeasible`], a stop without an answer
+    /// [`DesignError::NotSolved`], a failed independent check [`DesignError::Verification`],
+    /// anything else [`DesignError::Sdp`]. `detail` names the options (γ, α, disk, …).
+    pub(crate) fn from_solve(method: &'static str, detail: String, source: SdpError) -> Self {
+        match source {
+            SdpError::Infeasible { .. } => Self::Infeasible {
+                method,
+                detail,
+                source,
+            },
+            SdpError::NotSolved { .. } => Self::NotSolved {
+                method,
+                detail,
+                source,
+            },
+            SdpError::VerificationFailed { report, .. } => Self::Verification {
+                method,
+                failures: report
+                    .failures()
+                    .map(|c| {
+                        format!(
+                            "{}: worst eigenvalue {:e} (bound {:e})",
+                            c.name, c.worst, c.bound
+                        )
+                    })
+                    .collect(),
+            },
+            source => Self::Sdp { method, source },
+        }
+    }
 }
 
 /// Designs the observer of `model`, choosing the LMI from its class (see the module table):

@@ -22,8 +22,8 @@ use nalgebra::{DMatrix, DVector, Schur};
 
 use super::{Design, DesignError, DesignOptions, Gamma, LmiCheck, Method, Verification};
 use crate::sdp::{
-    BlockMatrix, ConstraintId, Expr, LmiProblem, Scaling, SdpError, SolveSettings, Var,
-    balancing_scale, he, stack,
+    BlockMatrix, ConstraintId, EarlyStop, Expr, LmiProblem, Scaling, SdpError, SolveSettings, Var,
+    half_balancing_scale, he, stack,
 };
 
 /// Designs `K_1` with LMI (3-15) of theorem 3.1.2 (linear system (3-3), `H = H*`):
@@ -164,6 +164,40 @@ pub fn verify_gains(
     solve_observer(model, options, method, Some(gains))
 }
 
+/// The state scaling `t` of (3-15), (3-29), (3-42) and (4-13) with
+/// [`DesignOptions::scale`]: [`half_balancing_scale`] of `Σ_i |TĀ_i|` (the part of every
+/// `R_i` fixed before the LMI), or `None` when it cannot be formed (non-finite data). The
+/// LMIs are solved for `P̃ = diag(t)·P·diag(t)`, `Ỹ_i = diag(t)·Y_i`, `Z̃ = diag(t)·Z`, with
+/// the congruence `diag(t, I, …)` on every LMI (see [`crate::sdp::scaling`]); full balancing
+/// is not used because it inflates the constant `I_n̄` weight (see [`half_balancing_scale`]).
+#[must_use]
+pub fn state_scaling(fixed: &FixedGains) -> Option<DVector<f64>> {
+    let nb = fixed.t.nrows();
+    let mut sum = DMatrix::<f64>::zeros(nb, nb);
+    for a1 in &fixed.a1 {
+        if a1.shape() == (nb, nb) {
+            sum += a1.abs();
+        }
+    }
+    half_balancing_scale(&sum).ok()
+}
+
+/// An orthonormal basis `U` of the range of the orthogonal projector `g` (`g = UUᵀ`): its
+/// left singular vectors with singular value above ½ (a projector's are 0 or 1). With `N`
+/// free, (4-13) is solved for `Z = PN'` with `N = N'Uᵀ` and `U` from `G` of (4-12).
+#[must_use]
+pub fn projector_range(g: &DMatrix<f64>) -> DMatrix<f64> {
+    let svd = g.clone().svd(true, false);
+    let keep: Vec<usize> = (0..svd.singular_values.len())
+        .filter(|&k| svd.singular_values[k] > 0.5)
+        .collect();
+    match &svd.u {
+        Some(u) => u.select_columns(&keep),
+        // Not reached: `svd(true, _)` computes `U`.
+        None => g.clone(),
+    }
+}
+
 /// Unwraps a builder result.
 fn sdp(method: Method, r: Result<ConstraintId, SdpError>) -> Result<ConstraintId, DesignError> {
     r.map_err(|source| DesignError::Sdp {
@@ -223,6 +257,14 @@ pub(crate) fn check_options(options: &DesignOptions) -> Result<(), DesignError> 
 /// Relative back-off of `γ` from its minimum for the final, well-conditioned solve.
 const GAMMA_BACKOFF: f64 = 1e-2;
 
+/// When the `min γ²` stage stops: relative duality gap 10⁻³ (γ to about 0.05 %, far inside
+/// [`GAMMA_BACKOFF`]) with relative residuals 10⁻⁶; the iterate is verified in f64 like any
+/// answer. On the turbine's (4-13) this saves about 15 of clarabel's 41 iterations.
+const MINIMIZE_STOP: EarlyStop = EarlyStop {
+    gap_rel: 1e-3,
+    residual: 1e-6,
+};
+
 /// Whether the LMI of `method` has a `γ` at all for `model`.
 fn has_gamma(model: &Model, method: Method) -> bool {
     let l_d2 = model.l_d2();
@@ -265,7 +307,11 @@ pub(crate) fn two_stage(
         Err(e @ (DesignError::Infeasible { .. } | DesignError::InvalidOption(_))) => {
             return Err(e);
         }
-        Err(e @ (DesignError::Sdp { .. } | DesignError::Verification { .. })) => {
+        Err(
+            e @ (DesignError::Sdp { .. }
+            | DesignError::NotSolved { .. }
+            | DesignError::Verification { .. }),
+        ) => {
             // Bisection on γ with feasibility problems.
             let mut hi = 1.0;
             let mut found = false;
@@ -357,20 +403,20 @@ fn solve_once(
     let t_mat = fixed.t.clone();
     let h_mat = fixed.h.clone();
 
-    // Scaling of the states: balance Σ|TĀ_i| (the part of R fixed before the LMI).
     let scale_t = if options.scale {
-        let mut sum = DMatrix::<f64>::zeros(nb, nb);
-        for a1 in &fixed.a1 {
-            sum += a1.abs();
-        }
-        balancing_scale(&sum).ok()
+        state_scaling(&fixed)
     } else {
         None
     };
 
     let mut lmi = LmiProblem::new();
     let p = lmi.symmetric("P", nb);
-    let z: Option<Var> = free_n.then(|| lmi.matrix("Z", nb, p_out));
+    // `N` enters (4-12) only through `NG`, and `G` is the orthogonal projector onto the
+    // outputs that `B̄_M` does not reach: with `G = UUᵀ` (`U` orthonormal, `p×r`), `N = N'Uᵀ`
+    // loses nothing, and `Z = PN'` (`n̄×r`) has no directions that the LMI cannot see (a full
+    // `n̄×p` `Z` leaves the problem degenerate: slower and less accurate).
+    let g_range = free_n.then(|| projector_range(&basis.g));
+    let z: Option<Var> = g_range.as_ref().map(|u| lmi.matrix("Z", nb, u.ncols()));
     let y_vars: Vec<Option<Var>> = (0..rules)
         .map(|i| {
             given
@@ -384,11 +430,11 @@ fn solve_once(
     // PT and PH.
     let (e_pt, e_ph) = match z {
         Some(z) => {
-            let gc = &basis.g * c_bar;
-            (
-                p * &basis.f - z * &gc,
-                p * &basis.h_particular() + z * &basis.g,
-            )
+            let ut = g_range
+                .as_ref()
+                .map_or_else(|| basis.g.clone(), DMatrix::transpose);
+            let gc = &ut * c_bar;
+            (p * &basis.f - z * &gc, p * &basis.h_particular() + z * &ut)
         }
         None => (p * &t_mat, p * &h_mat),
     };
@@ -476,7 +522,12 @@ fn solve_once(
         })?;
     }
 
-    let settings = SolveSettings::default();
+    let settings = SolveSettings {
+        // The `min γ²` stage only has to find a verified γ near the optimum: the design is
+        // re-solved at 1.01·γ_min (see `two_stage`).
+        early_stop: gamma2.map(|_| MINIMIZE_STOP),
+        ..SolveSettings::default()
+    };
     let result = match &scale_t {
         Some(t) => {
             let t_inv = t.map(|v| 1.0 / v);
@@ -489,7 +540,8 @@ fn solve_once(
             };
             map(scaling.symmetric(p, &t_inv))?;
             if let Some(z) = z {
-                map(scaling.full(z, &t_inv, &ones(p_out)))?;
+                let r = g_range.as_ref().map_or(p_out, DMatrix::ncols);
+                map(scaling.full(z, &t_inv, &ones(r)))?;
             }
             for y in y_vars.iter().flatten() {
                 map(scaling.full(*y, &t_inv, &ones(p_out)))?;
@@ -525,40 +577,8 @@ fn solve_once(
         }
         s
     };
-    let solution = match result {
-        Ok(s) => s,
-        Err(
-            source @ (SdpError::Infeasible { .. }
-            | SdpError::Unbounded { .. }
-            | SdpError::NotSolved { .. }),
-        ) => {
-            return Err(DesignError::Infeasible {
-                method: method.label(),
-                detail: detail(),
-                source,
-            });
-        }
-        Err(SdpError::VerificationFailed { report, .. }) => {
-            return Err(DesignError::Verification {
-                method: method.label(),
-                failures: report
-                    .failures()
-                    .map(|c| {
-                        format!(
-                            "{}: worst eigenvalue {:e} (bound {:e})",
-                            c.name, c.worst, c.bound
-                        )
-                    })
-                    .collect(),
-            });
-        }
-        Err(source) => {
-            return Err(DesignError::Sdp {
-                method: method.label(),
-                source,
-            });
-        }
-    };
+    let solution =
+        result.map_err(|source| DesignError::from_solve(method.label(), detail(), source))?;
     let value = |v: Var| -> Result<DMatrix<f64>, DesignError> {
         solution
             .value(v)
@@ -590,7 +610,13 @@ fn solve_once(
                 });
             };
             let n_val = match z {
-                Some(z) => Some(chol.solve(&value(z)?)),
+                Some(z) => {
+                    let n_reduced = chol.solve(&value(z)?);
+                    Some(match &g_range {
+                        Some(u) => n_reduced * u.transpose(),
+                        None => n_reduced,
+                    })
+                }
                 None => None,
             };
             let h = match &n_val {

@@ -350,6 +350,23 @@ pub fn balancing_scale(a: &DMatrix<f64>) -> Result<DVector<f64>, SdpError> {
     Ok(t)
 }
 
+/// The square root of [`balancing_scale`] of `A`, rounded to powers of two: a scaling that
+/// reduces the spread of `A`'s entries to about its square root.
+///
+/// For LMIs that also carry a *constant* weight on the scaled states — the observer LMIs'
+/// `I_n̄` in the (1,1) block becomes `diag(t²)` under the congruence `diag(t)` — full
+/// balancing moves the whole spread of `A` into that weight. On the turbine's (4-13)
+/// (`t` from 1 to 3·10⁴, so a weight from 1 to 10⁹) clarabel then reports `Solved` at a
+/// `γ` 2.6 times the optimum (its residuals are relative to the data's norm, so the
+/// certificate is worthless there). Half balancing leaves both spreads near the square
+/// root of the original one.
+///
+/// # Errors
+/// As [`balancing_scale`].
+pub fn half_balancing_scale(a: &DMatrix<f64>) -> Result<DVector<f64>, SdpError> {
+    Ok(balancing_scale(a)?.map(|t| 2.0_f64.powf((0.5 * t.log2()).round())))
+}
+
 /// [`balancing_scale`] of `A`, times the common power of two that makes the scaled input and
 /// output matrices `T⁻¹B` and `CT` of comparable size (Frobenius norms). Balancing `A` alone
 /// fixes `t` only up to a common factor; that factor still matters to an LMI because it

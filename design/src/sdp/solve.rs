@@ -4,7 +4,7 @@ use std::fmt;
 use std::time::{Duration, Instant};
 
 use clarabel::algebra::CscMatrix;
-use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver as _, SolverStatus};
+use clarabel::solver::{DefaultInfo, DefaultSettings, DefaultSolver, IPSolver as _, SolverStatus};
 use nalgebra::DMatrix;
 
 use super::error::SdpError;
@@ -41,6 +41,30 @@ pub struct SolveSettings {
     pub margin_backoff: f64,
     /// Tolerances of the verification.
     pub verify: VerifyTolerance,
+    /// Stop the interior-point iteration early, as soon as its iterate is close enough to
+    /// optimal for the caller's purpose (see [`EarlyStop`]); `None`: clarabel's own
+    /// termination only.
+    pub early_stop: Option<EarlyStop>,
+}
+
+/// An early termination rule for a minimisation whose answer only has to be *near* optimal
+/// and verified, e.g. the `min γ²` stage of a design that is re-solved at `1.01·γ_min`.
+///
+/// clarabel stops (status `CallbackTerminated`) once its relative duality gap is at most
+/// `gap_rel` and its relative primal and dual residuals are at most `residual`. The iterate
+/// is then returned like a solved one: it is verified in f64 like any other answer, and
+/// its objective is an upper bound of the optimum (a verified feasible point) that is
+/// within about `gap_rel` of the dual objective.
+///
+/// On LMIs whose infimum is not attained (the turbine's (4-13): `P` grows without bound
+/// near `γ_min`), clarabel's last third of the iterations only polishes the dual towards
+/// `tol_feas`; stopping at `gap_rel = 1e-3` saves them.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EarlyStop {
+    /// Largest relative duality gap `|p − d| / max(1, min(|p|, |d|))` to stop at.
+    pub gap_rel: f64,
+    /// Largest relative primal and dual residual to stop at.
+    pub residual: f64,
 }
 
 impl Default for SolveSettings {
@@ -58,6 +82,7 @@ impl Default for SolveSettings {
             chordal_decomposition: d.chordal_decomposition_enable,
             margin_backoff: 1e-2,
             verify: VerifyTolerance::default(),
+            early_stop: None,
         }
     }
 }
@@ -226,6 +251,13 @@ impl LmiProblem {
             &data.cones,
             settings.clarabel(),
         )?;
+        if let Some(stop) = settings.early_stop {
+            solver.set_termination_callback(move |info: &DefaultInfo<f64>| {
+                info.gap_rel <= stop.gap_rel
+                    && info.res_primal <= stop.residual
+                    && info.res_dual <= stop.residual
+            });
+        }
         solver.solve();
         let sol = &solver.solution;
 
@@ -267,7 +299,9 @@ impl LmiProblem {
             SolverStatus::DualInfeasible | SolverStatus::AlmostDualInfeasible => {
                 Err(SdpError::Unbounded { status, iterations })
             }
-            SolverStatus::Solved | SolverStatus::AlmostSolved => {
+            SolverStatus::Solved
+            | SolverStatus::AlmostSolved
+            | SolverStatus::CallbackTerminated => {
                 if verification.passed() {
                     Ok(Solution {
                         values,
