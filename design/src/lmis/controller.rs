@@ -201,6 +201,13 @@ pub fn design_controller_6_1_41(
 /// # Errors
 /// [`DesignError::Unsupported`] (no `W`, several rules), [`DesignError::InvalidOption`],
 /// [`DesignError::Infeasible`], [`DesignError::Verification`].
+///
+/// # Limitations
+/// `V = xᵀPx + ēᵀP̄ē` is block diagonal (the thesis's proof), so the noise `TW̄x dw` that the
+/// plant injects into the error dynamics must be absorbed with the fault-compensation
+/// feedback `B_e` fixed. On the 5.5.1 robot plant (`‖B‖ = 21.6`) the LMIs are infeasible for
+/// every `β` (and `a = 0`) with the printed `W`, feasible with `W` scaled by ≤ 0.057 (test
+/// `section_6_1_robot_is_infeasible_because_of_the_state_noise`).
 pub fn design_6_1_21(
     model: &Model,
     k: &DMatrix<f64>,

@@ -12,20 +12,28 @@ use super::{Design, DesignError, DesignOptions, Gamma, Method, Verification};
 use crate::sdp::{BlockMatrix, Expr, LmiProblem, SdpError, SolveSettings, he};
 
 /// Designs `K_1` with LMI (5-3-14) (theorems 5.3.1 and 5.3.2; stochastic system (5-3-1) with
-/// `g` quadratic inner-bounded (5-3-3), `H = H*` of (5-3-13)):
+/// `g` quadratic inner-bounded (5-3-3), `H = H*` of (5-3-13)), as re-derived from the proof
+/// (see below), with `Ē = [I_n; 0]` (`n̄×n`):
 ///
 /// ```text
-/// ⎡ Λ + 2αP   PT + τρ₂I_n̄   PTB̄_d2     −YG        0                    ⎤
-/// ⎢ *         −2τI_n̄         0          0          0                    ⎥
-/// ⎢ *         *             −γ̄₁²I_ld2   0          0                    ⎥ ≺ 0,
-/// ⎢ *         *             *          −γ̄₁²I_q     0                    ⎥
-/// ⎣ *         *             *          *          W̃ᵀPW̃ − γ̄₁²I_{n̄+q}    ⎦
-/// Λ = Ā_1ᵀP + PĀ_1 − C̄ᵀYᵀ − YC̄ + 2τρ₁I_n̄ + Q,   W̃ = [TW̄  −HG],   P ≻ 0,  Q ⪰ I,  τ > 0.
+/// ⎡ Λ + 2αP   PTĒ + τρ₂Ē   PTB̄_d2     −YG        0                    ⎤
+/// ⎢ *         −2τI_n        0          0          0                    ⎥
+/// ⎢ *         *            −γ̄₁²I_ld2   0          0                    ⎥ ≺ 0,
+/// ⎢ *         *            *          −γ̄₁²I_q     0                    ⎥
+/// ⎣ *         *            *          *          W̃ᵀPW̃ − γ̄₁²I_{n̄+q}    ⎦
+/// Λ = Ā_1ᵀP + PĀ_1 − C̄ᵀYᵀ − YC̄ + 2τρ₁ĒĒᵀ + Q,   W̃ = [TW̄  −HG],   P ≻ 0,  Q ⪰ I,  τ > 0.
 /// ```
 ///
 /// # What is read differently from the print (and why)
-/// * The print sizes the `g̃` blocks `I_{2n̄}`; `g̃ = ḡ(x) − ḡ(x̂)` has `n̄` entries and the (1,2)
-///   block is `n̄×n̄` (`PT` is), so `I_n̄` is used.
+/// * The nonlinearity acts on the plant states only: `g̃ = ḡ(x) − ḡ(x̂) = Ēg̃_x` with
+///   `g̃_x = g(x) − g(x̂) ∈ R^n`, and (5-3-3) bounds `g̃_x` by `e_x = Ēᵀē` only. The proof's
+///   (5-3-17) (thesis line 1516) writes `2τ(ρ₁ēᵀē + ρ₂ēᵀg̃ − g̃ᵀg̃) ≥ 0` with the whole
+///   augmented error `ē` and `g̃` of size `2n̄` (printed `I_{2n̄}`); that is implied by (5-3-3)
+///   only for `ρ₁ ≥ 0` (conservatively), and is false for `ρ₁ < 0`, where it credits the
+///   fault-estimate errors with a dissipation `2τρ₁|e_f|²` that no nonlinearity provides (with
+///   the printed form and example 5.5.2's `ρ₁ = −7` the LMI is feasible but admits a
+///   non-Hurwitz `R`). The S-procedure term used here is `2τ(ρ₁e_xᵀe_x + ρ₂e_xᵀg̃_x − g̃_xᵀg̃_x)`,
+///   hence the `ĒĒᵀ`, `Ē` and `I_n` blocks.
 /// * The print has `−γ̄₁²` (scalar) for `w` and `I_{n̄+1}` for `x̃`, i.e. one Brownian motion;
 ///   the example models have `G` `p×q` with `q > 1`, so the blocks are `I_q` and `I_{n̄+q}`
 ///   (`W̃` is `n̄×(n̄+q)`). Without `G` the `w` block and the `−HG` columns are dropped.
@@ -53,11 +61,12 @@ use crate::sdp::{BlockMatrix, Expr, LmiProblem, SdpError, SolveSettings, he};
 /// `R`).
 ///
 /// # Limitations
-/// With `ρ₁ ≥ 0` the LMI implies `he(PR) ≺ 0`, so `R` is Hurwitz. With `ρ₁ < 0` (example
-/// 5.5.2: `ρ₁ = −7`) it does not — the dissipative nonlinearity is what stabilises the error
-/// — and a solution of (5-3-14) alone can leave `R` unstable (observed: max Re λ(R) ≈ +0.08 at
-/// `γ̄₁ = 9`). Since the runtime observer needs a Hurwitz `R`, the extra LMI
-/// `he(PR) + 2αP ≺ 0` (same `P`) is added in that case: conservative, and not in the thesis.
+/// With `ρ₁ ≥ 0`, `g̃ = 0` is admissible and the LMI implies `he(PR) ≺ 0`, so `R` is Hurwitz.
+/// With `ρ₁ < 0` it does not (the certificate then relies on the nonlinearity), so the extra
+/// LMI `he(PR) + 2αP ≺ 0` (same `P`) is added: conservative, and not in the thesis.
+/// Example 5.5.2 as printed (`ρ₁ = −7`, which (5-3-3) does not allow for its `g` near the
+/// origin) is infeasible with this LMI at every `γ̄₁`, with or without that extra LMI; see
+/// the tests `example_5_5_2_*` of `tests/thesis_lmis.rs`.
 pub fn design_5_3_14(model: &Model, options: &DesignOptions) -> Result<Design, DesignError> {
     check_options(options)?;
     let unsupported = |detail: &str| DesignError::Unsupported {
@@ -100,6 +109,7 @@ fn solve_once(
     let basis = DecouplingBasis::of(&aug, DEFAULT_RANK_TOLERANCE)?;
     let fixed = FixedGains::new(&aug, basis.h_particular())?;
     let nb = aug.n_bar();
+    let n = aug.n;
     let p_out = aug.p;
     let c_bar = &aug.c_bar;
     let rule = aug.rules.first().ok_or(DesignError::Augment(
@@ -134,11 +144,13 @@ fn solve_once(
             (None, Gamma::Minimize) => Expr::constant(-eye),
         }
     };
-    let eye = DMatrix::<f64>::identity(nb, nb);
+    // Ē = [I_n; 0]: g̃ = Ēg̃_x, e_x = Ēᵀē.
+    let mut e_state = DMatrix::<f64>::zeros(nb, n);
+    e_state.view_mut((0, 0), (n, n)).fill_with_identity();
     let pr = p * &fixed.a1[0] - y * c_bar;
     let mut lam = he(pr.clone()) + Expr::from(qv);
     if let Some(tau) = tau {
-        lam = lam + tau * &(&eye * (2.0 * rho1));
+        lam = lam + tau * &(&e_state * e_state.transpose() * (2.0 * rho1));
     }
     if let Some(a) = options.decay_rate
         && a > 0.0
@@ -148,8 +160,11 @@ fn solve_once(
     let mut sizes = vec![nb];
     let mut blocks: Vec<(Expr, Expr)> = Vec::new();
     if let Some(tau) = tau {
-        sizes.push(nb);
-        blocks.push((p * t + tau * &(&eye * rho2), -(tau * &(&eye * 2.0))));
+        sizes.push(n);
+        blocks.push((
+            p * &(t * &e_state) + tau * &(&e_state * rho2),
+            -(tau * &(DMatrix::identity(n, n) * 2.0)),
+        ));
     }
     if l_d2 > 0 {
         sizes.push(l_d2);
@@ -171,7 +186,8 @@ fn solve_once(
     lmi.negative_definite(label, bm, options.margin)
         .map_err(sdp_err)?;
     if with_g && rho1 < 0.0 {
-        // With ρ₁ < 0 the LMI lets he(PR) be indefinite; R Hurwitz is imposed separately.
+        // With ρ₁ < 0, g̃ = 0 is not admissible and the LMI does not bound he(PR); R Hurwitz
+        // is imposed separately.
         let mut lyap = he(pr.clone());
         if let Some(a) = options.decay_rate
             && a > 0.0
