@@ -108,21 +108,13 @@ pub fn design_controller_6_1_41(
     lmi.negative_definite("(6-1-43)", sector, margin)
         .map_err(sdp_err)?;
     lmi.positive_definite("X ≻ 0", x, margin).map_err(sdp_err)?;
-    let solution = match lmi.solve(&SolveSettings::default()) {
-        Ok(s) => s,
-        Err(
-            source @ (SdpError::Infeasible { .. }
-            | SdpError::Unbounded { .. }
-            | SdpError::NotSolved { .. }),
-        ) => {
-            return Err(DesignError::Infeasible {
-                method: LABEL,
-                detail: format!("c = {c}, μ = {mu}, δ = {delta_deg}°"),
-                source,
-            });
-        }
-        Err(source) => return Err(sdp_err(source)),
-    };
+    let solution = lmi.solve(&SolveSettings::default()).map_err(|source| {
+        DesignError::from_solve(
+            LABEL,
+            format!("c = {c}, μ = {mu}, δ = {delta_deg}°"),
+            source,
+        )
+    })?;
     let x_val = solution.value(x).map_err(sdp_err)?.clone();
     let z_val = solution.value(z).map_err(sdp_err)?.clone();
     let Some(inv) = x_val.clone().try_inverse() else {
@@ -356,36 +348,18 @@ fn solve_6_1_21(
     if let Some(v) = s2 {
         lmi.minimize(v).map_err(sdp_err)?;
     }
-    let solution = match lmi.solve(&SolveSettings::default()) {
-        Ok(s) => s,
-        Err(
-            source @ (SdpError::Infeasible { .. }
-            | SdpError::Unbounded { .. }
-            | SdpError::NotSolved { .. }),
-        ) => {
-            return Err(DesignError::Infeasible {
-                method: label,
-                detail: format!(
-                    "a = {a_rate} (β = {beta}, θ_l = {theta_l}), γ₁ = s·{}, γ₂ = s·{} with \
-                     s {}",
-                    options.extra.gamma1,
-                    options.extra.gamma2,
-                    match options.gamma {
-                        Gamma::Fixed(s) => format!("= {s}"),
-                        Gamma::Minimize => "minimised".to_owned(),
-                    }
-                ),
-                source,
-            });
+    let detail = format!(
+        "a = {a_rate} (β = {beta}, θ_l = {theta_l}), γ₁ = s·{}, γ₂ = s·{} with s {}",
+        options.extra.gamma1,
+        options.extra.gamma2,
+        match options.gamma {
+            Gamma::Fixed(s) => format!("= {s}"),
+            Gamma::Minimize => "minimised".to_owned(),
         }
-        Err(SdpError::VerificationFailed { report, .. }) => {
-            return Err(DesignError::Verification {
-                method: label,
-                failures: report.failures().map(|c| c.name.clone()).collect(),
-            });
-        }
-        Err(source) => return Err(sdp_err(source)),
-    };
+    );
+    let solution = lmi
+        .solve(&SolveSettings::default())
+        .map_err(|source| DesignError::from_solve(label, detail, source))?;
     let pb_val = solution.value(pb).map_err(sdp_err)?;
     let pb_sym = (pb_val + pb_val.transpose()) * 0.5;
     let p_min = nalgebra::SymmetricEigen::new(pb_sym.clone())
@@ -554,11 +528,7 @@ pub fn design_6_4_sliding(
     let r = model.rules.len();
     let e1 = |source: SdpError| DesignError::Sdp { method: S1, source };
     let e2 = |source: SdpError| DesignError::Sdp { method: S2, source };
-    let infeasible = |method: &'static str, source: SdpError| DesignError::Infeasible {
-        method,
-        detail: format!("σ = {sigma}, γ = {gamma}, γ₁ = {gamma1}"),
-        source,
-    };
+    let detail = || format!("σ = {sigma}, γ = {gamma}, γ₁ = {gamma1}");
 
     // Stage 1.
     let mut lmi = LmiProblem::new();
@@ -598,10 +568,9 @@ pub fn design_6_4_sliding(
         }
     }
     lmi.positive_definite("X ≻ 0", x, margin).map_err(e1)?;
-    let sol1 = lmi.solve(&SolveSettings::default()).map_err(|e| match e {
-        e @ (SdpError::Infeasible { .. } | SdpError::NotSolved { .. }) => infeasible(S1, e),
-        e => e1(e),
-    })?;
+    let sol1 = lmi
+        .solve(&SolveSettings::default())
+        .map_err(|e| DesignError::from_solve(S1, detail(), e))?;
     let x_val = sol1.value(x).map_err(e1)?.clone();
     let Some(p_plant) = x_val.clone().try_inverse() else {
         return Err(DesignError::Verification {
@@ -668,10 +637,9 @@ pub fn design_6_4_sliding(
     lmi.negative_definite("(6-4-52)", relax, 0.0).map_err(e2)?;
     lmi.positive_definite("P̄ ≻ 0", pb, margin).map_err(e2)?;
     lmi.minimize(theta).map_err(e2)?;
-    let sol2 = lmi.solve(&SolveSettings::default()).map_err(|e| match e {
-        e @ (SdpError::Infeasible { .. } | SdpError::NotSolved { .. }) => infeasible(S2, e),
-        e => e2(e),
-    })?;
+    let sol2 = lmi
+        .solve(&SolveSettings::default())
+        .map_err(|e| DesignError::from_solve(S2, detail(), e))?;
     let pb_val = sol2.value(pb).map_err(e2)?;
     let pb_sym = (pb_val + pb_val.transpose()) * 0.5;
     let p_min = nalgebra::SymmetricEigen::new(pb_sym.clone())

@@ -218,34 +218,13 @@ fn solve_once(
     if let Some(v) = g2 {
         lmi.minimize(v).map_err(sdp_err)?;
     }
-    let solution = match lmi.solve(&SolveSettings::default()) {
-        Ok(s) => s,
-        Err(
-            source @ (SdpError::Infeasible { .. }
-            | SdpError::Unbounded { .. }
-            | SdpError::NotSolved { .. }),
-        ) => {
-            let detail = match options.gamma {
-                Gamma::Fixed(g) => format!("γ̄₁ = {g}, ρ₁ = {rho1}, ρ₂ = {rho2}"),
-                Gamma::Minimize => format!("γ̄₁ minimised, ρ₁ = {rho1}, ρ₂ = {rho2}"),
-            };
-            return Err(DesignError::Infeasible {
-                method: label,
-                detail,
-                source,
-            });
-        }
-        Err(SdpError::VerificationFailed { report, .. }) => {
-            return Err(DesignError::Verification {
-                method: label,
-                failures: report
-                    .failures()
-                    .map(|c| format!("{}: worst {:e} (bound {:e})", c.name, c.worst, c.bound))
-                    .collect(),
-            });
-        }
-        Err(source) => return Err(sdp_err(source)),
+    let detail = match options.gamma {
+        Gamma::Fixed(g) => format!("γ̄₁ = {g}, ρ₁ = {rho1}, ρ₂ = {rho2}"),
+        Gamma::Minimize => format!("γ̄₁ minimised, ρ₁ = {rho1}, ρ₂ = {rho2}"),
     };
+    let solution = lmi
+        .solve(&SolveSettings::default())
+        .map_err(|source| DesignError::from_solve(label, detail, source))?;
     let p_val = solution.value(p).map_err(sdp_err)?;
     let p_sym = (p_val + p_val.transpose()) * 0.5;
     let mut failures = Vec::new();
@@ -430,34 +409,13 @@ fn solve_5_4_15(model: &Model, options: &DesignOptions) -> Result<Design, Design
     if let Some(v) = g2 {
         lmi.minimize(v).map_err(sdp_err)?;
     }
-    let solution = match lmi.solve(&SolveSettings::default()) {
-        Ok(s) => s,
-        Err(
-            source @ (SdpError::Infeasible { .. }
-            | SdpError::Unbounded { .. }
-            | SdpError::NotSolved { .. }),
-        ) => {
-            let detail = match options.gamma {
-                Gamma::Fixed(g) => format!("γ̄ = {g}"),
-                Gamma::Minimize => "γ̄ minimised".to_owned(),
-            };
-            return Err(DesignError::Infeasible {
-                method: label,
-                detail,
-                source,
-            });
-        }
-        Err(SdpError::VerificationFailed { report, .. }) => {
-            return Err(DesignError::Verification {
-                method: label,
-                failures: report
-                    .failures()
-                    .map(|c| format!("{}: worst {:e} (bound {:e})", c.name, c.worst, c.bound))
-                    .collect(),
-            });
-        }
-        Err(source) => return Err(sdp_err(source)),
+    let detail = match options.gamma {
+        Gamma::Fixed(g) => format!("γ̄ = {g}"),
+        Gamma::Minimize => "γ̄ minimised".to_owned(),
     };
+    let solution = lmi
+        .solve(&SolveSettings::default())
+        .map_err(|source| DesignError::from_solve(label, detail, source))?;
     let p_val = solution.value(p).map_err(sdp_err)?;
     let p_sym = (p_val + p_val.transpose()) * 0.5;
     let p_min = nalgebra::SymmetricEigen::new(p_sym.clone())
