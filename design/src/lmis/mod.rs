@@ -45,7 +45,9 @@
 //!   on `γ` by feasibility problems when that answer fails verification or clarabel stops
 //!   without one; then the design is re-solved as a feasibility problem at `1.01·γ_min`.
 //!   [`Design::gamma_min`] holds the minimum found, [`Design::gamma`] the certified level. The
-//!   optimum itself drives `P` towards singularity and gives badly conditioned gains.
+//!   optimum itself drives `P` towards singularity and gives badly conditioned gains. With `N`
+//!   free the re-solve keeps the minimiser's `N` (`H` fixed: a smaller SDP), and solves for
+//!   `N` again only if that fails.
 //! * State scaling ([`DesignOptions::scale`]) is applied to (3-15), (3-29), (3-42), (4-13)
 //!   ([`state_scaling`]: half balancing of `Σ|TĀ_i|`); the stochastic and chapter-6 LMIs are
 //!   solved unscaled (verified all the same).

@@ -262,7 +262,17 @@ const GAMMA_BACKOFF: f64 = 1e-2;
 /// answer. On the turbine's (4-13) this saves about 15 of clarabel's 41 iterations.
 const MINIMIZE_STOP: EarlyStop = EarlyStop {
     gap_rel: 1e-3,
-    residual: 1e-6,
+    primal_residual: 1e-6,
+    dual_residual: 1e-6,
+};
+
+/// When a feasibility solve (`γ` given, or the final solve at `1.01·γ_min`) stops: as soon
+/// as the primal residual is 10⁻⁹ (the dual is irrelevant to a feasible point); the iterate
+/// is verified in f64, and solved again to clarabel's own tolerances if it fails.
+const FEASIBLE_STOP: EarlyStop = EarlyStop {
+    gap_rel: f64::INFINITY,
+    primal_residual: 1e-9,
+    dual_residual: f64::INFINITY,
 };
 
 /// Whether the LMI of `method` has a `γ` at all for `model`.
@@ -283,8 +293,20 @@ fn solve_observer(
     method: Method,
     given: Option<&ObserverGains>,
 ) -> Result<Design, DesignError> {
-    two_stage(options, has_gamma(model, method), |o| {
-        solve_once(model, o, method, given)
+    let solve = |o: &DesignOptions| solve_once(model, o, method, given, None);
+    two_stage_with(options, has_gamma(model, method), solve, |o, first| {
+        // With N free, the final solve keeps the minimiser's N (so H is fixed, and the SDP is
+        // as small as with H*): far cheaper than solving for N again, and feasible because
+        // the minimiser's iterate is a strictly feasible point at γ_min < 1.01·γ_min. If it
+        // fails all the same, N is solved for again.
+        match first {
+            Some(d) if o.free_n && given.is_none() => match &d.n {
+                Some(n) => solve_once(model, o, method, None, Some((&d.gains.fixed.h, n)))
+                    .or_else(|_| solve(o)),
+                None => solve(o),
+            },
+            _ => solve(o),
+        }
     })
 }
 
@@ -295,6 +317,17 @@ pub(crate) fn two_stage(
     has_gamma: bool,
     solve: impl Fn(&DesignOptions) -> Result<Design, DesignError>,
 ) -> Result<Design, DesignError> {
+    two_stage_with(options, has_gamma, &solve, |o, _| solve(o))
+}
+
+/// [`two_stage`] with its own final solve: `finish` gets the options at `1.01·γ_min` and the
+/// minimiser's design (`None` when `γ_min` came from the bisection).
+fn two_stage_with(
+    options: &DesignOptions,
+    has_gamma: bool,
+    solve: impl Fn(&DesignOptions) -> Result<Design, DesignError>,
+    finish: impl Fn(&DesignOptions, Option<&Design>) -> Result<Design, DesignError>,
+) -> Result<Design, DesignError> {
     if options.gamma != Gamma::Minimize || !has_gamma {
         return solve(options);
     }
@@ -302,8 +335,8 @@ pub(crate) fn two_stage(
         gamma: Gamma::Fixed(g),
         ..*options
     };
-    let gamma_min = match solve(options) {
-        Ok(d) => d.gamma.unwrap_or(0.0),
+    let (gamma_min, first) = match solve(options) {
+        Ok(d) => (d.gamma.unwrap_or(0.0), Some(d)),
         Err(e @ (DesignError::Infeasible { .. } | DesignError::InvalidOption(_))) => {
             return Err(e);
         }
@@ -334,22 +367,26 @@ pub(crate) fn two_stage(
                     lo = mid;
                 }
             }
-            hi
+            (hi, None)
         }
         Err(e) => return Err(e),
     };
-    let mut design = solve(&with(gamma_min * (1.0 + GAMMA_BACKOFF)))?;
+    let mut design = finish(&with(gamma_min * (1.0 + GAMMA_BACKOFF)), first.as_ref())?;
     design.gamma_min = Some(gamma_min);
     Ok(design)
 }
 
 /// The shared builder, solver and verifier (one SDP).
 #[allow(clippy::too_many_lines)]
+///
+/// `keep_n`: `H` (and the `N` it came from) fixed, with only `P` and the `Y_i` free (the final
+/// solve of a design with `N` free; see [`solve_observer`]).
 fn solve_once(
     model: &Model,
     options: &DesignOptions,
     method: Method,
     given: Option<&ObserverGains>,
+    keep_n: Option<(&DMatrix<f64>, &DMatrix<f64>)>,
 ) -> Result<Design, DesignError> {
     check_options(options)?;
     let aug = Augmented::new(model)?;
@@ -385,7 +422,7 @@ fn solve_once(
     let noise = matches!(method, Method::SensorNoise3_42 | Method::TsFuzzy4_13) && d_d.ncols() > 0;
     let l_d2 = aug.rules.first().map_or(0, |r| r.b_d2_bar.ncols());
     let has_gamma = l_d2 > 0 || noise;
-    let free_n = options.free_n && given.is_none();
+    let free_n = options.free_n && given.is_none() && keep_n.is_none();
 
     // H-dependent data.
     let fixed = match given {
@@ -398,7 +435,10 @@ fn solve_once(
             }
             g.fixed.clone()
         }
-        None => FixedGains::new(&aug, basis.h_particular())?,
+        None => FixedGains::new(
+            &aug,
+            keep_n.map_or_else(|| basis.h_particular(), |(h, _)| h.clone()),
+        )?,
     };
     let t_mat = fixed.t.clone();
     let h_mat = fixed.h.clone();
@@ -522,13 +562,7 @@ fn solve_once(
         })?;
     }
 
-    let settings = SolveSettings {
-        // The `min γ²` stage only has to find a verified γ near the optimum: the design is
-        // re-solved at 1.01·γ_min (see `two_stage`).
-        early_stop: gamma2.map(|_| MINIMIZE_STOP),
-        ..SolveSettings::default()
-    };
-    let result = match &scale_t {
+    let scaling = match &scale_t {
         Some(t) => {
             let t_inv = t.map(|v| 1.0 / v);
             let mut scaling = Scaling::new(&lmi);
@@ -557,9 +591,29 @@ fn solve_once(
                 map(scaling.congruence(*id, &stack(&[t, t])))?;
             }
             map(scaling.congruence(pos, t))?;
-            lmi.solve_scaled(&scaling, &settings)
+            Some(scaling)
         }
-        None => lmi.solve(&settings),
+        None => None,
+    };
+    // The `min γ²` stage only has to find a verified γ near the optimum (the design is
+    // re-solved at 1.01·γ_min, see `two_stage`), a feasibility solve any verified point.
+    let early = SolveSettings {
+        early_stop: Some(if gamma2.is_some() {
+            MINIMIZE_STOP
+        } else {
+            FEASIBLE_STOP
+        }),
+        ..SolveSettings::default()
+    };
+    let solve = |settings: &SolveSettings| match &scaling {
+        Some(scaling) => lmi.solve_scaled(scaling, settings),
+        None => lmi.solve(settings),
+    };
+    let result = match solve(&early) {
+        Err(SdpError::VerificationFailed { .. } | SdpError::NotSolved { .. }) => {
+            solve(&SolveSettings::default())
+        }
+        r => r,
     };
     let detail = || {
         let mut s = match options.gamma {
@@ -676,7 +730,7 @@ fn solve_once(
         kind: method,
         gains,
         p: p_sym,
-        n: n_val,
+        n: n_val.or_else(|| keep_n.map(|(_, n)| n.clone())),
         gamma,
         gamma_min: None,
         info: solution.info.clone(),

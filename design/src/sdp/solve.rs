@@ -47,24 +47,29 @@ pub struct SolveSettings {
     pub early_stop: Option<EarlyStop>,
 }
 
-/// An early termination rule for a minimisation whose answer only has to be *near* optimal
-/// and verified, e.g. the `min γ²` stage of a design that is re-solved at `1.01·γ_min`.
+/// An early termination rule, for a solve whose answer only has to be *a verified feasible
+/// point*: the `min γ²` stage of a design that is re-solved at `1.01·γ_min` (near optimal
+/// suffices), or a feasibility problem (any feasible point will do).
 ///
 /// clarabel stops (status `CallbackTerminated`) once its relative duality gap is at most
-/// `gap_rel` and its relative primal and dual residuals are at most `residual`. The iterate
-/// is then returned like a solved one: it is verified in f64 like any other answer, and
-/// its objective is an upper bound of the optimum (a verified feasible point) that is
-/// within about `gap_rel` of the dual objective.
+/// `gap_rel`, its relative primal residual at most `primal_residual` and its relative dual
+/// residual at most `dual_residual` (`f64::INFINITY`: not checked). The iterate is then
+/// returned like a solved one and verified in f64 like any other answer: an interior-point
+/// iterate is strictly inside the cones, so with a small primal residual the rebuilt LMIs
+/// hold with the margin. For a minimisation its objective is then an upper bound of the
+/// optimum within about `gap_rel` of the dual objective.
 ///
 /// On LMIs whose infimum is not attained (the turbine's (4-13): `P` grows without bound
-/// near `γ_min`), clarabel's last third of the iterations only polishes the dual towards
-/// `tol_feas`; stopping at `gap_rel = 1e-3` saves them.
+/// near `γ_min`) clarabel's last third of the iterations only polishes the dual towards
+/// `tol_feas`; on a feasibility problem the dual never matters.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EarlyStop {
-    /// Largest relative duality gap `|p − d| / max(1, min(|p|, |d|))` to stop at.
+    /// Largest relative duality gap to stop at.
     pub gap_rel: f64,
-    /// Largest relative primal and dual residual to stop at.
-    pub residual: f64,
+    /// Largest relative primal residual to stop at.
+    pub primal_residual: f64,
+    /// Largest relative dual residual to stop at.
+    pub dual_residual: f64,
 }
 
 impl Default for SolveSettings {
@@ -254,8 +259,8 @@ impl LmiProblem {
         if let Some(stop) = settings.early_stop {
             solver.set_termination_callback(move |info: &DefaultInfo<f64>| {
                 info.gap_rel <= stop.gap_rel
-                    && info.res_primal <= stop.residual
-                    && info.res_dual <= stop.residual
+                    && info.res_primal <= stop.primal_residual
+                    && info.res_dual <= stop.dual_residual
             });
         }
         solver.solve();
