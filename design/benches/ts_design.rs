@@ -50,6 +50,8 @@ struct Args {
     margin: f64,
     python: bool,
     unscaled: bool,
+    /// Also time the design with every rule's LMI solved (`merge_rules: false`).
+    every_rule: bool,
     export_only: Option<PathBuf>,
 }
 
@@ -64,6 +66,7 @@ fn parse_args() -> Result<Args, String> {
         margin: DesignOptions::default().margin,
         python: true,
         unscaled: true,
+        every_rule: true,
         export_only: None,
     };
     let mut it = std::env::args().skip(1);
@@ -85,6 +88,7 @@ fn parse_args() -> Result<Args, String> {
             "--margin" => a.margin = num("--margin", it.next())?,
             "--no-python" => a.python = false,
             "--no-unscaled" => a.unscaled = false,
+            "--no-every-rule" => a.every_rule = false,
             "--export-only" => {
                 a.export_only = Some(PathBuf::from(
                     it.next().ok_or("--export-only needs a path")?,
@@ -267,11 +271,16 @@ fn ours_row(
     mode: &'static str,
     res: &Result<Design, String>,
     wall: Duration,
-    scale: bool,
+    options: &DesignOptions,
 ) -> Row {
     let tool = format!(
-        "fdid-design{}",
-        if scale { " (scaled)" } else { " (unscaled)" }
+        "fdid-design ({}{})",
+        if options.scale { "scaled" } else { "unscaled" },
+        if options.merge_rules {
+            ""
+        } else {
+            ", every rule"
+        }
     );
     match res {
         Ok(d) => Row {
@@ -283,7 +292,7 @@ fn ours_row(
             } else {
                 d.gamma
             },
-            status: format!("{:?}", d.info.status),
+            status: d.info.status_label(),
             verified: d.verification.passed,
             worst: Some(d.verification.worst_lmi_eigenvalue()),
             wall: Some(wall),
@@ -387,10 +396,10 @@ fn python_row(
 
 fn print_table(rows: &[Row]) {
     println!(
-        "{:<7} {:<26} {:<12} {:>9} {:<20} {:>8} {:>11} {:>9} {:>6}  notes",
+        "{:<7} {:<34} {:<12} {:>9} {:<20} {:>8} {:>11} {:>9} {:>6}  notes",
         "H", "tool", "mode", "γ", "status", "verified", "worst eig", "wall", "ratio"
     );
-    println!("{}", "-".repeat(140));
+    println!("{}", "-".repeat(148));
     let mut configs: Vec<&str> = rows.iter().map(|r| r.config).collect();
     configs.dedup();
     for config in configs {
@@ -407,7 +416,7 @@ fn print_table(rows: &[Row]) {
                     _ => "-".into(),
                 };
                 println!(
-                    "{:<7} {:<26} {:<12} {:>9} {:<20} {:>8} {:>11} {:>9} {:>6}  {}",
+                    "{:<7} {:<34} {:<12} {:>9} {:<20} {:>8} {:>11} {:>9} {:>6}  {}",
                     r.config,
                     r.tool,
                     r.mode,
@@ -592,15 +601,33 @@ fn main() -> ExitCode {
                 d.time_constants_s.1
             );
         }
-        rows.push(ours_row(config, "γ given", &fix_res, fix_wall, true));
-        rows.push(ours_row(config, "γ minimised", &min_res, min_wall, true));
+        rows.push(ours_row(config, "γ given", &fix_res, fix_wall, &fix_opts));
+        rows.push(ours_row(
+            config,
+            "γ minimised",
+            &min_res,
+            min_wall,
+            &min_opts,
+        ));
         if args.unscaled {
             let unscaled = DesignOptions {
                 scale: false,
                 ..min_opts
             };
             let (res, wall) = time_ours(&model, &unscaled, 1);
-            rows.push(ours_row(config, "γ minimised", &res, wall, false));
+            rows.push(ours_row(config, "γ minimised", &res, wall, &unscaled));
+        }
+        if args.every_rule {
+            // The same LMIs without merging the rules whose data coincide: clarabel on the
+            // same 24 cones as CVXPY's.
+            for (mode, o) in [("γ given", &fix_opts), ("γ minimised", &min_opts)] {
+                let every = DesignOptions {
+                    merge_rules: false,
+                    ..*o
+                };
+                let (res, wall) = time_ours(&model, &every, 1);
+                rows.push(ours_row(config, mode, &res, wall, &every));
+            }
         }
         if python && exported.is_ok() {
             for (mode, g) in [("γ given", Some(g_given)), ("γ minimised", None)] {
@@ -631,8 +658,10 @@ fn main() -> ExitCode {
     if python {
         println!(
             "CVXPY wall = build + compile + solve (median of {} run(s)); CVXPY minimises γ² once, \
-             fdid-design minimises and re-solves at 1.01·γ_min (bisection if the optimum fails \
-             verification).\nworst eig = λ_max over the rules of the LMI matrix rebuilt from the \
+             fdid-design minimises (early stop), confirms γ_min by a feasibility problem at \
+             0.999·γ_min (searching down when that is feasible) and re-solves at 1.01·γ_min.\n\
+             fdid-design solves one LMI for rules whose data coincide and verifies every rule; \
+             'every rule' rows solve all of them, as CVXPY does.\nworst eig = λ_max over the rules of the LMI matrix rebuilt from the \
              answer (scaled rows: of diag(t,1…)·F·diag(t,1…)), must be ≤ −{:e}; verified also \
              needs P ≻ 0 (same margin) and every R_i Hurwitz",
             args.python_runs,

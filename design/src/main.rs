@@ -71,6 +71,10 @@ struct Args {
     /// Do not scale the states before solving.
     #[arg(long)]
     no_scale: bool,
+    /// Solve every T-S rule's LMI, even where rules' LMI data coincide (by default such rules
+    /// share one LMI, which is verified for each of them).
+    #[arg(long)]
+    no_merge_rules: bool,
     /// Accept modes faster than the Nyquist frequency π/Ts (only ρ(Φ_i) < 1 is required).
     #[arg(long)]
     allow_unresolved: bool,
@@ -145,6 +149,7 @@ fn options(args: &Args) -> Result<DesignOptions> {
         margin: args.margin,
         free_n: args.free_n,
         scale: !args.no_scale,
+        merge_rules: !args.no_merge_rules,
         extra: ClassParams {
             epsilon: args.epsilon,
             ..ClassParams::default()
@@ -329,9 +334,9 @@ fn print_design(design: &Design) {
         info.unknowns, info.rows, info.psd_sides
     );
     println!(
-        "  clarabel: {:?} after {} iterations; primal {:.6e}, dual {:.6e}; residuals \
+        "  clarabel: {} after {} iterations; primal {:.6e}, dual {:.6e}; residuals \
          {:.1e}/{:.1e}",
-        info.status,
+        info.status_label(),
         info.iterations,
         info.primal_objective,
         info.dual_objective,
@@ -342,9 +347,17 @@ fn print_design(design: &Design) {
         "  solve time: build {:.2?}, clarabel {:.2?}, verify {:.2?}, total {:.2?}",
         info.build_time, info.solve_time, info.verify_time, info.wall_time
     );
-    match design.gamma {
-        Some(g) => println!("  achieved γ = {g:.6}"),
-        None => println!("  no attenuation level (no disturbance channel)"),
+    match (design.gamma, design.gamma_min) {
+        (Some(g), Some(min)) => println!(
+            "  minimum γ found {min:.6}; certified γ = {g:.6} (the design is solved at 1.01·γ_min)"
+        ),
+        (Some(g), None) => println!("  achieved γ = {g:.6}"),
+        (None, _) => println!("  no attenuation level (no disturbance channel)"),
+    }
+    if let Some(low) = design.gamma_infeasible {
+        println!(
+            "  γ = {low:.6} is infeasible (clarabel's certificate): the optimum lies above it"
+        );
     }
     let v = &design.verification;
     println!(
@@ -422,6 +435,7 @@ fn record_options(file: &mut GainsFile, options: &DesignOptions, args: &Args) {
     o.insert("margin".into(), Value::Number(options.margin));
     o.insert("free_n".into(), Value::Bool(options.free_n));
     o.insert("scale".into(), Value::Bool(options.scale));
+    o.insert("merge_rules".into(), Value::Bool(options.merge_rules));
     o.insert("epsilon".into(), Value::Number(options.extra.epsilon));
     if let Some(theta) = options.extra.theta {
         o.insert("theta".into(), Value::Number(theta));
@@ -446,9 +460,15 @@ fn record_verification(file: &mut GainsFile, design: &Design, report: &discrete:
             Value::Numbers(vec![lmi.worst, lmi.worst_unscaled]),
         );
     }
+    if let Some(low) = design.gamma_infeasible {
+        o.insert("gamma_infeasible".into(), Value::Number(low));
+    }
+    if let Some(min) = design.gamma_min {
+        o.insert("gamma_min".into(), Value::Number(min));
+    }
     o.insert(
         "solver_status".into(),
-        Value::Text(format!("{:?}", design.info.status)),
+        Value::Text(design.info.status_label()),
     );
     o.insert(
         "solver_iterations".into(),

@@ -718,8 +718,8 @@ fn section_6_1_pole_region_controller_and_joint_observer() {
 /// The builder matches the proof term by term (thesis lines 2152-2218: `LV₁` (6-1-25),
 /// `LV₂` (6-1-26), `y_cᵀy_c` (6-1-36), `B_e = BKJ₀ − B_fJ₂`, `D_e = D_fJ₂` of (6-1-18)), and the
 /// model's `A`, `B`, `C`, `W`, `B_d` are the printed ones (lines 1789-1799). With `K` from
-/// `D(0.25, 2, 60)`: feasible (γ minimised) with `W` scaled by 0.03, infeasible from ≈ 0.0574
-/// on (bisection), and with the printed `W` for `β = 1.2`, `β = 2` and for `a = 0` (i.e.
+/// `D(0.25, 2, 60)`: feasible (γ minimised) with `W` scaled by 0.03, feasible up to 0.06 (γ ≈ 90), certified infeasible from 0.07
+/// on, and with the printed `W` for `β = 1.2`, `β = 2` and for `a = 0` (i.e.
 /// (6-1-22) reduced to `R` Hurwitz); the same for `K` from `D(0.1, 1, 80)`, `D(0.25, 5, 60)`,
 /// `D(0.5, 10, 70)`. The mechanism: `V = xᵀPx + ēᵀP̄ē` must absorb the noise `TW̄x dw` injected
 /// into the error dynamics, whose fault part is fed back into the plant through
@@ -774,8 +774,17 @@ fn section_6_1_robot_is_infeasible_because_of_the_state_noise() {
         1e-6,
     )
     .unwrap();
-    let feasible = |k: f64| design_6_1_21(&with_w(k), &ctrl.k, 1.2, &minimise).is_ok();
-    assert!(feasible(0.055) && !feasible(0.06));
+    let feasible = |k: f64| {
+        let r = design_6_1_21(&with_w(k), &ctrl.k, 1.2, &minimise);
+        eprintln!(
+            "W×{k}: {:?}",
+            r.as_ref().map(|d| d.gamma).map_err(ToString::to_string)
+        );
+        r.is_ok()
+    };
+    // γ (the scale s of γ₁, γ₂) grows from about 15 at W×0.055 to about 90 at W×0.06;
+    // from W×0.07 up clarabel certifies infeasibility.
+    assert!(feasible(0.06) && !feasible(0.07));
 }
 
 #[test]

@@ -180,7 +180,12 @@ fn turbine_design_with_decay_rate_and_free_n() {
     check_decay("N free, α = 0.5", &d);
     assert!(d.n.is_some());
     let gamma = d.gamma.unwrap();
-    assert!(gamma < 1.6, "γ = {gamma}");
+    // clarabel's `min γ²` alone stops near 1.48 here; the confirmation below γ_min finds
+    // the way down to about 1.418 (the infimum without α is 1.4142).
+    assert!(gamma < 1.45, "γ = {gamma}");
+    if let Some(low) = d.gamma_infeasible {
+        assert!(low < d.gamma_min.unwrap());
+    }
 }
 
 /// The decay-rate design's `γ` by bisection on fixed `γ` (a cross-check of the minimiser,

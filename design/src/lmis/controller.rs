@@ -198,7 +198,7 @@ pub fn design_controller_6_1_41(
 /// `V = xᵀPx + ēᵀP̄ē` is block diagonal (the thesis's proof), so the noise `TW̄x dw` that the
 /// plant injects into the error dynamics must be absorbed with the fault-compensation
 /// feedback `B_e` fixed. On the 5.5.1 robot plant (`‖B‖ = 21.6`) the LMIs are infeasible for
-/// every `β` (and `a = 0`) with the printed `W`, feasible with `W` scaled by ≤ 0.057 (test
+/// every `β` (and `a = 0`) with the printed `W`, feasible with `W` scaled by ≤ 0.06, certified infeasible from 0.07 (test
 /// `section_6_1_robot_is_infeasible_because_of_the_state_noise`).
 pub fn design_6_1_21(
     model: &Model,
@@ -403,6 +403,7 @@ fn solve_6_1_21(
         n: None,
         gamma: Some(gamma),
         gamma_min: None,
+        gamma_infeasible: None,
         info: solution.info.clone(),
         verification: Verification {
             lmis,
@@ -682,6 +683,7 @@ pub fn design_6_4_sliding(
         n: None,
         gamma: Some(gamma),
         gamma_min: None,
+        gamma_infeasible: None,
         info: sol2.info.clone(),
         verification: Verification {
             lmis,

@@ -43,7 +43,11 @@
 //! * [`Gamma::Minimize`]: `min γ²` first, stopped once clarabel's relative duality gap is below
 //!   10⁻³ ([`crate::sdp::EarlyStop`]; the iterate is verified like any answer), with bisection
 //!   on `γ` by feasibility problems when that answer fails verification or clarabel stops
-//!   without one; then the design is re-solved as a feasibility problem at `1.01·γ_min`.
+//!   without one; then `γ_min` is confirmed by a feasibility problem at `0.999·γ_min` (a
+//!   certificate of infeasibility bounds the optimum, [`Design::gamma_infeasible`]; a feasible
+//!   point there means the minimiser stopped early, and the search goes on downwards by
+//!   feasibility problems); then the design is re-solved as a feasibility problem at
+//!   `1.01·γ_min` (if that fails, the verified design found at `γ_min` is returned).
 //!   [`Design::gamma_min`] holds the minimum found, [`Design::gamma`] the certified level. The
 //!   optimum itself drives `P` towards singularity and gives badly conditioned gains. With `N`
 //!   free the re-solve keeps the minimiser's `N` (`H` fixed: a smaller SDP), and solves for
@@ -142,6 +146,10 @@ pub struct DesignOptions {
     /// Scale the states before solving (diagonal balancing of `Σ|TĀ_i|`, see
     /// [`crate::sdp::scaling`]); the answer is verified on the unscaled data.
     pub scale: bool,
+    /// Let T-S rules whose LMI data coincide share one LMI (solved once, verified per rule;
+    /// see `coinciding_rules` in `observer.rs`). Default `true`; `false` solves every rule's
+    /// LMI (same answer, slower).
+    pub merge_rules: bool,
     /// Class parameters (`ε`, `θ`, …).
     pub extra: ClassParams,
 }
@@ -155,6 +163,7 @@ impl Default for DesignOptions {
             margin: 1e-6,
             free_n: false,
             scale: true,
+            merge_rules: true,
             extra: ClassParams::default(),
         }
     }
@@ -272,6 +281,10 @@ pub struct Design {
     /// verification, [`Design::gamma`]) is then solved at `γ_min·1.01`, whose interior
     /// solution has better conditioned gains than the optimum.
     pub gamma_min: Option<f64>,
+    /// With [`Gamma::Minimize`], a `γ` at which clarabel certified the LMI infeasible
+    /// (normally `0.999·γ_min`): the optimum lies between it and [`Design::gamma_min`].
+    /// `None` when no certificate was obtained.
+    pub gamma_infeasible: Option<f64>,
     /// clarabel's report (iterations, times, residuals).
     pub info: SolveInfo,
     /// The independent check.

@@ -198,6 +198,47 @@ pub fn projector_range(g: &DMatrix<f64>) -> DMatrix<f64> {
     }
 }
 
+/// For every rule, the first rule whose LMI data coincide with its own (itself if none).
+///
+/// Rule `i` enters its LMIs only through `PTĀ_i` and `PTB̄_di2` (with `H` fixed), or through
+/// `(PF − ZGC̄)Ā_i` and `(PF − ZGC̄)B̄_di2` (with `N` free): so if `T` (resp. `F` and
+/// `UᵀC̄`, `G = UUᵀ`) maps `Ā_i − Ā_j` and `B̄_di2 − B̄_dj2` to zero, rules `i` and `j` have the
+/// same LMIs, and any solution for `j` with `Y_i = Y_j` solves `i` (the turbine's 24 rules
+/// differ only in `A_11`, along the decoupled direction, and all coincide: one LMI instead of
+/// 24). "Zero" is `10⁻¹²` relative to the rule's own data; the merged LMIs are still verified
+/// one by one ([`LmiProblem::verify_only`]).
+fn coinciding_rules(
+    aug: &Augmented,
+    fixed: &FixedGains,
+    basis: &DecouplingBasis,
+    g_range: Option<&DMatrix<f64>>,
+) -> Vec<usize> {
+    let maps: Vec<DMatrix<f64>> = match g_range {
+        Some(u) => vec![basis.f.clone(), u.transpose() * &aug.c_bar],
+        None => vec![fixed.t.clone()],
+    };
+    let same = |a: &DMatrix<f64>, b: &DMatrix<f64>| -> bool {
+        if a.shape() != b.shape() {
+            return false;
+        }
+        let diff = a - b;
+        maps.iter().all(|m| {
+            let size = (m * a).amax().max((m * b).amax());
+            (m * &diff).amax() <= 1e-12 * size
+        })
+    };
+    let mut rep: Vec<usize> = Vec::with_capacity(aug.rules.len());
+    for (i, rule) in aug.rules.iter().enumerate() {
+        let found = rep.iter().enumerate().find_map(|(j, &r)| {
+            let other = aug.rules.get(j)?;
+            (r == j && same(&rule.a_bar, &other.a_bar) && same(&rule.b_d2_bar, &other.b_d2_bar))
+                .then_some(j)
+        });
+        rep.push(found.unwrap_or(i));
+    }
+    rep
+}
+
 /// Unwraps a builder result.
 fn sdp(method: Method, r: Result<ConstraintId, SdpError>) -> Result<ConstraintId, DesignError> {
     r.map_err(|source| DesignError::Sdp {
@@ -257,6 +298,10 @@ pub(crate) fn check_options(options: &DesignOptions) -> Result<(), DesignError> 
 /// Relative back-off of `γ` from its minimum for the final, well-conditioned solve.
 const GAMMA_BACKOFF: f64 = 1e-2;
 
+/// How far below the minimiser's `γ_min` the confirming feasibility problem is posed: a
+/// certificate of infeasibility there puts `γ_min` within 0.1 % of the optimum.
+const CONFIRM_BELOW: f64 = 1e-3;
+
 /// When the `min γ²` stage stops: relative duality gap 10⁻³ (γ to about 0.05 %, far inside
 /// [`GAMMA_BACKOFF`]) with relative residuals 10⁻⁶; the iterate is verified in f64 like any
 /// answer. On the turbine's (4-13) this saves about 15 of clarabel's 41 iterations.
@@ -293,7 +338,22 @@ fn solve_observer(
     method: Method,
     given: Option<&ObserverGains>,
 ) -> Result<Design, DesignError> {
-    let solve = |o: &DesignOptions| solve_once(model, o, method, given, None);
+    // Merged rules are verified one by one; should the shared solution fail a rule, the
+    // problem is solved again with every rule on its own.
+    let once = |o: &DesignOptions, keep_n: Option<(&DMatrix<f64>, &DMatrix<f64>)>| match solve_once(
+        model,
+        o,
+        method,
+        given,
+        keep_n,
+        o.merge_rules,
+    ) {
+        Err(DesignError::Verification { .. }) if o.merge_rules => {
+            solve_once(model, o, method, given, keep_n, false)
+        }
+        r => r,
+    };
+    let solve = |o: &DesignOptions| once(o, None);
     two_stage_with(options, has_gamma(model, method), solve, |o, first| {
         // With N free, the final solve keeps the minimiser's N (so H is fixed, and the SDP is
         // as small as with H*): far cheaper than solving for N again, and feasible because
@@ -301,8 +361,7 @@ fn solve_observer(
         // fails all the same, N is solved for again.
         match first {
             Some(d) if o.free_n && given.is_none() => match &d.n {
-                Some(n) => solve_once(model, o, method, None, Some((&d.gains.fixed.h, n)))
-                    .or_else(|_| solve(o)),
+                Some(n) => once(o, Some((&d.gains.fixed.h, n))).or_else(|_| solve(o)),
                 None => solve(o),
             },
             _ => solve(o),
@@ -335,7 +394,28 @@ fn two_stage_with(
         gamma: Gamma::Fixed(g),
         ..*options
     };
-    let (gamma_min, first) = match solve(options) {
+    // Smallest feasible γ in (lo, hi] to 0.1 %, by feasibility problems; `hi` is feasible.
+    // Also returns the largest γ certified infeasible on the way.
+    let bisect = |mut lo: f64, mut hi: f64, mut at_hi: Option<Design>| {
+        let mut certified = None;
+        while hi - lo > 1e-3 * hi {
+            let mid = 0.5 * (lo + hi);
+            match solve(&with(mid)) {
+                Ok(d) => {
+                    hi = mid;
+                    at_hi = Some(d);
+                }
+                Err(e) => {
+                    if matches!(e, DesignError::Infeasible { .. }) {
+                        certified = Some(mid);
+                    }
+                    lo = mid;
+                }
+            }
+        }
+        (hi, at_hi, certified)
+    };
+    let (mut gamma_min, mut first) = match solve(options) {
         Ok(d) => (d.gamma.unwrap_or(0.0), Some(d)),
         Err(e @ (DesignError::Infeasible { .. } | DesignError::InvalidOption(_))) => {
             return Err(e);
@@ -347,46 +427,76 @@ fn two_stage_with(
         ) => {
             // Bisection on γ with feasibility problems.
             let mut hi = 1.0;
-            let mut found = false;
+            let mut at_hi = None;
             for _ in 0..40 {
-                if solve(&with(hi)).is_ok() {
-                    found = true;
+                if let Ok(d) = solve(&with(hi)) {
+                    at_hi = Some(d);
                     break;
                 }
                 hi *= 4.0;
             }
-            if !found {
+            if at_hi.is_none() {
                 return Err(e);
             }
-            let mut lo = 0.0;
-            while hi - lo > 1e-3 * hi {
-                let mid = 0.5 * (lo + hi);
-                if solve(&with(mid)).is_ok() {
-                    hi = mid;
-                } else {
-                    lo = mid;
-                }
-            }
-            (hi, None)
+            let (hi, at_hi, _) = bisect(0.0, hi, at_hi);
+            (hi, at_hi)
         }
         Err(e) => return Err(e),
     };
-    let mut design = finish(&with(gamma_min * (1.0 + GAMMA_BACKOFF)), first.as_ref())?;
+    // The minimiser can stop at a point that is feasible and verified but not optimal (seen on
+    // the turbine's merged (4-13) with α and a disk: γ 1.482 while 1.475 is feasible). So
+    // γ_min is confirmed by a feasibility problem just below it: infeasible (clarabel's
+    // certificate) bounds the optimum from below; feasible sends the search further down.
+    // (The probe is 0.1 % below γ_min: the `min γ²` stage's early stop is at a 10⁻³ gap.)
+    let mut lower = None;
+    let probe = gamma_min * (1.0 - CONFIRM_BELOW);
+    if probe > 0.0 {
+        match solve(&with(probe)) {
+            Ok(d) => {
+                let mut hi = (probe, Some(d));
+                let mut lo = probe;
+                for _ in 0..60 {
+                    lo *= 0.9;
+                    match solve(&with(lo)) {
+                        Ok(d) => hi = (lo, Some(d)),
+                        Err(DesignError::Infeasible { .. }) => {
+                            lower = Some(lo);
+                            break;
+                        }
+                        Err(_) => break,
+                    }
+                }
+                let (g, d, certified) = bisect(lo.min(hi.0), hi.0, hi.1);
+                (gamma_min, first) = (g, d);
+                lower = certified.or(lower);
+            }
+            Err(DesignError::Infeasible { .. }) => lower = Some(probe),
+            Err(_) => {}
+        }
+    }
+    // The final solve; should it fail, the verified design found at γ_min stands.
+    let mut design = match finish(&with(gamma_min * (1.0 + GAMMA_BACKOFF)), first.as_ref()) {
+        Ok(d) => d,
+        Err(e) => first.ok_or(e)?,
+    };
     design.gamma_min = Some(gamma_min);
+    design.gamma_infeasible = lower;
     Ok(design)
 }
 
 /// The shared builder, solver and verifier (one SDP).
-#[allow(clippy::too_many_lines)]
 ///
 /// `keep_n`: `H` (and the `N` it came from) fixed, with only `P` and the `Y_i` free (the final
-/// solve of a design with `N` free; see [`solve_observer`]).
+/// solve of a design with `N` free; see [`solve_observer`]). `merge`: rules with coinciding
+/// LMI data share one LMI (see [`coinciding_rules`]).
+#[allow(clippy::too_many_lines)]
 fn solve_once(
     model: &Model,
     options: &DesignOptions,
     method: Method,
     given: Option<&ObserverGains>,
     keep_n: Option<(&DMatrix<f64>, &DMatrix<f64>)>,
+    merge: bool,
 ) -> Result<Design, DesignError> {
     check_options(options)?;
     let aug = Augmented::new(model)?;
@@ -457,10 +567,15 @@ fn solve_once(
     // `n̄×p` `Z` leaves the problem degenerate: slower and less accurate).
     let g_range = free_n.then(|| projector_range(&basis.g));
     let z: Option<Var> = g_range.as_ref().map(|u| lmi.matrix("Z", nb, u.ncols()));
+    // Rules whose LMI data coincide share one LMI and one `Y_i` (see `coinciding_rules`).
+    let rep: Vec<usize> = if given.is_none() && merge {
+        coinciding_rules(&aug, &fixed, &basis, g_range.as_ref())
+    } else {
+        (0..rules).collect()
+    };
     let y_vars: Vec<Option<Var>> = (0..rules)
         .map(|i| {
-            given
-                .is_none()
+            (given.is_none() && rep.get(i) == Some(&i))
                 .then(|| lmi.matrix(&format!("Y_{}", i + 1), nb, p_out))
         })
         .collect();
@@ -487,11 +602,28 @@ fn solve_once(
         }
     };
 
+    // `≺ 0` with the margin; a rule sharing another's LMI is only verified.
+    let add_lmi = |lmi: &mut LmiProblem,
+                   name: &str,
+                   bm: BlockMatrix,
+                   shared: bool|
+     -> Result<ConstraintId, DesignError> {
+        let id = sdp(method, lmi.negative_definite(name, bm, options.margin))?;
+        if shared {
+            lmi.verify_only(id).map_err(|source| DesignError::Sdp {
+                method: method.label(),
+                source,
+            })?;
+        }
+        Ok(id)
+    };
     let mut main_ids = Vec::with_capacity(rules);
     let mut main_sizes = Vec::with_capacity(rules);
     let mut disk_ids = Vec::new();
     for (i, rule) in aug.rules.iter().enumerate() {
-        let y_i: Expr = match (y_vars.get(i).copied().flatten(), given) {
+        let shared = rep.get(i).is_some_and(|&r| r != i);
+        let y_of_rule = rep.get(i).and_then(|&r| y_vars.get(r).copied().flatten());
+        let y_i: Expr = match (y_of_rule, given) {
             (Some(y), _) => Expr::from(y),
             (None, Some(g)) => match g.rules.get(i) {
                 Some(rg) => p * &rg.k1,
@@ -536,10 +668,7 @@ fn solve_once(
         } else {
             method.label().to_owned()
         };
-        main_ids.push(sdp(
-            method,
-            lmi.negative_definite(&name, bm, options.margin),
-        )?);
+        main_ids.push(add_lmi(&mut lmi, &name, bm, shared)?);
         main_sizes.push(sizes);
         if let Some(d) = options.disk {
             // [−ρP, P(R − cI); *, −ρP] ≺ 0.
@@ -548,9 +677,11 @@ fn solve_once(
                 .block(0, 0, -d.radius * Expr::from(p))
                 .block(0, 1, off)
                 .block(1, 1, -d.radius * Expr::from(p));
-            disk_ids.push(sdp(
-                method,
-                lmi.negative_definite(&format!("disk rule {}", i + 1), bm, options.margin),
+            disk_ids.push(add_lmi(
+                &mut lmi,
+                &format!("disk rule {}", i + 1),
+                bm,
+                shared,
             )?);
         }
     }
@@ -679,8 +810,11 @@ fn solve_once(
             };
             let fixed = FixedGains::new(&aug, h)?;
             let mut k1 = Vec::with_capacity(rules);
-            for y in y_vars.iter().flatten() {
-                k1.push(chol.solve(&value(*y)?));
+            for i in 0..rules {
+                let Some(y) = rep.get(i).and_then(|&r| y_vars.get(r).copied().flatten()) else {
+                    continue;
+                };
+                k1.push(chol.solve(&value(y)?));
             }
             (fixed.complete(&aug, &k1)?, n_val)
         }
@@ -733,6 +867,7 @@ fn solve_once(
         n: n_val.or_else(|| keep_n.map(|(_, n)| n.clone())),
         gamma,
         gamma_min: None,
+        gamma_infeasible: None,
         info: solution.info.clone(),
         verification,
         time_constants_s,

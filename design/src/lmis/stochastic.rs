@@ -264,6 +264,7 @@ fn solve_once(
         n: None,
         gamma: Some(gamma),
         gamma_min: None,
+        gamma_infeasible: None,
         info: solution.info.clone(),
         verification: Verification {
             lmis,
@@ -458,6 +459,7 @@ fn solve_5_4_15(model: &Model, options: &DesignOptions) -> Result<Design, Design
         n: None,
         gamma: Some(gamma),
         gamma_min: None,
+        gamma_infeasible: None,
         info: solution.info.clone(),
         verification: Verification {
             lmis,

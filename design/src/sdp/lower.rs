@@ -275,6 +275,9 @@ pub(crate) fn assemble(
     let mut cones = Vec::with_capacity(problem.constraints.len());
 
     for (index, constraint) in problem.constraints.iter().enumerate() {
+        if !constraint.solved {
+            continue; // verified only
+        }
         let outer = scaling.and_then(|s| s.constraint_scale(index));
         match &constraint.body {
             Body::Lmi(m) => {

@@ -57,6 +57,8 @@ pub(crate) struct Constraint {
     pub(crate) kind: ConstraintKind,
     pub(crate) margin: f64,
     pub(crate) body: Body,
+    /// Sent to clarabel (`false`: only verified, see [`LmiProblem::verify_only`]).
+    pub(crate) solved: bool,
 }
 
 impl Constraint {
@@ -250,6 +252,25 @@ impl LmiProblem {
         Ok(())
     }
 
+    /// Marks constraint `id` as implied by the others (e.g. an exact duplicate of another
+    /// constraint, as for T-S rules whose LMI data coincide): it is not sent to clarabel, but
+    /// the verification after the solve still checks it like every other constraint, so a
+    /// wrong claim is caught ([`SdpError::VerificationFailed`]), never silently accepted.
+    ///
+    /// # Errors
+    /// [`SdpError::ForeignVariable`] if `id` belongs to another problem.
+    pub fn verify_only(&mut self, id: ConstraintId) -> Result<(), SdpError> {
+        match self.constraints.get_mut(id.index) {
+            Some(c) if id.problem == self.tag => {
+                c.solved = false;
+                Ok(())
+            }
+            _ => Err(SdpError::ForeignVariable {
+                context: "LmiProblem::verify_only".into(),
+            }),
+        }
+    }
+
     /// Variable values of the right shapes, all zero (a starting point for building values by
     /// hand, see [`VarValues::set`]).
     #[must_use]
@@ -274,6 +295,7 @@ impl LmiProblem {
             kind,
             margin,
             body,
+            solved: true,
         });
         ConstraintId {
             problem: self.tag,

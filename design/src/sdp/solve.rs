@@ -138,14 +138,27 @@ pub struct SolveInfo {
     pub psd_sides: Vec<usize>,
 }
 
+impl SolveInfo {
+    /// The status in words: clarabel's name, or `"stopped early"` when an [`EarlyStop`] rule
+    /// ended the iteration (clarabel's `CallbackTerminated`; the answer was verified like any
+    /// other).
+    #[must_use]
+    pub fn status_label(&self) -> String {
+        match self.status {
+            SolverStatus::CallbackTerminated => "stopped early".to_owned(),
+            other => format!("{other:?}"),
+        }
+    }
+}
+
 impl fmt::Display for SolveInfo {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(
             f,
-            "{:?} in {} iterations; primal {:.10e}, dual {:.10e}; residuals {:.1e}/{:.1e}; \
+            "{} in {} iterations; primal {:.10e}, dual {:.10e}; residuals {:.1e}/{:.1e}; \
              {} unknowns, {} rows, PSD sides {:?}; build {:.2?}, clarabel {:.2?}, verify {:.2?}, \
              total {:.2?}",
-            self.status,
+            self.status_label(),
             self.iterations,
             self.primal_objective,
             self.dual_objective,
