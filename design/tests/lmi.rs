@@ -5,8 +5,8 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use fdid_design::sdp::{
-    BlockMatrix, ConstraintKind, Expr, LmiProblem, Scaling, SdpError, SolveSettings, SolverStatus,
-    balancing_scale_io, he, stack,
+    BlockMatrix, ConstraintKind, EarlyStop, Expr, LmiProblem, Scaling, SdpError, SolveSettings,
+    SolverStatus, balancing_scale_io, he, stack,
 };
 use nalgebra::{Complex, DMatrix, DVector, dmatrix};
 
@@ -125,6 +125,94 @@ fn lyapunov_feasible_for_a_stable_matrix() {
     let check = solution.verification.check("A'P + PA < 0").unwrap();
     assert_eq!(check.kind, ConstraintKind::NegativeDefinite);
     assert!((check.worst - lyap.symmetric_eigenvalues().max()).abs() < 1e-9);
+}
+
+/// `min t` subject to `t ≥ 1` (solved) and a verify-only `t ≥ bound`.
+fn scalar_with_verify_only(bound: f64) -> (LmiProblem, fdid_design::sdp::Var) {
+    let mut lmi = LmiProblem::new();
+    let t = lmi.scalar("t");
+    lmi.positive_definite("t ≥ 1", Expr::from(t) - Expr::identity(1), 0.0)
+        .unwrap();
+    let extra = lmi
+        .positive_definite("t ≥ bound", Expr::from(t) - Expr::identity(1) * bound, 0.0)
+        .unwrap();
+    lmi.verify_only(extra).unwrap();
+    lmi.minimize(t).unwrap();
+    (lmi, t)
+}
+
+#[test]
+fn verify_only_constraints_are_not_solved_but_are_checked() {
+    // Implied (t ≥ 0.5): clarabel never sees it, the report lists and passes it.
+    let (lmi, t) = scalar_with_verify_only(0.5);
+    let s = lmi.solve(&SolveSettings::default()).unwrap();
+    assert!((s.scalar(t).unwrap() - 1.0).abs() < 1e-6);
+    assert_eq!(
+        s.info.psd_sides.len() + s.info.rows - s.info.psd_sides.len(),
+        1
+    );
+    let check = s.verification.check("t ≥ bound").unwrap();
+    assert!(check.passed && (check.worst - 0.5).abs() < 1e-6);
+    // Not implied (t ≥ 2): the solve ignores it, the verification catches it.
+    let (lmi, _) = scalar_with_verify_only(2.0);
+    let err = lmi.solve(&SolveSettings::default()).unwrap_err();
+    assert!(
+        matches!(err, SdpError::VerificationFailed { .. }),
+        "{err:?}"
+    );
+    // A constraint of another problem is refused.
+    let (mut other, _) = lyapunov(&stable_3x3(), 1e-3);
+    let mut lmi = LmiProblem::new();
+    let x = lmi.scalar("x");
+    let foreign = lmi.positive_definite("x ≥ 0", x, 0.0).unwrap();
+    assert!(matches!(
+        other.verify_only(foreign),
+        Err(SdpError::ForeignVariable { .. })
+    ));
+}
+
+#[test]
+fn early_stop_returns_a_verified_near_optimal_point() {
+    // min γ² of the bounded-real LMI of 1/(s² + 0.2s + 1): ‖G‖∞ = 1/(2ζ√(1 − ζ²)), ζ = 0.1.
+    let a = dmatrix![0.0, 1.0; -1.0, -0.2];
+    let (b, c) = (dmatrix![0.0; 1.0], dmatrix![1.0, 0.0]);
+    let mut lmi = LmiProblem::new();
+    let pv = lmi.symmetric("P", 2);
+    let g2 = lmi.scalar("gamma2");
+    let brl = BlockMatrix::new(&[2, 1, 1])
+        .block(0, 0, he(pv * &a))
+        .block(0, 1, pv * &b)
+        .block(0, 2, c.transpose())
+        .block(1, 1, -(g2 * &eye(1)))
+        .block(2, 2, -Expr::identity(1));
+    lmi.negative_definite("bounded real", brl, 1e-6).unwrap();
+    lmi.positive_definite("P > 0", pv, 1e-6).unwrap();
+    lmi.minimize(g2).unwrap();
+    let exact = 1.0 / (2.0 * 0.1 * (1.0_f64 - 0.01).sqrt());
+    let full = lmi.solve(&SolveSettings::default()).unwrap();
+    let early = lmi
+        .solve(&SolveSettings {
+            early_stop: Some(EarlyStop {
+                gap_rel: 1e-3,
+                primal_residual: 1e-9,
+                dual_residual: 1e-6,
+            }),
+            ..SolveSettings::default()
+        })
+        .unwrap();
+    println!("full: {}\nearly: {}", full.info, early.info);
+    assert_eq!(early.info.status, SolverStatus::CallbackTerminated);
+    assert_eq!(early.info.status_label(), "stopped early");
+    // (On this small problem the stop comes at clarabel's own last iteration; the turbine's
+    // 24-rule (4-13) saves about a third of them.)
+    assert!(early.info.iterations <= full.info.iterations);
+    assert!(early.verification.passed());
+    // A feasible point: an upper bound, within the stopping gap of the optimum.
+    let gamma = early.scalar(g2).unwrap().sqrt();
+    assert!(
+        gamma >= exact * (1.0 - 1e-6) && gamma < exact * (1.0 + 1e-3),
+        "{gamma}"
+    );
 }
 
 #[test]

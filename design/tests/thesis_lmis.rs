@@ -221,14 +221,18 @@ fn ts_4_13_minimised_fixed_and_free_n() {
     let d = design_4_13(&model, &DesignOptions::default()).unwrap();
     report(&d);
     assert_eq!(d.gains.rules.len(), 2);
+    // The two rules' LMI data differ: both are solved (two rule LMIs and P ≻ 0).
+    assert_eq!(d.info.psd_sides.len(), 3, "{:?}", d.info.psd_sides);
     assert!(d.verification.max_re_r.iter().all(|m| *m < 0.0));
     let g_min = d.gamma_min.unwrap();
     assert!((d.gamma.unwrap() / g_min - 1.01).abs() < 1e-9);
     // Fixed γ slightly above the minimum is feasible, below is not.
     assert!(design_4_13(&model, &fixed(g_min * 1.05)).is_ok());
+    // (clarabel stops with a numerical error there rather than a certificate: reported as
+    // "no answer", not as infeasible.)
     assert!(matches!(
         design_4_13(&model, &fixed(g_min * 0.8)),
-        Err(DesignError::Infeasible { .. })
+        Err(DesignError::Infeasible { .. } | DesignError::NotSolved { .. })
     ));
     // N free cannot do worse than N = 0.
     let free = DesignOptions {

@@ -244,6 +244,33 @@ fn turbine_design_without_decay_rate() {
         assert!(report.max_radius() < 1.0);
         gamma_min.push(d.gamma_min.unwrap());
     }
+    // The 24 rules coincide (they differ only along the decoupled direction): one LMI is
+    // solved and 24 are verified; solving all 24 gives the same minimum.
+    let merged = lmis::design(&model, &options(Gamma::Minimize, None, None, true)).unwrap();
+    assert_eq!(
+        merged.info.psd_sides.len(),
+        2,
+        "{:?}",
+        merged.info.psd_sides
+    );
+    let rule_checks = merged
+        .verification
+        .lmis
+        .iter()
+        .filter(|c| c.name.contains("rule"))
+        .count();
+    assert_eq!(rule_checks, 24);
+    let every = lmis::design(
+        &model,
+        &DesignOptions {
+            merge_rules: false,
+            ..options(Gamma::Minimize, None, None, true)
+        },
+    )
+    .unwrap();
+    assert_eq!(every.info.psd_sides.len(), 25);
+    let (m, e) = (merged.gamma_min.unwrap(), every.gamma_min.unwrap());
+    assert!((m - e).abs() < 2e-3 * e, "merged {m} vs every rule {e}");
     let (scaled, unscaled) = (gamma_min[0], gamma_min[1]);
     assert!(scaled < 1.42, "scaled γ_min = {scaled}");
     assert!(

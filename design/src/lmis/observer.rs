@@ -302,12 +302,14 @@ const GAMMA_BACKOFF: f64 = 1e-2;
 /// certificate of infeasibility there puts `γ_min` within 0.1 % of the optimum.
 const CONFIRM_BELOW: f64 = 1e-3;
 
-/// When the `min γ²` stage stops: relative duality gap 10⁻³ (γ to about 0.05 %, far inside
-/// [`GAMMA_BACKOFF`]) with relative residuals 10⁻⁶; the iterate is verified in f64 like any
-/// answer. On the turbine's (4-13) this saves about 15 of clarabel's 41 iterations.
+/// When the `min γ²` stage stops: relative duality gap 10⁻³ with a relative dual residual of
+/// 10⁻⁶ and a primal one of 10⁻⁹ (at the optimum the margins are active, and a looser primal
+/// residual leaves the rebuilt LMI short of its margin); the iterate is verified in f64 like
+/// any answer, and [`CONFIRM_BELOW`] checks the `γ` it gives. On the turbine's 24-rule
+/// (4-13) this saves about a third of clarabel's iterations.
 const MINIMIZE_STOP: EarlyStop = EarlyStop {
     gap_rel: 1e-3,
-    primal_residual: 1e-6,
+    primal_residual: 1e-9,
     dual_residual: 1e-6,
 };
 
