@@ -28,9 +28,13 @@
 //!
 //! The LMI design itself ((3-15), (3-29), (3-42), (4-13), (5-4-15)) lives in a separate,
 //! LAPACK-linked design crate built on this one, which also finishes condition (iii) from the
-//! pencils of [`analysis`]. Still to come in this crate: the runtime observer (discretised
-//! (3-4)/(4-4) stepping with the T-S weights of [`model::Fuzzy::weights`]), signal compensation
-//! (section 4.2) and alarm logic.
+//! pencils of [`analysis`]. The run-time side is in [`runtime`]:
+//! [`runtime::observer::RuntimeObserver`] is built once from a model and its discretised gains
+//! file and steps the fuzzy unknown-input observer (4-4) once per sample, allocation-free: the
+//! T-S weights of [`model::Fuzzy::weights_into`], `x̂ = z + Hy`, the fault estimate `f̂`, the
+//! output residual, and `z_{k+1} = Σ h_i(Φ_i z_k + Γ_i[u_k; y_k])` (exact zero-order hold per
+//! rule, blended), refusing non-finite inputs and divergence without touching its state. Signal
+//! compensation (section 4.2) and alarm logic are its siblings there.
 
 pub mod analysis;
 pub mod augmented;
@@ -39,6 +43,7 @@ pub mod gains;
 pub mod gains_file;
 pub mod linalg;
 pub mod model;
+pub mod runtime;
 pub mod turbine_ts;
 
 pub use analysis::{

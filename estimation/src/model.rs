@@ -180,6 +180,14 @@ pub enum MembershipError {
         /// Value given.
         value: f64,
     },
+    /// The output buffer of [`Fuzzy::weights_into`] does not have one entry per rule.
+    #[error("the weight buffer has {got} entries for {expected} rules")]
+    RuleCount {
+        /// Rules (grid points) of the model.
+        expected: usize,
+        /// Entries of the buffer given.
+        got: usize,
+    },
 }
 
 impl Fuzzy {
@@ -190,16 +198,43 @@ impl Fuzzy {
     /// With one premise on the grid `[-3, 3]` this is the `h_1 = (1 + x_1/3)/2` of example
     /// 6.4.1 (for the rule at `x_1 = 3`) inside the grid.
     ///
+    /// Allocates the result; the runtime uses [`Fuzzy::weights_into`].
+    ///
     /// # Errors
     /// [`MembershipError`] for a wrong count or a non-finite value.
     pub fn weights(&self, mu: &[f64]) -> Result<Vec<f64>, MembershipError> {
+        let mut out = vec![0.0; self.vertices.len()];
+        self.weights_into(mu, &mut out)?;
+        Ok(out)
+    }
+
+    /// [`Fuzzy::weights`] without allocating: writes `h_i(μ)` for every rule `i` into `out`
+    /// (one entry per rule, in [`Fuzzy::vertices`] order).
+    ///
+    /// Each rule's weight is the product over premises of the triangular membership of the
+    /// premise value at the rule's grid point, evaluated directly (no per-premise table), so at
+    /// most `2^q` weights are non-zero for `q` premises. Within one grid interval the two
+    /// memberships are `1 − s` and `s` with `s = (μ − g_k)/(g_{k+1} − g_k)`, exactly as
+    /// [`Fuzzy::weights`] always computed them.
+    ///
+    /// # Errors
+    /// [`MembershipError::Count`] when `mu` does not have one value per premise,
+    /// [`MembershipError::RuleCount`] when `out` does not have one entry per rule,
+    /// [`MembershipError::NonFinite`] for a NaN or infinite premise value (the first one).
+    /// `out` is left unchanged on error.
+    pub fn weights_into(&self, mu: &[f64], out: &mut [f64]) -> Result<(), MembershipError> {
         if mu.len() != self.premises.len() {
             return Err(MembershipError::Count {
                 expected: self.premises.len(),
                 got: mu.len(),
             });
         }
-        let mut per_premise: Vec<Vec<f64>> = Vec::with_capacity(self.premises.len());
+        if out.len() != self.vertices.len() {
+            return Err(MembershipError::RuleCount {
+                expected: self.vertices.len(),
+                got: out.len(),
+            });
+        }
         for (premise, &value) in self.premises.iter().zip(mu) {
             if !value.is_finite() {
                 return Err(MembershipError::NonFinite {
@@ -207,54 +242,53 @@ impl Fuzzy {
                     value,
                 });
             }
-            per_premise.push(triangular(&premise.grid, value));
         }
-        Ok(self
-            .vertices
-            .iter()
-            .map(|vertex| {
-                vertex
-                    .iter()
-                    .zip(&per_premise)
-                    .map(|(&k, memberships)| memberships.get(k).copied().unwrap_or(0.0))
-                    .product()
-            })
-            .collect())
+        for (vertex, weight) in self.vertices.iter().zip(out.iter_mut()) {
+            let mut product = 1.0;
+            for (&k, (premise, &value)) in vertex.iter().zip(self.premises.iter().zip(mu)) {
+                product *= membership(&premise.grid, k, value);
+                if product == 0.0 {
+                    break;
+                }
+            }
+            *weight = product;
+        }
+        Ok(())
+    }
+}
+
+/// The triangular membership of `value` in grid point `k` of a strictly increasing grid,
+/// clamped at the ends (1 below the first point for `k = 0`, 1 above the last for the last
+/// `k`); 0 for a `k` outside the grid.
+fn membership(grid: &[f64], k: usize, value: f64) -> f64 {
+    let Some(&centre) = grid.get(k) else {
+        return 0.0;
+    };
+    if value < centre {
+        match k.checked_sub(1).and_then(|j| grid.get(j)) {
+            None => 1.0,
+            Some(&lo) if value <= lo => 0.0,
+            // The upper membership `s` of the interval [lo, centre].
+            Some(&lo) => (value - lo) / (centre - lo),
+        }
+    } else if value > centre {
+        match grid.get(k + 1) {
+            None => 1.0,
+            Some(&hi) if value >= hi => 0.0,
+            // The lower membership `1 − s` of the interval [centre, hi].
+            Some(&hi) => 1.0 - (value - centre) / (hi - centre),
+        }
+    } else {
+        1.0
     }
 }
 
 /// Triangular memberships of `value` on a strictly increasing grid, clamped at the ends.
+#[cfg(test)]
 fn triangular(grid: &[f64], value: f64) -> Vec<f64> {
-    let mut out = vec![0.0; grid.len()];
-    let (Some(&first), Some(&last)) = (grid.first(), grid.last()) else {
-        return out;
-    };
-    if grid.len() == 1 || value <= first {
-        if let Some(w) = out.first_mut() {
-            *w = 1.0;
-        }
-        return out;
-    }
-    if value >= last {
-        if let Some(w) = out.last_mut() {
-            *w = 1.0;
-        }
-        return out;
-    }
-    for (k, pair) in grid.windows(2).enumerate() {
-        let [lo, hi] = *pair else { continue };
-        if value <= hi {
-            let upper = (value - lo) / (hi - lo);
-            if let Some(w) = out.get_mut(k) {
-                *w = 1.0 - upper;
-            }
-            if let Some(w) = out.get_mut(k + 1) {
-                *w = upper;
-            }
-            break;
-        }
-    }
-    out
+    (0..grid.len())
+        .map(|k| membership(grid, k, value))
+        .collect()
 }
 
 impl Model {

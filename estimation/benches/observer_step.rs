@@ -1,0 +1,128 @@
+//! One step of the 24-rule turbine observer (`RuntimeObserver::step`) beside the 10 ms sample
+//! time. Target: at most 1 µs per step.
+//!
+//! Run with `cargo bench -p estimation --bench observer_step`. Two cases:
+//!
+//! - `shipped`: `examples/turbine-gains.toml` as is. Its 24 rules have identical `Φ_i`, `Γ_i`
+//!   (they differ only along the decoupled direction), which the observer merges at
+//!   construction: one `n̄×(n̄+m+p)` product per step.
+//! - `distinct`: the same with every `Φ_i` perturbed by a relative 10⁻⁹, so that no rules are
+//!   merged and the interior of the grid costs 8 products per step (the worst case for three
+//!   premises).
+//!
+//! The operating point cycles through 64 points across the grid, so the active rule set
+//! changes from step to step. After criterion's report, a plain timing loop prints ns per step
+//! and the share of the sample time.
+
+use std::hint::black_box;
+use std::time::Instant;
+
+use criterion::Criterion;
+use estimation::Model;
+use estimation::gains_file::GainsFile;
+use estimation::runtime::observer::RuntimeObserver;
+
+const TS_S: f64 = 0.01;
+const TARGET_NS: f64 = 1000.0;
+
+type Sample = ([f64; 2], [f64; 4], [f64; 3]);
+
+fn observers() -> Vec<(&'static str, RuntimeObserver)> {
+    let dir = format!("{}/../examples", env!("CARGO_MANIFEST_DIR"));
+    let model = Model::load(format!("{dir}/turbine-ts-model.toml")).unwrap_or_else(|e| {
+        eprintln!("{e}");
+        std::process::exit(1)
+    });
+    let text = std::fs::read_to_string(format!("{dir}/turbine-gains.toml")).unwrap_or_else(|e| {
+        eprintln!("turbine-gains.toml: {e}");
+        std::process::exit(1)
+    });
+    let gains = GainsFile::load_for(&text, "turbine-gains.toml", &model).unwrap_or_else(|e| {
+        eprintln!("{e}");
+        std::process::exit(1)
+    });
+    let mut distinct = gains.clone();
+    for (i, rule) in distinct.rules.iter_mut().enumerate() {
+        if let Some(phi) = rule.phi.as_mut() {
+            phi[(0, 0)] *= 1.0 - 1e-9 * (i + 1) as f64;
+        }
+    }
+    [("shipped", &gains), ("distinct", &distinct)]
+        .into_iter()
+        .map(|(label, g)| {
+            let obs = RuntimeObserver::new(&model, g).unwrap_or_else(|e| {
+                eprintln!("{e}");
+                std::process::exit(1)
+            });
+            (label, obs)
+        })
+        .collect()
+}
+
+/// 64 operating points across the grid (interiors, edges, beyond the ends).
+fn samples() -> Vec<Sample> {
+    (0..64)
+        .map(|k| {
+            let t = k as f64;
+            let omega_r = 1.1 + 0.8 * (0.7 * t).sin();
+            let beta = 11.0 + 15.0 * (0.37 * t).sin();
+            let lambda = 6.5 + 3.0 * (0.53 * t).cos();
+            (
+                [20.0 + (0.3 * t).sin(), beta],
+                [omega_r, 95.0 * omega_r, beta, 20.0 + (0.3 * t).sin()],
+                [omega_r, beta, lambda],
+            )
+        })
+        .collect()
+}
+
+fn step(obs: &mut RuntimeObserver, s: &Sample) -> f64 {
+    match obs.step(black_box(&s.0), black_box(&s.1), black_box(&s.2)) {
+        Ok(e) => e.fault[0],
+        Err(e) => {
+            eprintln!("step refused: {e}");
+            std::process::exit(1)
+        }
+    }
+}
+
+fn main() {
+    let samples = samples();
+    let mut criterion = Criterion::default().configure_from_args();
+    let mut group = criterion.benchmark_group("observer_step");
+    for (label, mut obs) in observers() {
+        let mut k = 0;
+        group.bench_function(label, |b| {
+            b.iter(|| {
+                k = (k + 1) % samples.len();
+                samples.get(k).map(|s| step(&mut obs, s))
+            });
+        });
+    }
+    group.finish();
+    criterion.final_summary();
+
+    // A plain timing loop, for the figure beside the sample time.
+    const STEPS: usize = 2_000_000;
+    println!();
+    for (label, mut obs) in observers() {
+        let mut acc = 0.0;
+        for s in samples.iter().cycle().take(10_000) {
+            acc += step(&mut obs, s);
+        }
+        let started = Instant::now();
+        for s in samples.iter().cycle().take(STEPS) {
+            acc += step(&mut obs, s);
+        }
+        let ns = started.elapsed().as_secs_f64() * 1e9 / STEPS as f64;
+        black_box(acc);
+        println!(
+            "observer_step/{label}: {ns:.0} ns per step ({} distinct [Φ_i Γ_i]) = {:.4} % of \
+             the {:.0} ms sample time; target ≤ {TARGET_NS:.0} ns: {}",
+            obs.distinct_rules(),
+            100.0 * ns * 1e-9 / TS_S,
+            TS_S * 1e3,
+            if ns <= TARGET_NS { "met" } else { "MISSED" }
+        );
+    }
+}

@@ -1,0 +1,280 @@
+//! The estimation engine: observer, compensation and alarms for one sample, with the health
+//! bookkeeping between them (thesis chapter 4 applied as in section 7.3).
+//!
+//! Order within sample `k`:
+//!
+//! 1. **Compensation** from the latest accepted fault estimate `f̂_{k−1}`: `u_c,k`, `y_c,k`
+//!    ([`super::compensation`]), with the health of this sample (stale inputs reported by the
+//!    caller, non-finite values, the observer's state after sample `k − 1`). Using `f̂_{k−1}`
+//!    keeps the loop causal (the observer's update needs the command actually applied) at the
+//!    price of one sample (10 ms) of delay, far below the fault dynamics.
+//! 2. **Observer** ([`super::observer`]) with the command the plant actually receives: `u_c,k`
+//!    when the compensated command is applied ([`AppliedCommand::Compensated`], the daemon in
+//!    the loop), the controller's `u_k` otherwise ([`AppliedCommand::Raw`], e.g. the offline
+//!    analysis of a recording, whose plant never saw our commands). Its failures and a residual
+//!    above its bound become health issues of the next sample.
+//! 3. **Alarms** ([`super::alarm`]) on `f̂_k`.
+//!
+//! [`Engine::step`] allocates nothing and cannot panic.
+
+use crate::gains_file::GainsFile;
+use crate::model::Model;
+
+use super::alarm::{AlarmBank, AlarmBankError, AlarmConfig, AlarmState};
+use super::compensation::{
+    CompensationConfig, CompensationError, Compensator, HealthFlags, HealthIssue, Limiting,
+};
+use super::observer::{ObserverError, RuntimeObserver, StepError};
+
+/// Which command the plant receives, and therefore which one the observer must be fed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AppliedCommand {
+    /// The engine's compensated command `u_c` (the daemon in the loop).
+    Compensated,
+    /// The controller's own command `u` (a recording replayed offline).
+    Raw,
+}
+
+/// Configuration of an [`Engine`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct EngineConfig {
+    /// Limits and re-engagement of the compensation.
+    pub compensation: CompensationConfig,
+    /// One alarm configuration per fault channel.
+    pub alarms: Vec<AlarmConfig>,
+    /// Largest plausible `|r_j|` of each output residual `r = y − C̄x̂` [unit of output `j`];
+    /// a larger residual stops the compensation (the model no longer explains the data).
+    /// Empty: no check.
+    pub residual_bound: Vec<f64>,
+    /// Which command the plant receives.
+    pub applied: AppliedCommand,
+}
+
+/// Why an [`Engine`] cannot be built.
+#[derive(Debug, thiserror::Error)]
+pub enum EngineError {
+    /// The observer cannot be built from the model and gains.
+    #[error(transparent)]
+    Observer(#[from] ObserverError),
+    /// The compensation does not fit the model.
+    #[error(transparent)]
+    Compensation(#[from] CompensationError),
+    /// An alarm configuration is invalid.
+    #[error(transparent)]
+    Alarm(#[from] AlarmBankError),
+    /// The configuration does not fit the model's sizes.
+    #[error("{what}: {got} entries, the model has {expected}")]
+    Size {
+        /// Which list.
+        what: &'static str,
+        /// Entries given.
+        got: usize,
+        /// Entries expected.
+        expected: usize,
+    },
+}
+
+/// The engine's result for one sample (buffers owned by the engine, overwritten each step).
+#[derive(Debug, Clone, PartialEq)]
+pub struct EngineStep {
+    /// Sample index `k` (counts every call, accepted or not).
+    pub sample: u64,
+    /// Whether the observer accepted this sample (if not, `fault`, `x_hat` and
+    /// `output_residual` are those of the last accepted sample).
+    pub observer_ok: bool,
+    /// The observer's refusal of this sample, if any.
+    pub observer_error: Option<StepError>,
+    /// `x̂` (`n̄`), the last accepted estimate.
+    pub x_hat: Vec<f64>,
+    /// `f̂` (`l_f`), the last accepted fault estimate.
+    pub fault: Vec<f64>,
+    /// Output residual `y − C̄x̂` (`p`), of the last accepted sample.
+    pub output_residual: Vec<f64>,
+    /// Compensated command sent on (`m`): `u_c`, or `u` in pass-through.
+    pub u_c: Vec<f64>,
+    /// Corrected measurement (`p`): `y_c`, or `y` in pass-through.
+    pub y_c: Vec<f64>,
+    /// Whether the compensation is applied on this sample.
+    pub compensating: bool,
+    /// Why not, if it is not (empty while re-engaging after an issue).
+    pub pass_through: HealthFlags,
+    /// Everything that went wrong since the compensation last stopped.
+    pub episode: HealthFlags,
+    /// Healthy samples still to pass through before the compensation re-engages.
+    pub holdoff_remaining: u32,
+    /// Per fault channel, the correction applied (`c_j`).
+    pub applied: Vec<f64>,
+    /// Per fault channel, whether a limit shaped it.
+    pub limiting: Vec<Limiting>,
+    /// Per fault channel, the alarm state.
+    pub alarms: Vec<AlarmState>,
+}
+
+/// Observer + compensation + alarms; see the module documentation.
+pub struct Engine {
+    observer: RuntimeObserver,
+    compensator: Compensator,
+    alarms: AlarmBank,
+    residual_bound: Vec<f64>,
+    applied: AppliedCommand,
+    /// Health carried from the observer's last step into the next compensation.
+    carried: HealthFlags,
+    /// `f̂` of the last accepted sample.
+    last_fault: Vec<f64>,
+    next_sample: u64,
+    out: EngineStep,
+}
+
+impl Engine {
+    /// Builds the engine for `model` with its `gains` (see [`RuntimeObserver::new`]), the
+    /// compensation from the model's fault list ([`Compensator::from_model`]) and `config`.
+    ///
+    /// # Errors
+    /// [`EngineError`].
+    pub fn new(
+        model: &Model,
+        gains: &GainsFile,
+        config: EngineConfig,
+    ) -> Result<Self, EngineError> {
+        let observer = RuntimeObserver::new(model, gains)?;
+        let compensator = Compensator::from_model(model, config.compensation)?;
+        let l_f = observer.l_f();
+        if config.alarms.len() != l_f {
+            return Err(EngineError::Size {
+                what: "alarm configurations",
+                got: config.alarms.len(),
+                expected: l_f,
+            });
+        }
+        if !config.residual_bound.is_empty() && config.residual_bound.len() != observer.p() {
+            return Err(EngineError::Size {
+                what: "residual bounds",
+                got: config.residual_bound.len(),
+                expected: observer.p(),
+            });
+        }
+        let alarms = AlarmBank::new(config.alarms)?;
+        let (n_bar, m, p) = (observer.n_bar(), observer.m(), observer.p());
+        let out = EngineStep {
+            sample: 0,
+            observer_ok: false,
+            observer_error: None,
+            x_hat: vec![0.0; n_bar],
+            fault: vec![0.0; l_f],
+            output_residual: vec![0.0; p],
+            u_c: vec![0.0; m],
+            y_c: vec![0.0; p],
+            compensating: false,
+            pass_through: HealthFlags::HEALTHY,
+            episode: HealthFlags::HEALTHY,
+            holdoff_remaining: 0,
+            applied: vec![0.0; l_f],
+            limiting: vec![Limiting::default(); l_f],
+            alarms: alarms.states().to_vec(),
+        };
+        Ok(Self {
+            observer,
+            compensator,
+            alarms,
+            residual_bound: config.residual_bound,
+            applied: config.applied,
+            carried: HealthFlags::HEALTHY,
+            last_fault: vec![0.0; l_f],
+            next_sample: 0,
+            out,
+        })
+    }
+
+    /// The observer (sizes, names, sample time).
+    #[must_use]
+    pub fn observer(&self) -> &RuntimeObserver {
+        &self.observer
+    }
+
+    /// Acknowledges the latched alarm of fault channel `channel`.
+    pub fn acknowledge(&mut self, channel: usize) -> super::alarm::Acknowledge {
+        self.alarms.acknowledge(channel)
+    }
+
+    /// One sample: the controller's command `u` (`m`), the measurement `y` (`p`), the premise
+    /// values (the model's order), whether an input of this sample is stale, and the time since
+    /// the previous sample `dt_s` [s]. See the module documentation for the order of the
+    /// stages.
+    pub fn step(
+        &mut self,
+        u: &[f64],
+        y: &[f64],
+        premises: &[f64],
+        stale: bool,
+        dt_s: f64,
+    ) -> &EngineStep {
+        let mut health = self.carried;
+        if stale {
+            health.insert(HealthIssue::InputStale);
+        }
+        // 1. Compensation from f̂_{k−1}.
+        let c = self.compensator.step(u, y, &self.last_fault, health, dt_s);
+        copy(&mut self.out.u_c, c.u_c);
+        copy(&mut self.out.y_c, c.y_c);
+        self.out.compensating = c.active;
+        self.out.pass_through = c.reasons;
+        self.out.episode = c.episode;
+        self.out.holdoff_remaining = c.holdoff_remaining;
+        copy(&mut self.out.applied, c.applied);
+        for (dst, src) in self.out.limiting.iter_mut().zip(c.limiting) {
+            *dst = *src;
+        }
+
+        // 2. Observer with the command the plant receives.
+        let fed: &[f64] = match self.applied {
+            AppliedCommand::Compensated => &self.out.u_c,
+            AppliedCommand::Raw => u,
+        };
+        self.carried = HealthFlags::HEALTHY;
+        match self.observer.step(fed, y, premises) {
+            Ok(estimate) => {
+                self.out.observer_ok = true;
+                self.out.observer_error = None;
+                copy(&mut self.out.x_hat, estimate.x_hat.as_slice());
+                copy(&mut self.out.fault, estimate.fault.as_slice());
+                copy(
+                    &mut self.out.output_residual,
+                    estimate.output_residual.as_slice(),
+                );
+                copy(&mut self.last_fault, estimate.fault.as_slice());
+                let over = self
+                    .residual_bound
+                    .iter()
+                    .zip(estimate.output_residual.iter())
+                    .any(|(bound, r)| r.abs() > *bound);
+                if over {
+                    self.carried.insert(HealthIssue::ResidualExceeded);
+                }
+            }
+            Err(e) => {
+                self.carried.insert(match e {
+                    StepError::NonFinite { .. } => HealthIssue::NonFinite,
+                    _ => HealthIssue::ObserverFailed,
+                });
+                self.out.observer_ok = false;
+                self.out.observer_error = Some(e);
+            }
+        }
+
+        // 3. Alarms on the last accepted f̂.
+        let states = self.alarms.update(&self.last_fault);
+        for (dst, src) in self.out.alarms.iter_mut().zip(states) {
+            *dst = *src;
+        }
+        self.out.sample = self.next_sample;
+        self.next_sample = self.next_sample.wrapping_add(1);
+        &self.out
+    }
+}
+
+/// Copies as much of `src` into `dst` as fits (both are sized at construction).
+fn copy(dst: &mut [f64], src: &[f64]) {
+    for (d, s) in dst.iter_mut().zip(src) {
+        *d = *s;
+    }
+}
