@@ -4,8 +4,10 @@
 //! [`scenario`] (what to simulate) → [`wind`] (hub and per-blade wind) → [`plant`] (continuous
 //! turbine, fixed-step RK4) ⇄ [`sensors`] and [`controller`] (sampled at 100 Hz) with [`faults`]
 //! applied on the way → [`record`] (one [`record::Sample`] per tick) → [`output`] (MCAP, CSV).
-//! [`sim`] ties them together.
+//! [`sim`] ties them together; [`closed_loop`] lets an element (a fault-tolerant estimator) sit in
+//! the loop between the sensors, the controller and the actuators.
 
+pub mod closed_loop;
 pub mod controller;
 pub mod faults;
 pub mod output;
@@ -18,3 +20,5 @@ pub mod sensors;
 pub mod sim;
 pub mod summary;
 pub mod wind;
+
+pub use closed_loop::{ActuatorSetpoints, LoopElement, PassThrough, Tick};

@@ -1,4 +1,5 @@
-//! What one 100 Hz sample of a run contains: the truth, the sensors and the controller.
+//! What one 100 Hz sample of a run contains: the truth, the sensors, the controller and the
+//! setpoints sent to the actuators.
 //!
 //! A [`Sample`] is produced by [`crate::sim::Simulation`] at every controller tick `t_k = k·Ts`
 //! and handed by reference to the output writers; the simulation reuses it, so a writer copies
@@ -57,7 +58,15 @@ pub struct TruthSignals {
     pub sensors: [f64; SENSOR_COUNT],
 }
 
-/// What the baseline controller commanded at `t_k` and what reached the actuators.
+/// What the baseline controller read and commanded at `t_k`, the setpoints sent to the actuators,
+/// and what reached them.
+///
+/// Without a [`LoopElement`](crate::closed_loop::LoopElement) the controller reads the measured
+/// values and its references are the setpoints: `input_generator_speed_rad_s` equals
+/// `measured[GeneratorSpeed1]`, `input_generator_power_w` equals `measured[GeneratorPower]`,
+/// `generator_torque_setpoint_nm` equals `generator_torque_ref_nm` and each `pitch_setpoint_deg`
+/// equals `pitch_ref_deg`. With one, these fields show the element's corrections and
+/// compensations beside the raw values.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Commands {
     /// Generator-torque reference `τ_g,r` from the controller [N·m].
@@ -68,9 +77,20 @@ pub struct Commands {
     pub region: Region,
     /// Torque reference the converter actually receives, after actuator faults [N·m].
     pub converter_input_nm: f64,
-    /// Reference each pitch actuator receives, `β_r + β_k − ½(β_k,m1 + β_k,m2)` after actuator
-    /// faults [deg] (DESIGN.md §3).
+    /// Reference each pitch actuator receives, `β_k,s + β_k − ½(β_k,m1 + β_k,m2)` after actuator
+    /// faults, `β_k,s` the blade's [setpoint](Self::pitch_setpoint_deg) [deg] (DESIGN.md §3).
     pub pitch_actuator_input_deg: [f64; 3],
+    /// Generator speed the controller read, `ω_g,m1` after the loop element's correction
+    /// [rad/s].
+    pub input_generator_speed_rad_s: f64,
+    /// Generator power the controller read, `P_g,m` after the loop element's correction [W].
+    pub input_generator_power_w: f64,
+    /// Generator-torque setpoint sent to the converter, before actuator faults: `τ_g,r` or the
+    /// loop element's compensated value [N·m].
+    pub generator_torque_setpoint_nm: f64,
+    /// Pitch setpoint of each blade, before actuator faults: `β_r` or the loop element's
+    /// compensated value [deg].
+    pub pitch_setpoint_deg: [f64; 3],
 }
 
 impl Default for Commands {
@@ -81,6 +101,10 @@ impl Default for Commands {
             region: Region::PartialLoad,
             converter_input_nm: 0.0,
             pitch_actuator_input_deg: [0.0; 3],
+            input_generator_speed_rad_s: 0.0,
+            input_generator_power_w: 0.0,
+            generator_torque_setpoint_nm: 0.0,
+            pitch_setpoint_deg: [0.0; 3],
         }
     }
 }
@@ -111,9 +135,10 @@ pub struct Sample {
     /// Derived true signals.
     pub signals: TruthSignals,
     /// Sensor readings, with noise, bias, disturbances and faults, indexed by
-    /// [`crate::sensors::SensorId`].
+    /// [`crate::sensors::SensorId`]: what the bus carries, before any correction by a loop
+    /// element.
     pub measured: [f64; SENSOR_COUNT],
-    /// Controller commands.
+    /// Controller inputs and commands, setpoints and actuator inputs.
     pub commands: Commands,
     /// One entry per declared fault, in the order of the scenario.
     pub faults: Vec<FaultValue>,

@@ -5,12 +5,17 @@
 //! the controller computes its commands from the readings; actuator faults corrupt them; the
 //! [`Sample`] of tick `k` is complete; the plant then integrates over `[t_k, t_{k+1}]` with the
 //! inputs held.
+//!
+//! [`Simulation::next_sample_with`] puts a [`LoopElement`] in the loop (e.g. a fault-tolerant
+//! estimator): it may correct the readings before the controller reads them and change the
+//! controller's commands before they reach the actuators (see [`crate::closed_loop`]).
 
 use rand::RngExt as _;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution as _, StandardNormal};
 use turbine::{AeroModel, AeroTable, AeroTableError, TurbineParams};
 
+use crate::closed_loop::{ActuatorSetpoints, LoopElement, PassThrough, Tick};
 use crate::controller::BaselineController;
 use crate::faults::FaultSet;
 use crate::plant::{HeldInputs, Plant, PlantState, PlantStateExt as _, plant_state};
@@ -175,6 +180,30 @@ impl Simulation {
     /// Produces the next sample and advances the plant to the following tick; `None` after the
     /// last sample.
     pub fn next_sample(&mut self) -> Option<&Sample> {
+        self.step(&mut PassThrough)
+    }
+
+    /// Like [`next_sample`](Self::next_sample), with `element` in the loop: the controller reads
+    /// the values `element` corrects, and the actuators receive the setpoints it sends (see
+    /// [`crate::closed_loop`]). The sample records both sides (`measured` and the controller's
+    /// inputs, the controller's references and the setpoints).
+    pub fn next_sample_with(&mut self, element: &mut dyn LoopElement) -> Option<&Sample> {
+        self.step(element)
+    }
+
+    /// Runs the whole scenario with `element` in the loop and returns every sample (see
+    /// [`collect`](Self::collect)).
+    pub fn collect_with(mut self, element: &mut dyn LoopElement) -> Vec<Sample> {
+        let mut samples = Vec::with_capacity(usize::try_from(self.total_samples).unwrap_or(0));
+        while let Some(sample) = self.next_sample_with(element) {
+            samples.push(sample.clone());
+        }
+        samples
+    }
+
+    /// One tick; generic so that [`next_sample`](Self::next_sample) compiles the pass-through
+    /// away.
+    fn step<E: LoopElement + ?Sized>(&mut self, element: &mut E) -> Option<&Sample> {
         let k = self.next_index;
         if k >= self.total_samples {
             return None;
@@ -216,21 +245,35 @@ impl Simulation {
                 faulty.clean[i] + faulty.noise_scale[i] * (noise[i] + bias + disturbance[i]);
         }
 
-        // Controller on the measured signals, like the original.
-        let out = self.controller.step(
-            measured[SensorId::GeneratorSpeed1.index()],
-            measured[SensorId::GeneratorPower.index()],
-        );
+        // The loop element's corrections, then the controller on them (on the measured signals,
+        // like the original, without an element).
+        let tick = Tick {
+            index: k,
+            time_s: t,
+            sample_time_s: ts,
+        };
+        let mut corrected = measured;
+        element.correct_sensors(tick, &measured, &mut corrected);
+        let speed_input = corrected[SensorId::GeneratorSpeed1.index()];
+        let power_input = corrected[SensorId::GeneratorPower.index()];
+        let out = self.controller.step(speed_input, power_input);
+
+        // The loop element's setpoints, then the actuator faults.
+        let mut setpoints = ActuatorSetpoints::from_controller(&out);
+        element.compensate(tick, &out, &measured, &mut setpoints);
         let converter_input = self.faults.actuator(
             ActuatorId::GeneratorTorque,
-            out.generator_torque_ref_nm,
+            setpoints.generator_torque_nm,
             &mut self.sample.faults,
         );
         let mut pitch_input = [0.0; 3];
-        for (blade, input) in pitch_input.iter_mut().enumerate() {
+        for (blade, (input, setpoint)) in
+            pitch_input.iter_mut().zip(setpoints.pitch_deg).enumerate()
+        {
+            // The actuator's local position loop uses its own (uncorrected) sensors.
             let m1 = measured[SensorId::Pitch1Sensor1.index() + 2 * blade];
             let m2 = measured[SensorId::Pitch1Sensor2.index() + 2 * blade];
-            let reference = out.pitch_ref_deg + pitch[blade] - 0.5 * (m1 + m2);
+            let reference = setpoint + pitch[blade] - 0.5 * (m1 + m2);
             *input = self.faults.actuator(
                 ActuatorId::Pitch(blade + 1),
                 reference,
@@ -266,6 +309,10 @@ impl Simulation {
             region: out.region,
             converter_input_nm: converter_input,
             pitch_actuator_input_deg: pitch_input,
+            input_generator_speed_rad_s: speed_input,
+            input_generator_power_w: power_input,
+            generator_torque_setpoint_nm: setpoints.generator_torque_nm,
+            pitch_setpoint_deg: setpoints.pitch_deg,
         };
 
         // Integrate the plant to t_{k+1}.

@@ -119,6 +119,10 @@ fn sample(k: u64, scenario: &Scenario) -> Sample {
             },
             converter_input_nm: v(k, 62),
             pitch_actuator_input_deg: [v(k, 63), v(k, 64), v(k, 65)],
+            input_generator_speed_rad_s: v(k, 66),
+            input_generator_power_w: v(k, 67),
+            generator_torque_setpoint_nm: v(k, 68),
+            pitch_setpoint_deg: [v(k, 69), v(k, 80), v(k, 81)],
         },
         faults: scenario
             .faults
@@ -195,6 +199,10 @@ fn expected(topic: &str, s: &Sample, scenario: &Scenario) -> Value {
             },
             "converter_input_nm": c.converter_input_nm,
             "pitch_actuator_input_deg": c.pitch_actuator_input_deg,
+            "input_generator_speed_rad_s": c.input_generator_speed_rad_s,
+            "input_generator_power_w": c.input_generator_power_w,
+            "generator_torque_setpoint_nm": c.generator_torque_setpoint_nm,
+            "pitch_setpoint_deg": c.pitch_setpoint_deg,
         }),
         "/faults/truth" => {
             let labels = [
@@ -587,8 +595,8 @@ fn output_csv_layout_and_round_trip() {
             .map(String::as_str)
             .collect::<Vec<_>>()
     );
-    // 1 + 11 truth + 9 signals + 13 true + 13 measured + 7 commands + 3 per fault.
-    assert_eq!(header.len(), 1 + 11 + 9 + 13 + 13 + 7 + 3 * 2);
+    // 1 + 11 truth + 9 signals + 13 true + 13 measured + 13 commands + 3 per fault.
+    assert_eq!(header.len(), 1 + 11 + 9 + 13 + 13 + 13 + 3 * 2);
     let unique: BTreeSet<&&str> = header.iter().collect();
     assert_eq!(unique.len(), header.len(), "column names are unique");
 
@@ -599,6 +607,14 @@ fn output_csv_layout_and_round_trip() {
     let true_power = col("true.generator_power[W]");
     let region = col("commands.region");
     let actuator3 = col("commands.pitch_actuator_input_deg.3[deg]");
+    let speed_input = col("commands.input_generator_speed_rad_s[rad/s]");
+    let power_input = col("commands.input_generator_power_w[W]");
+    let torque_setpoint = col("commands.generator_torque_setpoint_nm[N*m]");
+    let pitch_setpoint = [
+        col("commands.pitch_setpoint_deg.1[deg]"),
+        col("commands.pitch_setpoint_deg.2[deg]"),
+        col("commands.pitch_setpoint_deg.3[deg]"),
+    ];
     let active = col("fault.pitch2_offset.active");
     let magnitude = col("fault.gen_speed_stuck.magnitude[rad/s]");
     col("fault.pitch2_offset.magnitude[deg]");
@@ -618,6 +634,22 @@ fn output_csv_layout_and_round_trip() {
             num(actuator3).to_bits(),
             s.commands.pitch_actuator_input_deg[2].to_bits()
         );
+        let c = &s.commands;
+        assert_eq!(
+            num(speed_input).to_bits(),
+            c.input_generator_speed_rad_s.to_bits()
+        );
+        assert_eq!(
+            num(power_input).to_bits(),
+            c.input_generator_power_w.to_bits()
+        );
+        assert_eq!(
+            num(torque_setpoint).to_bits(),
+            c.generator_torque_setpoint_nm.to_bits()
+        );
+        for (i, x) in pitch_setpoint.into_iter().zip(c.pitch_setpoint_deg) {
+            assert_eq!(num(i).to_bits(), x.to_bits());
+        }
         let expected_region = match s.commands.region {
             Region::PartialLoad => "0",
             Region::FullLoad => "1",

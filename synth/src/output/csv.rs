@@ -9,8 +9,12 @@
 //!    except `sensors`;
 //! 4. `true.<sensor>[unit]`: the noise-free, fault-free value of each of the 13 sensors;
 //! 5. `measured.<sensor>[unit]`: the 13 readings;
-//! 6. `commands.<field>[unit]` for each field of [`Commands`](crate::record::Commands);
-//!    `commands.region` (no unit) is `0` for partial load and `1` for full load;
+//! 6. `commands.<field>[unit]` for each field of [`Commands`](crate::record::Commands), in
+//!    declaration order; `commands.region` (no unit) is `0` for partial load and `1` for full
+//!    load; the last four fields (`input_generator_speed_rad_s`, `input_generator_power_w`,
+//!    `generator_torque_setpoint_nm`, `pitch_setpoint_deg.1`…`.3`) show what the controller read
+//!    and the setpoints sent, which differ from `measured.*` and the references only with a
+//!    [`LoopElement`](crate::closed_loop::LoopElement) in the loop;
 //! 7. for each scenario fault, in scenario order: `fault.<name>.active` (`0` or `1`),
 //!    `fault.<name>.severity[1]` and `fault.<name>.magnitude[unit]` (the unit of
 //!    [`FaultLabel`]).
@@ -132,7 +136,17 @@ impl<W: Write> CsvRunWriter<W> {
             ",{},{},{region},{}",
             c.generator_torque_ref_nm, c.pitch_ref_deg, c.converter_input_nm
         )?;
-        for x in &c.pitch_actuator_input_deg {
+        let inputs = [
+            c.input_generator_speed_rad_s,
+            c.input_generator_power_w,
+            c.generator_torque_setpoint_nm,
+        ];
+        for x in c
+            .pitch_actuator_input_deg
+            .iter()
+            .chain(&inputs)
+            .chain(&c.pitch_setpoint_deg)
+        {
             write!(w, ",{x}")?;
         }
 

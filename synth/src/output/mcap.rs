@@ -209,7 +209,14 @@ impl<W: Write + Seek> McapRunWriter<W> {
         });
         layout.commands_tail.write(
             buf,
-            std::iter::once(c.converter_input_nm).chain(c.pitch_actuator_input_deg),
+            std::iter::once(c.converter_input_nm)
+                .chain(c.pitch_actuator_input_deg)
+                .chain([
+                    c.input_generator_speed_rad_s,
+                    c.input_generator_power_w,
+                    c.generator_torque_setpoint_nm,
+                ])
+                .chain(c.pitch_setpoint_deg),
         )?;
         put(commands, buf)?;
 
@@ -611,7 +618,8 @@ fn commands_schema() -> Value {
     root(
         "synth.ControllerCommands",
         object(
-            "What the baseline controller commanded at t_k and what reached the actuators",
+            "What the baseline controller read and commanded at t_k, the setpoints sent to the \
+             actuators and what reached them",
             properties,
         ),
     )

@@ -26,7 +26,7 @@
 //! | `/truth/state` | `synth.TruthState` | `time_s` and the fields of [`TruthState`](crate::record::TruthState); per-blade values as 3-element arrays |
 //! | `/truth/signals` | `synth.TruthSignals` | `time_s` and the fields of [`TruthSignals`](crate::record::TruthSignals); `sensors` is an object keyed by sensor name (noise-free, fault-free values) |
 //! | `/sensors/measured` | `synth.SensorsMeasured` | `time_s` and the 13 measured values, keyed by sensor name |
-//! | `/controller/commands` | `synth.ControllerCommands` | `time_s` and the fields of [`Commands`](crate::record::Commands); `region` is `"partial_load"` or `"full_load"` |
+//! | `/controller/commands` | `synth.ControllerCommands` | `time_s` and the fields of [`Commands`](crate::record::Commands) in declaration order: the controller's references, `region` (`"partial_load"` or `"full_load"`), the actuator inputs, then what the controller read and the setpoints sent (differing from the references and the measured values only with a [`LoopElement`](crate::closed_loop::LoopElement) in the loop) |
 //! | `/faults/truth` | `synth.FaultsTruth` | `{time_s, faults: [{name, kind, target, active, severity, magnitude, unit}]}`, one entry per scenario fault in scenario order (an empty list when there are none) |
 //!
 //! Fault `kind` is one of `sensor_fixed`, `sensor_gain`, `sensor_offset`, `sensor_drift`,
@@ -285,8 +285,8 @@ pub(crate) const COMMAND_FIELDS_BEFORE_REGION: [Field; 2] = [
     ),
 ];
 
-/// Numeric fields of [`Commands`](crate::record::Commands) after `region`.
-pub(crate) const COMMAND_FIELDS_AFTER_REGION: [Field; 2] = [
+/// Numeric fields of [`Commands`](crate::record::Commands) after `region`, in declaration order.
+pub(crate) const COMMAND_FIELDS_AFTER_REGION: [Field; 6] = [
     field(
         "converter_input_nm",
         1,
@@ -298,6 +298,32 @@ pub(crate) const COMMAND_FIELDS_AFTER_REGION: [Field; 2] = [
         3,
         "deg",
         "Reference each pitch actuator (blades 1, 2, 3) receives, after actuator faults",
+    ),
+    field(
+        "input_generator_speed_rad_s",
+        1,
+        "rad/s",
+        "Generator speed the controller read: ω_g,m1 after the loop element's correction",
+    ),
+    field(
+        "input_generator_power_w",
+        1,
+        "W",
+        "Generator power the controller read: P_g,m after the loop element's correction",
+    ),
+    field(
+        "generator_torque_setpoint_nm",
+        1,
+        "N*m",
+        "Generator-torque setpoint sent to the converter before actuator faults: τ_g,r or the \
+         loop element's compensated value",
+    ),
+    field(
+        "pitch_setpoint_deg",
+        3,
+        "deg",
+        "Pitch setpoint of blades 1, 2, 3 before actuator faults: β_r or the loop element's \
+         compensated value",
     ),
 ];
 
