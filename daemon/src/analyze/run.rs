@@ -1,0 +1,543 @@
+//! The analysis itself: the engine over every sample of a recording, the estimates file and
+//! the score.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use estimation::Model;
+use estimation::gains_file::GainsFile;
+use estimation::runtime::alarm::{AlarmConfig, estimate_noise};
+use estimation::runtime::compensation::{ChannelLimits, CompensationConfig, HealthIssue};
+use estimation::runtime::engine::{AppliedCommand, Engine, EngineConfig, EngineStep};
+use serde_json::json;
+
+use super::output::{EstimatesWriter, Topic, number_object_schema};
+use super::recording::{RecordedSample, Recording};
+use super::score::{ChannelScore, ChannelSeries, score_channel};
+
+/// Where the engine's vectors come from in a `synth` recording of the benchmark turbine (the
+/// model of (7-1-7): `u = [τ_g,r β_r]`, `y = [ω_r ω_g β τ_g]`, premises `[ω_r β λ]`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TurbineMapping {
+    /// Rotor radius `R` [m] for `λ = Rω_r/v`.
+    pub rotor_radius_m: f64,
+    /// Per fault channel of the model, the recording's fault target it is scored against.
+    pub fault_targets: Vec<String>,
+}
+
+impl Default for TurbineMapping {
+    fn default() -> Self {
+        Self {
+            rotor_radius_m: turbine::TurbineParams::BENCHMARK.rotor_radius_m,
+            fault_targets: vec!["generator_torque".to_owned(), "rotor_speed_m1".to_owned()],
+        }
+    }
+}
+
+impl TurbineMapping {
+    /// `u`, `y` and the premises of one sample: `β` is the mean of the six pitch sensors, `λ`
+    /// uses the anemometer (a non-positive wind reading gives a non-finite `λ`, which the
+    /// observer refuses).
+    #[must_use]
+    pub fn vectors(&self, s: &RecordedSample) -> ([f64; 2], [f64; 4], [f64; 3]) {
+        let m = &s.sensors;
+        let beta = m.mean_pitch_deg();
+        let omega_r = m.rotor_speed_m1;
+        let lambda = if m.wind_speed > 0.0 {
+            self.rotor_radius_m * omega_r / m.wind_speed
+        } else {
+            f64::NAN
+        };
+        (
+            [s.commands.generator_torque_ref_nm, s.commands.pitch_ref_deg],
+            [omega_r, m.generator_speed_m1, beta, m.generator_torque],
+            [omega_r, beta, lambda],
+        )
+    }
+}
+
+/// Default compensation limits for the turbine's two channels: torque correction up to
+/// 40 kN·m at 10 kN·m/s (a 50 % loss at the rated ≈ 30 kN·m needs a full rated torque of
+/// correction), plausible up to 60 kN·m; rotor-speed correction up to 1 rad/s at 1 rad/s²,
+/// plausible up to 2 rad/s.
+#[must_use]
+pub fn turbine_compensation() -> CompensationConfig {
+    let mut c = CompensationConfig::uniform(2, ChannelLimits::UNLIMITED);
+    c.channels = vec![
+        ChannelLimits {
+            max_correction: 40e3,
+            max_rate_per_s: 10e3,
+            plausible_max: 60e3,
+        },
+        ChannelLimits {
+            max_correction: 1.0,
+            max_rate_per_s: 1.0,
+            plausible_max: 2.0,
+        },
+    ];
+    c
+}
+
+/// What the analysis needs.
+#[derive(Debug, Clone)]
+pub struct AnalyzeOptions {
+    /// The recording.
+    pub input: PathBuf,
+    /// The model file.
+    pub model: PathBuf,
+    /// The gains file.
+    pub gains: PathBuf,
+    /// The estimates file to write (none: score only).
+    pub out: Option<PathBuf>,
+    /// A fault-free recording whose estimates set the alarm thresholds
+    /// ([`AlarmConfig::from_noise`]); without it, `alarm_sigma` must be given.
+    pub calibration: Option<PathBuf>,
+    /// Fault-free standard deviation of each `f̂_j` (instead of a calibration run).
+    pub alarm_sigma: Option<Vec<f64>>,
+    /// Time after a fault's onset that the RMS inside the window skips [s].
+    pub settling_s: f64,
+}
+
+/// The result of an analysis.
+#[derive(Debug, Clone)]
+pub struct AnalyzeReport {
+    /// Samples analysed.
+    pub samples: usize,
+    /// Sample time [s].
+    pub sample_time_s: f64,
+    /// Fault channel names (the model's).
+    pub fault_names: Vec<String>,
+    /// The `σ` per channel the thresholds came from.
+    pub alarm_sigma: Vec<f64>,
+    /// The alarm configurations used.
+    pub alarms: Vec<AlarmConfig>,
+    /// Samples the observer refused.
+    pub refused: usize,
+    /// Samples in pass-through, by reason (reason name, count).
+    pub pass_through: Vec<(String, usize)>,
+    /// Per fault channel, the score (when the recording carries the truth).
+    pub scores: Option<Vec<ChannelScore>>,
+    /// Wall time of the engine loop (without reading and writing) [s].
+    pub engine_s: f64,
+}
+
+/// Why an analysis failed.
+#[derive(Debug, thiserror::Error)]
+pub enum AnalyzeError {
+    /// The model file.
+    #[error("model {path}: {source}")]
+    Model {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        source: estimation::ModelError,
+    },
+    /// The gains file.
+    #[error("gains {path}: {detail}")]
+    Gains {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        detail: String,
+    },
+    /// A recording.
+    #[error(transparent)]
+    Recording(#[from] super::recording::RecordingError),
+    /// The engine.
+    #[error(transparent)]
+    Engine(#[from] estimation::runtime::engine::EngineError),
+    /// The estimates file.
+    #[error(transparent)]
+    Output(#[from] super::output::OutputError),
+    /// Options that do not fit.
+    #[error("{0}")]
+    Options(String),
+}
+
+fn load_inputs(options: &AnalyzeOptions) -> Result<(Model, GainsFile), AnalyzeError> {
+    let model = Model::load(&options.model).map_err(|source| AnalyzeError::Model {
+        path: options.model.clone(),
+        source,
+    })?;
+    let text = std::fs::read_to_string(&options.gains).map_err(|e| AnalyzeError::Gains {
+        path: options.gains.clone(),
+        detail: e.to_string(),
+    })?;
+    let origin = options.gains.display().to_string();
+    let gains = GainsFile::load_for(&text, &origin, &model).map_err(|e| AnalyzeError::Gains {
+        path: options.gains.clone(),
+        detail: e.to_string(),
+    })?;
+    Ok((model, gains))
+}
+
+/// Runs the engine over `recording`, calling `each` with every sample and its result.
+fn run_engine(
+    engine: &mut Engine,
+    mapping: &TurbineMapping,
+    recording: &Recording,
+    mut each: impl FnMut(&RecordedSample, &EngineStep) -> Result<(), AnalyzeError>,
+) -> Result<(), AnalyzeError> {
+    let ts = recording.sample_time_s;
+    for s in &recording.samples {
+        let (u, y, premises) = mapping.vectors(s);
+        let step = engine.step(&u, &y, &premises, false, ts);
+        each(s, step)?;
+    }
+    Ok(())
+}
+
+/// The fault-free `σ` of each `f̂_j` on a calibration recording (thresholds not used there).
+fn calibrate(
+    model: &Model,
+    gains: &GainsFile,
+    mapping: &TurbineMapping,
+    path: &Path,
+    settling_s: f64,
+) -> Result<Vec<f64>, AnalyzeError> {
+    let recording = Recording::load(path)?;
+    let l_f = model.faults.len();
+    let config = EngineConfig {
+        compensation: turbine_compensation(),
+        alarms: vec![
+            AlarmConfig::from_noise(1.0, 100.0)
+                .map_err(|e| AnalyzeError::Options(e.to_string()))?;
+            l_f
+        ],
+        residual_bound: Vec::new(),
+        applied: AppliedCommand::Raw,
+    };
+    let mut engine = Engine::new(model, gains, config)?;
+    let skip = (settling_s / recording.sample_time_s).ceil() as usize;
+    let mut series = vec![Vec::with_capacity(recording.samples.len()); l_f];
+    let mut k = 0;
+    run_engine(&mut engine, mapping, &recording, |_, step| {
+        if k >= skip && step.observer_ok {
+            for (s, f) in series.iter_mut().zip(&step.fault) {
+                s.push(*f);
+            }
+        }
+        k += 1;
+        Ok(())
+    })?;
+    series
+        .iter()
+        .enumerate()
+        .map(|(j, s)| {
+            estimate_noise(s).map(|n| n.sigma).ok_or_else(|| {
+                AnalyzeError::Options(format!(
+                    "calibration {}: no valid estimate of fault channel {j}",
+                    path.display()
+                ))
+            })
+        })
+        .collect()
+}
+
+/// Runs the analysis (see the crate's README section on `fdid analyze`).
+///
+/// # Errors
+/// [`AnalyzeError`] naming the file or option.
+#[allow(clippy::too_many_lines)]
+pub fn analyze(options: &AnalyzeOptions) -> Result<AnalyzeReport, AnalyzeError> {
+    let (model, gains) = load_inputs(options)?;
+    let mapping = TurbineMapping::default();
+    let l_f = model.faults.len();
+    if mapping.fault_targets.len() != l_f {
+        return Err(AnalyzeError::Options(format!(
+            "the model has {l_f} fault channels; the turbine mapping knows {}",
+            mapping.fault_targets.len()
+        )));
+    }
+    let sigma = match (&options.calibration, &options.alarm_sigma) {
+        (Some(path), _) => calibrate(&model, &gains, &mapping, path, options.settling_s)?,
+        (None, Some(s)) if s.len() == l_f => s.clone(),
+        (None, Some(s)) => {
+            return Err(AnalyzeError::Options(format!(
+                "{} alarm σ values for {l_f} fault channels",
+                s.len()
+            )));
+        }
+        (None, None) => {
+            return Err(AnalyzeError::Options(
+                "the alarm thresholds need the fault-free noise level: give a fault-free \
+                 recording (--calibrate) or σ per channel (--alarm-sigma)"
+                    .to_owned(),
+            ));
+        }
+    };
+    let recording = Recording::load(&options.input)?;
+    let rate = 1.0 / recording.sample_time_s;
+    let alarms: Vec<AlarmConfig> = sigma
+        .iter()
+        .map(|&s| AlarmConfig::from_noise(s, rate))
+        .collect::<Result<_, _>>()
+        .map_err(|e| AnalyzeError::Options(format!("alarm thresholds: {e}")))?;
+    let config = EngineConfig {
+        compensation: turbine_compensation(),
+        alarms: alarms.clone(),
+        residual_bound: Vec::new(),
+        applied: AppliedCommand::Raw,
+    };
+    let mut engine = Engine::new(&model, &gains, config)?;
+    let fault_names = engine.observer().fault_names().to_vec();
+    let state_names = engine.observer().state_names().to_vec();
+
+    let mut writer = match &options.out {
+        Some(path) => {
+            let mut metadata = BTreeMap::new();
+            metadata.insert("input".to_owned(), options.input.display().to_string());
+            metadata.insert("model".to_owned(), options.model.display().to_string());
+            metadata.insert("gains".to_owned(), options.gains.display().to_string());
+            metadata.insert("alarm_sigma".to_owned(), format!("{sigma:?}"));
+            Some(EstimatesWriter::create(
+                path,
+                &topics(&state_names, &fault_names),
+                metadata,
+            )?)
+        }
+        None => None,
+    };
+
+    let n = recording.samples.len();
+    let mut truth = vec![Vec::with_capacity(n); l_f];
+    let mut active = vec![Vec::with_capacity(n); l_f];
+    let mut estimate = vec![Vec::with_capacity(n); l_f];
+    let mut alarm = vec![Vec::with_capacity(n); l_f];
+    let mut refused = 0;
+    let mut reasons = [0_usize; HealthIssue::ALL.len()];
+    let mut engine_s = 0.0;
+    let mut buf = Vec::with_capacity(1024);
+    let started = std::time::Instant::now();
+    run_engine(&mut engine, &mapping, &recording, |s, step| {
+        if !step.observer_ok {
+            refused += 1;
+        }
+        for (count, issue) in reasons.iter_mut().zip(HealthIssue::ALL) {
+            if step.pass_through.contains(issue) {
+                *count += 1;
+            }
+        }
+        for j in 0..l_f {
+            let target = mapping.fault_targets.get(j).map_or("", String::as_str);
+            let (value, on) = s
+                .faults
+                .iter()
+                .filter(|f| f.target == target)
+                .fold((0.0, false), |(v, a), f| {
+                    (v + if f.active { f.magnitude } else { 0.0 }, a || f.active)
+                });
+            push(&mut truth, j, value);
+            push(&mut active, j, on);
+            push(
+                &mut estimate,
+                j,
+                step.fault.get(j).copied().unwrap_or(f64::NAN),
+            );
+            push(&mut alarm, j, step.alarms.get(j).is_some_and(|a| a.active));
+        }
+        if let Some(w) = writer.as_mut() {
+            let t0 = std::time::Instant::now();
+            write_sample(w, &mut buf, s, step, &state_names, &fault_names)?;
+            engine_s -= t0.elapsed().as_secs_f64();
+        }
+        Ok(())
+    })?;
+    engine_s += started.elapsed().as_secs_f64();
+    if let Some(w) = writer {
+        w.finish()?;
+    }
+    let scores = recording.has_truth.then(|| {
+        (0..l_f)
+            .map(|j| {
+                score_channel(
+                    &ChannelSeries {
+                        truth: &truth[j],
+                        active: &active[j],
+                        estimate: &estimate[j],
+                        alarm: &alarm[j],
+                    },
+                    recording.sample_time_s,
+                    options.settling_s,
+                )
+            })
+            .collect()
+    });
+    Ok(AnalyzeReport {
+        samples: n,
+        sample_time_s: recording.sample_time_s,
+        fault_names,
+        alarm_sigma: sigma,
+        alarms,
+        refused,
+        pass_through: HealthIssue::ALL
+            .iter()
+            .zip(reasons)
+            .filter(|(_, c)| *c > 0)
+            .map(|(i, c)| (format!("{i:?}"), c))
+            .collect(),
+        scores,
+        engine_s,
+    })
+}
+
+fn push<T>(series: &mut [Vec<T>], j: usize, value: T) {
+    if let Some(s) = series.get_mut(j) {
+        s.push(value);
+    }
+}
+
+/// Topics of the estimates file, in the order [`write_sample`] uses.
+fn topics(state_names: &[String], fault_names: &[String]) -> Vec<Topic> {
+    let named = |names: &[String], what: &str| -> Vec<(String, String)> {
+        names
+            .iter()
+            .map(|n| (n.clone(), format!("{what} {n}")))
+            .collect()
+    };
+    vec![
+        Topic {
+            topic: "/estimates/state",
+            schema_name: "fdid.StateEstimate",
+            schema: number_object_schema(
+                "fdid.StateEstimate",
+                "Estimated plant state x̂ (units of the model's states)",
+                &named(state_names, "estimate of"),
+            ),
+        },
+        Topic {
+            topic: "/estimates/faults",
+            schema_name: "fdid.FaultEstimate",
+            schema: number_object_schema(
+                "fdid.FaultEstimate",
+                "Fault estimates f̂ (4-21), one per fault channel, in the channel's unit",
+                &named(fault_names, "estimate of"),
+            ),
+        },
+        Topic {
+            topic: "/estimates/residual",
+            schema_name: "fdid.OutputResidual",
+            schema: number_object_schema(
+                "fdid.OutputResidual",
+                "Output residual y − C̄x̂ (omega_r rad/s, omega_g rad/s, beta deg, tau_g N·m)",
+                &[
+                    (
+                        "omega_r".to_owned(),
+                        "rotor speed residual [rad/s]".to_owned(),
+                    ),
+                    (
+                        "omega_g".to_owned(),
+                        "generator speed residual [rad/s]".to_owned(),
+                    ),
+                    ("beta".to_owned(), "pitch residual [deg]".to_owned()),
+                    (
+                        "tau_g".to_owned(),
+                        "generator torque residual [N·m]".to_owned(),
+                    ),
+                ],
+            ),
+        },
+        Topic {
+            topic: "/compensation",
+            schema_name: "fdid.Compensation",
+            schema: json!({
+                "$schema": "https://json-schema.org/draft/2020-12/schema",
+                "title": "fdid.Compensation",
+                "description": "Compensated command u_c (4-26) and corrected measurement y_c (4-22), or the pass-through and its reasons",
+                "type": "object",
+                "properties": {
+                    "time_s": {"type": "number", "description": "Sample time of the input [s]"},
+                    "tau_g_ref_compensated_nm": {"type": "number", "description": "Compensated generator-torque reference [N·m]"},
+                    "beta_ref_compensated_deg": {"type": "number", "description": "Compensated pitch reference [deg]"},
+                    "omega_r_corrected_rad_s": {"type": "number", "description": "Corrected rotor speed [rad/s]"},
+                    "compensating": {"type": "boolean", "description": "Whether the correction is applied"},
+                    "pass_through": {"type": "array", "items": {"type": "string"}, "description": "Why not (health issues of this sample)"},
+                },
+                "required": ["time_s", "tau_g_ref_compensated_nm", "beta_ref_compensated_deg", "omega_r_corrected_rad_s", "compensating", "pass_through"],
+            }),
+        },
+        Topic {
+            topic: "/alarms",
+            schema_name: "fdid.Alarms",
+            schema: json!({
+                "$schema": "https://json-schema.org/draft/2020-12/schema",
+                "title": "fdid.Alarms",
+                "description": "Alarm state per fault channel",
+                "type": "object",
+                "properties": {
+                    "time_s": {"type": "number", "description": "Sample time of the input [s]"},
+                    "channels": {"type": "array", "items": {
+                        "type": "object",
+                        "properties": {
+                            "name": {"type": "string"},
+                            "active": {"type": "boolean"},
+                            "latched": {"type": "boolean"},
+                            "severity": {"type": "string", "enum": ["normal", "warning", "critical"]},
+                        },
+                        "required": ["name", "active", "latched", "severity"],
+                    }},
+                },
+                "required": ["time_s", "channels"],
+            }),
+        },
+    ]
+}
+
+fn write_sample(
+    w: &mut EstimatesWriter,
+    buf: &mut Vec<u8>,
+    s: &RecordedSample,
+    step: &EngineStep,
+    state_names: &[String],
+    fault_names: &[String],
+) -> Result<(), AnalyzeError> {
+    let t = s.log_time_ns as f64 * 1e-9;
+    let object = |names: &[String], values: &[f64]| {
+        let mut m = serde_json::Map::new();
+        m.insert("time_s".to_owned(), json!(t));
+        for (n, v) in names.iter().zip(values) {
+            m.insert(n.clone(), json!(v));
+        }
+        serde_json::Value::Object(m)
+    };
+    let n_states = state_names.len();
+    let state = object(state_names, step.x_hat.get(..n_states).unwrap_or_default());
+    let faults = object(fault_names, &step.fault);
+    let residual = object(
+        &["omega_r", "omega_g", "beta", "tau_g"].map(str::to_owned),
+        &step.output_residual,
+    );
+    let reasons: Vec<String> = step.pass_through.iter().map(|i| format!("{i:?}")).collect();
+    let compensation = json!({
+        "time_s": t,
+        "tau_g_ref_compensated_nm": step.u_c.first(),
+        "beta_ref_compensated_deg": step.u_c.get(1),
+        "omega_r_corrected_rad_s": step.y_c.first(),
+        "compensating": step.compensating,
+        "pass_through": reasons,
+    });
+    let channels: Vec<serde_json::Value> = step
+        .alarms
+        .iter()
+        .zip(fault_names)
+        .map(|(a, n)| {
+            json!({
+                "name": n,
+                "active": a.active,
+                "latched": a.latched,
+                "severity": format!("{:?}", a.severity).to_lowercase(),
+            })
+        })
+        .collect();
+    let alarms = json!({"time_s": t, "channels": channels});
+    for (topic, value) in [state, faults, residual, compensation, alarms]
+        .iter()
+        .enumerate()
+    {
+        buf.clear();
+        serde_json::to_writer(&mut *buf, value)
+            .map_err(|e| AnalyzeError::Options(format!("cannot serialise an estimate: {e}")))?;
+        w.write(topic, s.log_time_ns, buf)?;
+    }
+    Ok(())
+}

@@ -1,0 +1,173 @@
+//! `fdid`: the fault-monitoring daemon's command line.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Context as _;
+use clap::{Parser, Subcommand};
+use fdid::analyze::run::{AnalyzeOptions, AnalyzeReport, analyze};
+
+#[derive(Parser)]
+#[command(
+    name = "fdid",
+    version,
+    about = "Wind-turbine fault monitoring: fuzzy unknown-input observer, compensation, alarms"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run the estimation engine over a synth recording and write its estimates; with the
+    /// truth in the recording, print a score per fault.
+    Analyze {
+        /// The recording (MCAP written by `synth generate`).
+        #[arg(long, value_name = "FILE")]
+        input: PathBuf,
+        /// The T-S model file.
+        #[arg(
+            long,
+            value_name = "FILE",
+            default_value = "examples/turbine-ts-model.toml"
+        )]
+        model: PathBuf,
+        /// The gains file (written by fdid-design for that model).
+        #[arg(
+            long,
+            value_name = "FILE",
+            default_value = "examples/turbine-gains.toml"
+        )]
+        gains: PathBuf,
+        /// Where to write the estimates (MCAP); omitted: score only.
+        #[arg(long, value_name = "FILE")]
+        out: Option<PathBuf>,
+        /// A fault-free recording that sets the alarm thresholds (6σ of each fault estimate).
+        #[arg(long, value_name = "FILE", conflicts_with = "alarm_sigma")]
+        calibrate: Option<PathBuf>,
+        /// The fault-free σ of each fault estimate instead, comma-separated (channel units).
+        #[arg(long, value_name = "S1,S2", value_delimiter = ',')]
+        alarm_sigma: Option<Vec<f64>>,
+        /// Time after a fault's onset skipped by the RMS inside its window [s].
+        #[arg(long, value_name = "SECONDS", default_value_t = 10.0)]
+        settling: f64,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Analyze {
+            input,
+            model,
+            gains,
+            out,
+            calibrate,
+            alarm_sigma,
+            settling,
+        } => run_analyze(&AnalyzeOptions {
+            input,
+            model,
+            gains,
+            out,
+            calibration: calibrate,
+            alarm_sigma,
+            settling_s: settling,
+        }),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("fdid: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run_analyze(options: &AnalyzeOptions) -> anyhow::Result<()> {
+    let started = std::time::Instant::now();
+    let report =
+        analyze(options).with_context(|| format!("analysis of {}", options.input.display()))?;
+    print_report(options, &report, started.elapsed().as_secs_f64());
+    Ok(())
+}
+
+fn opt(v: Option<f64>) -> String {
+    v.map_or_else(|| "—".to_owned(), |v| format!("{v:.2}"))
+}
+
+fn print_report(options: &AnalyzeOptions, r: &AnalyzeReport, wall_s: f64) {
+    let simulated = r.samples as f64 * r.sample_time_s;
+    println!(
+        "{}: {} samples ({simulated:.1} s) in {wall_s:.2} s (engine {:.3} s, {:.0}× real time)",
+        options.input.display(),
+        r.samples,
+        r.engine_s,
+        simulated / r.engine_s.max(1e-9)
+    );
+    for (j, name) in r.fault_names.iter().enumerate() {
+        let (sigma, raise) = (
+            r.alarm_sigma.get(j).copied().unwrap_or(f64::NAN),
+            r.alarms.get(j).map_or(f64::NAN, |a| a.raise),
+        );
+        println!("  alarm {name}: fault-free σ {sigma:.4e}, raise at {raise:.4e}");
+    }
+    println!(
+        "  observer refused {} samples; pass-through {}",
+        r.refused,
+        if r.pass_through.is_empty() {
+            "never".to_owned()
+        } else {
+            r.pass_through
+                .iter()
+                .map(|(n, c)| format!("{n} {c}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        }
+    );
+    let Some(scores) = &r.scores else {
+        println!("  no true faults in the recording: no score");
+        return;
+    };
+    println!(
+        "\n{:<42} {:>9} {:>9} {:>11} {:>11} {:>8} {:>8} {:>6} {:>8}",
+        "fault channel / window",
+        "start s",
+        "end s",
+        "RMS in",
+        "RMS out",
+        "rel. %",
+        "detect s",
+        "clear s",
+        "false"
+    );
+    for (name, s) in r.fault_names.iter().zip(scores) {
+        if s.windows.is_empty() {
+            println!(
+                "{:<42} {:>9} {:>9} {:>11} {:>11.4e} {:>8} {:>8} {:>6} {:>3} ({:.1} s)",
+                name, "—", "—", "—", s.rms_outside, "—", "—", "—", s.false_alarms, s.false_alarm_s
+            );
+        }
+        for w in &s.windows {
+            println!(
+                "{:<42} {:>9.1} {:>9.1} {:>11.4e} {:>11.4e} {:>8.2} {:>8} {:>6} {:>3} ({:.1} s)",
+                name,
+                w.start_s,
+                w.end_s,
+                w.rms_inside,
+                s.rms_outside,
+                100.0 * w.rms_inside / w.rms_fault,
+                opt(w.detection_delay_s),
+                opt(w.clearing_delay_s),
+                s.false_alarms,
+                s.false_alarm_s
+            );
+        }
+    }
+    println!(
+        "RMS in: of f̂ − f inside the window after {} s of settling; rel.: RMS in / RMS of the \
+         fault there; false: alarm raises (and time) outside every window",
+        options.settling_s
+    );
+}

@@ -1,0 +1,164 @@
+//! `fdid analyze` end to end on recordings made by the simulator: a short thesis-like run
+//! (torque-actuator loss, then a rotor-speed sensor gain fault) and a fault-free run for the
+//! thresholds. The estimates file must carry every topic on the input's time base; the score
+//! must show both faults detected inside their windows and no false alarm.
+
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use synth::output::mcap::McapRunWriter;
+use synth::scenario::parse_scenario;
+use synth::sim::Simulation;
+
+fn root() -> PathBuf {
+    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
+}
+
+fn record(path: &Path, seed: u64, faults: bool) {
+    let faults = if faults {
+        r#"
+[[faults]]
+name = "torque-actuator-loss"
+kind = "actuator_loss"
+target = "generator_torque"
+start = "60 s"
+end = "120 s"
+loss = "50 %"
+
+[[faults]]
+name = "rotor-speed-sensor-gain"
+kind = "sensor_gain"
+target = "rotor_speed_m1"
+start = "160 s"
+end = "220 s"
+gain = 0.5
+"#
+    } else {
+        ""
+    };
+    let text = format!(
+        r#"
+name = "analyze-test"
+duration = "260 s"
+seed = {seed}
+
+[wind]
+kind = "constant"
+speed = "14 m/s"
+
+[wind.turbulence]
+intensity = "12 %"
+length_scale = "600 m"
+
+[noise]
+enabled = true
+
+[disturbances]
+preset = "thesis-7.3"
+{faults}
+"#
+    );
+    let scenario = parse_scenario(&text, "analyze test", None).unwrap();
+    let file = BufWriter::new(File::create(path).unwrap());
+    let mut writer = McapRunWriter::new(file, &scenario).unwrap();
+    let mut sim = Simulation::new(&scenario).unwrap();
+    while let Some(s) = sim.next_sample() {
+        writer.write_sample(s).unwrap();
+    }
+    writer.finish().unwrap();
+}
+
+#[test]
+fn analyze_scores_a_recording_and_writes_the_estimates() {
+    let dir = tempfile::tempdir().unwrap();
+    let (run, calibration, out) = (
+        dir.path().join("run.mcap"),
+        dir.path().join("fault-free.mcap"),
+        dir.path().join("estimates.mcap"),
+    );
+    record(&run, 3, true);
+    record(&calibration, 4, false);
+    let output = Command::new(env!("CARGO_BIN_EXE_fdid"))
+        .current_dir(root())
+        .args(["analyze", "--input"])
+        .arg(&run)
+        .arg("--calibrate")
+        .arg(&calibration)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success(), "{stdout}\n{stderr}");
+    println!("{stdout}");
+    // One score line per fault window, with a detection delay and no false alarm.
+    let lines: Vec<&str> = stdout
+        .lines()
+        .filter(|l| l.starts_with("generator torque") || l.starts_with("rotor speed sensor"))
+        .collect();
+    assert_eq!(lines.len(), 2, "{stdout}");
+    for line in &lines {
+        let fields: Vec<&str> = line.split_whitespace().collect();
+        let n = fields.len();
+        // … detect s, clear s, false count, (seconds)
+        let detect: f64 = fields[n - 5].parse().unwrap_or_else(|_| panic!("{line}"));
+        assert!(detect < 2.0, "{line}");
+        assert_eq!(fields[n - 3], "0", "false alarms: {line}");
+    }
+
+    // The estimates file: every topic, one message per input sample, on its time base.
+    let bytes = std::fs::read(&out).unwrap();
+    let mut counts = std::collections::BTreeMap::<String, usize>::new();
+    let mut first_time = None;
+    for message in mcap::MessageStream::new(&bytes).unwrap() {
+        let message = message.unwrap();
+        *counts.entry(message.channel.topic.clone()).or_default() += 1;
+        first_time.get_or_insert(message.log_time);
+        let _: serde_json::Value = serde_json::from_slice(&message.data).unwrap();
+    }
+    for topic in [
+        "/estimates/state",
+        "/estimates/faults",
+        "/estimates/residual",
+        "/compensation",
+        "/alarms",
+    ] {
+        assert_eq!(counts.get(topic), Some(&26_000), "{topic}: {counts:?}");
+    }
+    assert_eq!(first_time, Some(0));
+}
+
+#[test]
+fn analyze_without_thresholds_or_with_a_bad_gains_file_is_a_clear_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run.mcap");
+    record(&run, 5, false);
+    let output = Command::new(env!("CARGO_BIN_EXE_fdid"))
+        .current_dir(root())
+        .args(["analyze", "--input"])
+        .arg(&run)
+        .output()
+        .unwrap();
+    assert!(!output.status.success());
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(stderr.contains("--calibrate"), "{stderr}");
+
+    let bad = dir.path().join("bad-gains.toml");
+    std::fs::write(&bad, "format = \"fdid-gains\"\nversion = 99\n").unwrap();
+    let output = Command::new(env!("CARGO_BIN_EXE_fdid"))
+        .current_dir(root())
+        .args(["analyze", "--alarm-sigma", "50,0.09", "--gains"])
+        .arg(&bad)
+        .arg("--input")
+        .arg(&run)
+        .output()
+        .unwrap();
+    assert!(!output.status.success());
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(stderr.contains("bad-gains.toml"), "{stderr}");
+}
