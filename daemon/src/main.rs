@@ -52,6 +52,10 @@ enum Command {
         /// Time after a fault's onset skipped by the RMS inside its window [s].
         #[arg(long, value_name = "SECONDS", default_value_t = 10.0)]
         settling: f64,
+        /// Time constant of the low-pass on the fault estimates used by the compensation and
+        /// the alarms [s]; 0: the raw estimates.
+        #[arg(long, value_name = "SECONDS", default_value_t = 1.0)]
+        fault_filter: f64,
     },
 }
 
@@ -66,6 +70,7 @@ fn main() -> ExitCode {
             calibrate,
             alarm_sigma,
             settling,
+            fault_filter,
         } => run_analyze(&AnalyzeOptions {
             input,
             model,
@@ -74,6 +79,7 @@ fn main() -> ExitCode {
             calibration: calibrate,
             alarm_sigma,
             settling_s: settling,
+            fault_filter_s: (fault_filter > 0.0).then_some(fault_filter),
         }),
     };
     match result {
@@ -163,6 +169,17 @@ fn print_report(options: &AnalyzeOptions, r: &AnalyzeReport, wall_s: f64) {
                 s.false_alarms,
                 s.false_alarm_s
             );
+        }
+    }
+    for (name, s) in r.fault_names.iter().zip(scores) {
+        if !s.false_alarm_starts_s.is_empty() {
+            let shown: Vec<String> = s
+                .false_alarm_starts_s
+                .iter()
+                .take(10)
+                .map(|t| format!("{t:.1}"))
+                .collect();
+            println!("  false alarms of {name} at {} s", shown.join(", "));
         }
     }
     println!(

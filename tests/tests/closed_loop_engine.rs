@@ -61,6 +61,8 @@ fn engine() -> Engine {
         ],
         residual_bound: Vec::new(),
         applied: AppliedCommand::Compensated,
+        fault_filter_s: Some(1.0),
+        alarm_startup_samples: 500,
     };
     Engine::new(&model, &gains, config).unwrap()
 }

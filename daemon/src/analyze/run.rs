@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use estimation::Model;
 use estimation::gains_file::GainsFile;
-use estimation::runtime::alarm::{AlarmConfig, estimate_noise};
+use estimation::runtime::alarm::{AlarmConfig, RAISE_SIGMAS, estimate_noise};
 use estimation::runtime::compensation::{ChannelLimits, CompensationConfig, HealthIssue};
 use estimation::runtime::engine::{AppliedCommand, Engine, EngineConfig, EngineStep};
 use serde_json::json;
@@ -96,6 +96,8 @@ pub struct AnalyzeOptions {
     pub alarm_sigma: Option<Vec<f64>>,
     /// Time after a fault's onset that the RMS inside the window skips [s].
     pub settling_s: f64,
+    /// Time constant of the engine's low-pass on `f̂` [s] (`None`: raw estimate).
+    pub fault_filter_s: Option<f64>,
 }
 
 /// The result of an analysis.
@@ -193,8 +195,9 @@ fn calibrate(
     gains: &GainsFile,
     mapping: &TurbineMapping,
     path: &Path,
-    settling_s: f64,
+    options: &AnalyzeOptions,
 ) -> Result<Vec<f64>, AnalyzeError> {
+    let settling_s = options.settling_s;
     let recording = Recording::load(path)?;
     let l_f = model.faults.len();
     let config = EngineConfig {
@@ -206,6 +209,8 @@ fn calibrate(
         ],
         residual_bound: Vec::new(),
         applied: AppliedCommand::Raw,
+        fault_filter_s: options.fault_filter_s,
+        alarm_startup_samples: (ALARM_STARTUP_S / recording.sample_time_s).round() as u64,
     };
     let mut engine = Engine::new(model, gains, config)?;
     let skip = (settling_s / recording.sample_time_s).ceil() as usize;
@@ -220,19 +225,37 @@ fn calibrate(
         k += 1;
         Ok(())
     })?;
+    // The thresholds must hold over the whole fault-free run, not only for its Gaussian
+    // core: the MAD ignores the excursions at gusts and region switches, which are what
+    // raises a false alarm. So the σ behind the thresholds is at least the largest
+    // excursion / (6 / 1.25): the raise threshold then clears the worst fault-free
+    // excursion by 25 %.
     series
         .iter()
         .enumerate()
         .map(|(j, s)| {
-            estimate_noise(s).map(|n| n.sigma).ok_or_else(|| {
+            let noise = estimate_noise(s).ok_or_else(|| {
                 AnalyzeError::Options(format!(
                     "calibration {}: no valid estimate of fault channel {j}",
                     path.display()
                 ))
-            })
+            })?;
+            let peak = s
+                .iter()
+                .fold(0.0_f64, |m, v| m.max((v - noise.median).abs()));
+            Ok(noise.sigma.max(PEAK_MARGIN * peak / RAISE_SIGMAS))
         })
         .collect()
 }
+
+/// Alarms are not evaluated during the first seconds of a run: the observer starts from
+/// `z = 0` (slowest error mode of the shipped design 0.9 s), the fault filter from its first
+/// estimate, and the simulated plant from an approximate operating point. The calibration skips
+/// the same time ([`AnalyzeOptions::settling_s`] there).
+const ALARM_STARTUP_S: f64 = 10.0;
+
+/// Margin of the raise threshold over the largest fault-free excursion of the calibration.
+const PEAK_MARGIN: f64 = 1.25;
 
 /// Runs the analysis (see the crate's README section on `fdid analyze`).
 ///
@@ -250,7 +273,7 @@ pub fn analyze(options: &AnalyzeOptions) -> Result<AnalyzeReport, AnalyzeError> 
         )));
     }
     let sigma = match (&options.calibration, &options.alarm_sigma) {
-        (Some(path), _) => calibrate(&model, &gains, &mapping, path, options.settling_s)?,
+        (Some(path), _) => calibrate(&model, &gains, &mapping, path, options)?,
         (None, Some(s)) if s.len() == l_f => s.clone(),
         (None, Some(s)) => {
             return Err(AnalyzeError::Options(format!(
@@ -278,6 +301,8 @@ pub fn analyze(options: &AnalyzeOptions) -> Result<AnalyzeReport, AnalyzeError> 
         alarms: alarms.clone(),
         residual_bound: Vec::new(),
         applied: AppliedCommand::Raw,
+        fault_filter_s: options.fault_filter_s,
+        alarm_startup_samples: (ALARM_STARTUP_S / recording.sample_time_s).round() as u64,
     };
     let mut engine = Engine::new(&model, &gains, config)?;
     let fault_names = engine.observer().fault_names().to_vec();

@@ -55,6 +55,8 @@ pub struct ChannelScore {
     pub false_alarms: usize,
     /// Time the alarm is active outside every window (clearing after a window excluded) [s].
     pub false_alarm_s: f64,
+    /// When each false alarm rose [s].
+    pub false_alarm_starts_s: Vec<f64>,
 }
 
 /// Contiguous runs of `true` as `[start, end)` sample indices.
@@ -127,6 +129,7 @@ pub fn score_channel(series: &ChannelSeries<'_>, ts: f64, settling_s: f64) -> Ch
     let rms_outside = rms(outside.map(error));
     let mut false_alarms = 0;
     let mut false_samples = 0_usize;
+    let mut false_alarm_starts_s = Vec::new();
     for k in 0..n {
         let up = alarm.get(k).copied().unwrap_or(false);
         let ok = excused.get(k).copied().unwrap_or(false);
@@ -136,6 +139,7 @@ pub fn score_channel(series: &ChannelSeries<'_>, ts: f64, settling_s: f64) -> Ch
             let previous_excused = k > 0 && excused.get(k - 1).copied().unwrap_or(false);
             if rose || previous_excused {
                 false_alarms += 1;
+                false_alarm_starts_s.push(k as f64 * ts);
             }
         }
     }
@@ -144,6 +148,7 @@ pub fn score_channel(series: &ChannelSeries<'_>, ts: f64, settling_s: f64) -> Ch
         rms_outside,
         false_alarms,
         false_alarm_s: false_samples as f64 * ts,
+        false_alarm_starts_s,
     }
 }
 

@@ -48,6 +48,12 @@ pub struct EngineConfig {
     pub residual_bound: Vec<f64>,
     /// Which command the plant receives.
     pub applied: AppliedCommand,
+    /// Time constant `τ` [s] of the low-pass on `f̂` (see the module documentation); `None`:
+    /// the raw estimate.
+    pub fault_filter_s: Option<f64>,
+    /// Samples after start-up during which the alarms are not evaluated (the observer starts
+    /// from `z = 0` and needs a few of its time constants to converge).
+    pub alarm_startup_samples: u64,
 }
 
 /// Why an [`Engine`] cannot be built.
@@ -62,6 +68,9 @@ pub enum EngineError {
     /// An alarm configuration is invalid.
     #[error(transparent)]
     Alarm(#[from] AlarmBankError),
+    /// The fault filter's time constant is not finite and positive.
+    #[error("the fault filter's time constant must be finite and > 0 s, got {0}")]
+    FaultFilter(f64),
     /// The configuration does not fit the model's sizes.
     #[error("{what}: {got} entries, the model has {expected}")]
     Size {
@@ -86,8 +95,11 @@ pub struct EngineStep {
     pub observer_error: Option<StepError>,
     /// `x̂` (`n̄`), the last accepted estimate.
     pub x_hat: Vec<f64>,
-    /// `f̂` (`l_f`), the last accepted fault estimate.
+    /// `f̂` (`l_f`), the last accepted fault estimate, low-pass filtered when configured:
+    /// what the compensation and the alarms use.
     pub fault: Vec<f64>,
+    /// The observer's raw `f̂` (`l_f`) of the last accepted sample.
+    pub fault_raw: Vec<f64>,
     /// Output residual `y − C̄x̂` (`p`), of the last accepted sample.
     pub output_residual: Vec<f64>,
     /// Compensated command sent on (`m`): `u_c`, or `u` in pass-through.
@@ -119,8 +131,13 @@ pub struct Engine {
     applied: AppliedCommand,
     /// Health carried from the observer's last step into the next compensation.
     carried: HealthFlags,
-    /// `f̂` of the last accepted sample.
+    /// `f̂` of the last accepted sample (filtered when configured).
     last_fault: Vec<f64>,
+    /// `a = e^{−Ts/τ}` of the fault filter, `None` without one.
+    filter_pole: Option<f64>,
+    alarm_startup_samples: u64,
+    /// Whether the filter has been initialised with a first estimate.
+    filter_started: bool,
     next_sample: u64,
     out: EngineStep,
 }
@@ -153,6 +170,11 @@ impl Engine {
                 expected: observer.p(),
             });
         }
+        let filter_pole = match config.fault_filter_s {
+            Some(tau) if tau.is_finite() && tau > 0.0 => Some((-observer.ts_s() / tau).exp()),
+            Some(tau) => return Err(EngineError::FaultFilter(tau)),
+            None => None,
+        };
         let alarms = AlarmBank::new(config.alarms)?;
         let (n_bar, m, p) = (observer.n_bar(), observer.m(), observer.p());
         let out = EngineStep {
@@ -161,6 +183,7 @@ impl Engine {
             observer_error: None,
             x_hat: vec![0.0; n_bar],
             fault: vec![0.0; l_f],
+            fault_raw: vec![0.0; l_f],
             output_residual: vec![0.0; p],
             u_c: vec![0.0; m],
             y_c: vec![0.0; p],
@@ -180,6 +203,9 @@ impl Engine {
             applied: config.applied,
             carried: HealthFlags::HEALTHY,
             last_fault: vec![0.0; l_f],
+            filter_pole,
+            alarm_startup_samples: config.alarm_startup_samples,
+            filter_started: false,
             next_sample: 0,
             out,
         })
@@ -236,12 +262,23 @@ impl Engine {
                 self.out.observer_ok = true;
                 self.out.observer_error = None;
                 copy(&mut self.out.x_hat, estimate.x_hat.as_slice());
-                copy(&mut self.out.fault, estimate.fault.as_slice());
+                copy(&mut self.out.fault_raw, estimate.fault.as_slice());
                 copy(
                     &mut self.out.output_residual,
                     estimate.output_residual.as_slice(),
                 );
-                copy(&mut self.last_fault, estimate.fault.as_slice());
+                match self.filter_pole {
+                    Some(a) if self.filter_started => {
+                        for (f, raw) in self.last_fault.iter_mut().zip(estimate.fault.iter()) {
+                            *f = a * *f + (1.0 - a) * raw;
+                        }
+                    }
+                    _ => {
+                        copy(&mut self.last_fault, estimate.fault.as_slice());
+                        self.filter_started = true;
+                    }
+                }
+                copy(&mut self.out.fault, &self.last_fault);
                 let over = self
                     .residual_bound
                     .iter()
@@ -261,10 +298,12 @@ impl Engine {
             }
         }
 
-        // 3. Alarms on the last accepted f̂.
-        let states = self.alarms.update(&self.last_fault);
-        for (dst, src) in self.out.alarms.iter_mut().zip(states) {
-            *dst = *src;
+        // 3. Alarms on the last accepted f̂ (after the start-up).
+        if self.next_sample >= self.alarm_startup_samples {
+            let states = self.alarms.update(&self.last_fault);
+            for (dst, src) in self.out.alarms.iter_mut().zip(states) {
+                *dst = *src;
+            }
         }
         self.out.sample = self.next_sample;
         self.next_sample = self.next_sample.wrapping_add(1);
