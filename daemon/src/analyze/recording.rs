@@ -130,15 +130,20 @@ pub struct Commands {
     pub converter_input_nm: f64,
 }
 
-/// One declared fault at one sample, as recorded (`synth.FaultsTruth`).
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-pub struct FaultTruth {
+/// One declared fault of the recording (`synth.FaultsTruth`; the same list at every sample).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct DeclaredFault {
     /// Fault name from the scenario.
     pub name: String,
     /// Fault kind, as in scenario files (`actuator_loss`, `sensor_gain`, …).
     pub kind: String,
     /// Affected sensor or actuator (`generator_torque`, `rotor_speed_m1`, …).
     pub target: String,
+}
+
+/// One declared fault at one sample.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FaultValue {
     /// Inside the declared window.
     pub active: bool,
     /// The fault as an additive signal (faulty minus healthy reading, or faulty minus
@@ -146,9 +151,23 @@ pub struct FaultTruth {
     pub magnitude: f64,
 }
 
+/// An entry of a faults message, borrowing its strings from the message (no allocation).
 #[derive(Deserialize)]
-struct FaultsMessage {
-    faults: Vec<FaultTruth>,
+struct FaultEntry<'a> {
+    #[serde(borrow)]
+    name: std::borrow::Cow<'a, str>,
+    #[serde(borrow)]
+    kind: std::borrow::Cow<'a, str>,
+    #[serde(borrow)]
+    target: std::borrow::Cow<'a, str>,
+    active: bool,
+    magnitude: f64,
+}
+
+#[derive(Deserialize)]
+struct FaultsMessage<'a> {
+    #[serde(borrow)]
+    faults: Vec<FaultEntry<'a>>,
 }
 
 /// One sample of a recording.
@@ -160,8 +179,9 @@ pub struct RecordedSample {
     pub sensors: Sensors,
     /// The controller's commands.
     pub commands: Commands,
-    /// The true faults, in scenario order (empty without a truth topic).
-    pub faults: Vec<FaultTruth>,
+    /// The true faults at this sample, in the order of [`Recording::faults`] (empty without a
+    /// truth topic).
+    pub faults: Vec<FaultValue>,
 }
 
 /// A whole recording, in time order.
@@ -171,6 +191,8 @@ pub struct Recording {
     pub samples: Vec<RecordedSample>,
     /// Whether the recording carries the true faults.
     pub has_truth: bool,
+    /// The declared faults (from the first truth message).
+    pub faults: Vec<DeclaredFault>,
     /// The sample time [s], from the first two samples (0.01 for `synth`).
     pub sample_time_s: f64,
 }
@@ -179,7 +201,7 @@ pub struct Recording {
 struct Partial {
     sensors: Option<Sensors>,
     commands: Option<Commands>,
-    faults: Option<Vec<FaultTruth>>,
+    faults: Option<Vec<FaultValue>>,
 }
 
 impl Recording {
@@ -208,6 +230,7 @@ impl Recording {
         };
         let mut by_time: BTreeMap<u64, Partial> = BTreeMap::new();
         let mut has_truth = false;
+        let mut declared: Vec<DeclaredFault> = Vec::new();
         for message in mcap::MessageStream::new(bytes).map_err(mcap_error)? {
             let message = message.map_err(mcap_error)?;
             let topic = message.channel.topic.as_str();
@@ -227,8 +250,28 @@ impl Recording {
                     entry.commands = Some(serde_json::from_slice(&message.data).map_err(bad)?);
                 }
                 TOPIC_FAULTS => {
-                    let m: FaultsMessage = serde_json::from_slice(&message.data).map_err(bad)?;
-                    entry.faults = Some(m.faults);
+                    let m: FaultsMessage<'_> =
+                        serde_json::from_slice(&message.data).map_err(bad)?;
+                    if declared.is_empty() {
+                        declared = m
+                            .faults
+                            .iter()
+                            .map(|f| DeclaredFault {
+                                name: f.name.clone().into_owned(),
+                                kind: f.kind.clone().into_owned(),
+                                target: f.target.clone().into_owned(),
+                            })
+                            .collect();
+                    }
+                    entry.faults = Some(
+                        m.faults
+                            .iter()
+                            .map(|f| FaultValue {
+                                active: f.active,
+                                magnitude: f.magnitude,
+                            })
+                            .collect(),
+                    );
                     has_truth = true;
                 }
                 _ => {}
@@ -263,6 +306,7 @@ impl Recording {
         Ok(Self {
             samples,
             has_truth,
+            faults: declared,
             sample_time_s,
         })
     }

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use estimation::Model;
 use estimation::gains_file::GainsFile;
-use estimation::runtime::alarm::{AlarmConfig, RAISE_SIGMAS, estimate_noise};
+use estimation::runtime::alarm::{AlarmConfig, RAISE_SIGMAS, Severity, estimate_noise};
 use estimation::runtime::compensation::{ChannelLimits, CompensationConfig, HealthIssue};
 use estimation::runtime::engine::{AppliedCommand, Engine, EngineConfig, EngineStep};
 use serde_json::json;
@@ -332,6 +332,19 @@ pub fn analyze(options: &AnalyzeOptions) -> Result<AnalyzeReport, AnalyzeError> 
     let mut refused = 0;
     let mut reasons = [0_usize; HealthIssue::ALL.len()];
     let mut engine_s = 0.0;
+    // Per fault channel, the recording's faults on its target.
+    let channel_faults: Vec<Vec<usize>> = (0..l_f)
+        .map(|j| {
+            let target = mapping.fault_targets.get(j).map_or("", String::as_str);
+            recording
+                .faults
+                .iter()
+                .enumerate()
+                .filter(|(_, f)| f.target == target)
+                .map(|(i, _)| i)
+                .collect()
+        })
+        .collect();
     let mut buf = Vec::with_capacity(1024);
     let started = std::time::Instant::now();
     run_engine(&mut engine, &mapping, &recording, |s, step| {
@@ -343,12 +356,10 @@ pub fn analyze(options: &AnalyzeOptions) -> Result<AnalyzeReport, AnalyzeError> 
                 *count += 1;
             }
         }
-        for j in 0..l_f {
-            let target = mapping.fault_targets.get(j).map_or("", String::as_str);
-            let (value, on) = s
-                .faults
+        for (j, of_channel) in channel_faults.iter().enumerate() {
+            let (value, on) = of_channel
                 .iter()
-                .filter(|f| f.target == target)
+                .filter_map(|&i| s.faults.get(i))
                 .fold((0.0, false), |(v, a), f| {
                     (v + if f.active { f.magnitude } else { 0.0 }, a || f.active)
                 });
@@ -508,6 +519,58 @@ fn topics(state_names: &[String], fault_names: &[String]) -> Vec<Topic> {
     ]
 }
 
+/// Appends `v` as a JSON number (`null` when not finite: JSON has no NaN).
+fn num(buf: &mut Vec<u8>, v: f64) {
+    use std::io::Write as _;
+    if v.is_finite() {
+        let _ = write!(buf, "{v}");
+    } else {
+        buf.extend_from_slice(b"null");
+    }
+}
+
+/// Appends `text` as a JSON string (quotes, backslashes and control characters escaped).
+fn string(buf: &mut Vec<u8>, text: &str) {
+    use std::io::Write as _;
+    buf.push(b'"');
+    for c in text.chars() {
+        match c {
+            '"' => buf.extend_from_slice(b"\\\""),
+            '\\' => buf.extend_from_slice(b"\\\\"),
+            c if (c as u32) < 0x20 => {
+                let _ = write!(buf, "\\u{:04x}", c as u32);
+            }
+            c => {
+                let mut tmp = [0_u8; 4];
+                buf.extend_from_slice(c.encode_utf8(&mut tmp).as_bytes());
+            }
+        }
+    }
+    buf.push(b'"');
+}
+
+/// Appends `"name":`.
+fn key(buf: &mut Vec<u8>, name: &str) {
+    string(buf, name);
+    buf.push(b':');
+}
+
+/// `{"time_s":t,"name":v,…}` for the given names and values.
+fn number_object(buf: &mut Vec<u8>, t: f64, names: &[String], values: &[f64]) {
+    buf.clear();
+    buf.push(b'{');
+    key(buf, "time_s");
+    num(buf, t);
+    for (n, v) in names.iter().zip(values) {
+        buf.push(b',');
+        key(buf, n);
+        num(buf, *v);
+    }
+    buf.push(b'}');
+}
+
+/// The five messages of one sample, written as JSON directly (the per-sample cost of building
+/// `serde_json::Value`s dominated the analysis).
 fn write_sample(
     w: &mut EstimatesWriter,
     buf: &mut Vec<u8>,
@@ -516,53 +579,103 @@ fn write_sample(
     state_names: &[String],
     fault_names: &[String],
 ) -> Result<(), AnalyzeError> {
+    const RESIDUALS: [&str; 4] = ["omega_r", "omega_g", "beta", "tau_g"];
     let t = s.log_time_ns as f64 * 1e-9;
-    let object = |names: &[String], values: &[f64]| {
-        let mut m = serde_json::Map::new();
-        m.insert("time_s".to_owned(), json!(t));
-        for (n, v) in names.iter().zip(values) {
-            m.insert(n.clone(), json!(v));
-        }
-        serde_json::Value::Object(m)
-    };
     let n_states = state_names.len();
-    let state = object(state_names, step.x_hat.get(..n_states).unwrap_or_default());
-    let faults = object(fault_names, &step.fault);
-    let residual = object(
-        &["omega_r", "omega_g", "beta", "tau_g"].map(str::to_owned),
-        &step.output_residual,
+    number_object(
+        buf,
+        t,
+        state_names,
+        step.x_hat.get(..n_states).unwrap_or_default(),
     );
-    let reasons: Vec<String> = step.pass_through.iter().map(|i| format!("{i:?}")).collect();
-    let compensation = json!({
-        "time_s": t,
-        "tau_g_ref_compensated_nm": step.u_c.first(),
-        "beta_ref_compensated_deg": step.u_c.get(1),
-        "omega_r_corrected_rad_s": step.y_c.first(),
-        "compensating": step.compensating,
-        "pass_through": reasons,
-    });
-    let channels: Vec<serde_json::Value> = step
-        .alarms
-        .iter()
-        .zip(fault_names)
-        .map(|(a, n)| {
-            json!({
-                "name": n,
-                "active": a.active,
-                "latched": a.latched,
-                "severity": format!("{:?}", a.severity).to_lowercase(),
-            })
-        })
-        .collect();
-    let alarms = json!({"time_s": t, "channels": channels});
-    for (topic, value) in [state, faults, residual, compensation, alarms]
-        .iter()
-        .enumerate()
-    {
-        buf.clear();
-        serde_json::to_writer(&mut *buf, value)
-            .map_err(|e| AnalyzeError::Options(format!("cannot serialise an estimate: {e}")))?;
-        w.write(topic, s.log_time_ns, buf)?;
+    w.write(0, s.log_time_ns, buf)?;
+    number_object(buf, t, fault_names, &step.fault);
+    w.write(1, s.log_time_ns, buf)?;
+    buf.clear();
+    buf.push(b'{');
+    key(buf, "time_s");
+    num(buf, t);
+    for (n, v) in RESIDUALS.iter().zip(&step.output_residual) {
+        buf.push(b',');
+        key(buf, n);
+        num(buf, *v);
     }
+    buf.push(b'}');
+    w.write(2, s.log_time_ns, buf)?;
+
+    buf.clear();
+    buf.push(b'{');
+    key(buf, "time_s");
+    num(buf, t);
+    for (n, v) in [
+        ("tau_g_ref_compensated_nm", step.u_c.first()),
+        ("beta_ref_compensated_deg", step.u_c.get(1)),
+        ("omega_r_corrected_rad_s", step.y_c.first()),
+    ] {
+        buf.push(b',');
+        key(buf, n);
+        num(buf, v.copied().unwrap_or(f64::NAN));
+    }
+    buf.push(b',');
+    key(buf, "compensating");
+    buf.extend_from_slice(if step.compensating {
+        &b"true"[..]
+    } else {
+        &b"false"[..]
+    });
+    buf.push(b',');
+    key(buf, "pass_through");
+    buf.push(b'[');
+    for (i, issue) in step.pass_through.iter().enumerate() {
+        if i > 0 {
+            buf.push(b',');
+        }
+        string(buf, &format!("{issue:?}"));
+    }
+    buf.extend_from_slice(b"]}");
+    w.write(3, s.log_time_ns, buf)?;
+
+    buf.clear();
+    buf.push(b'{');
+    key(buf, "time_s");
+    num(buf, t);
+    buf.push(b',');
+    key(buf, "channels");
+    buf.push(b'[');
+    for (i, (a, n)) in step.alarms.iter().zip(fault_names).enumerate() {
+        if i > 0 {
+            buf.push(b',');
+        }
+        buf.push(b'{');
+        key(buf, "name");
+        string(buf, n);
+        buf.push(b',');
+        key(buf, "active");
+        buf.extend_from_slice(if a.active {
+            &b"true"[..]
+        } else {
+            &b"false"[..]
+        });
+        buf.push(b',');
+        key(buf, "latched");
+        buf.extend_from_slice(if a.latched {
+            &b"true"[..]
+        } else {
+            &b"false"[..]
+        });
+        buf.push(b',');
+        key(buf, "severity");
+        string(
+            buf,
+            match a.severity {
+                Severity::Normal => "normal",
+                Severity::Warning => "warning",
+                Severity::Critical => "critical",
+            },
+        );
+        buf.push(b'}');
+    }
+    buf.extend_from_slice(b"]}");
+    w.write(4, s.log_time_ns, buf)?;
     Ok(())
 }
