@@ -2,7 +2,7 @@
 //! the score.
 
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use estimation::Model;
 use estimation::gains_file::GainsFile;
@@ -189,16 +189,20 @@ fn run_engine(
     Ok(())
 }
 
-/// The fault-free `σ` of each `f̂_j` on a calibration recording (thresholds not used there).
-fn calibrate(
+/// The fault-free `σ` of each `f̂_j` on a calibration recording (the thresholds are not used
+/// there), for [`AlarmConfig::from_noise`]: the MAD of the estimates after
+/// [`AnalyzeOptions::settling_s`], and at least the largest excursion × 1.25 / 6.
+///
+/// # Errors
+/// [`AnalyzeError`].
+pub fn calibration_sigma(
     model: &Model,
     gains: &GainsFile,
-    mapping: &TurbineMapping,
-    path: &Path,
+    recording: &Recording,
     options: &AnalyzeOptions,
 ) -> Result<Vec<f64>, AnalyzeError> {
+    let mapping = TurbineMapping::default();
     let settling_s = options.settling_s;
-    let recording = Recording::load(path)?;
     let l_f = model.faults.len();
     let config = EngineConfig {
         compensation: turbine_compensation(),
@@ -214,9 +218,10 @@ fn calibrate(
     };
     let mut engine = Engine::new(model, gains, config)?;
     let skip = (settling_s / recording.sample_time_s).ceil() as usize;
+    let recording = &recording;
     let mut series = vec![Vec::with_capacity(recording.samples.len()); l_f];
     let mut k = 0;
-    run_engine(&mut engine, mapping, &recording, |_, step| {
+    run_engine(&mut engine, &mapping, recording, |_, step| {
         if k >= skip && step.observer_ok {
             for (s, f) in series.iter_mut().zip(&step.fault) {
                 s.push(*f);
@@ -236,8 +241,7 @@ fn calibrate(
         .map(|(j, s)| {
             let noise = estimate_noise(s).ok_or_else(|| {
                 AnalyzeError::Options(format!(
-                    "calibration {}: no valid estimate of fault channel {j}",
-                    path.display()
+                    "calibration: no valid estimate of fault channel {j} after {settling_s} s"
                 ))
             })?;
             let peak = s
@@ -257,23 +261,19 @@ const ALARM_STARTUP_S: f64 = 10.0;
 /// Margin of the raise threshold over the largest fault-free excursion of the calibration.
 const PEAK_MARGIN: f64 = 1.25;
 
-/// Runs the analysis (see the crate's README section on `fdid analyze`).
+/// Runs the analysis (see the crate's README section on `fdid analyze`): loads the model,
+/// the gains and the recordings named in `options`, then [`analyze_recording`].
 ///
 /// # Errors
 /// [`AnalyzeError`] naming the file or option.
-#[allow(clippy::too_many_lines)]
 pub fn analyze(options: &AnalyzeOptions) -> Result<AnalyzeReport, AnalyzeError> {
     let (model, gains) = load_inputs(options)?;
-    let mapping = TurbineMapping::default();
     let l_f = model.faults.len();
-    if mapping.fault_targets.len() != l_f {
-        return Err(AnalyzeError::Options(format!(
-            "the model has {l_f} fault channels; the turbine mapping knows {}",
-            mapping.fault_targets.len()
-        )));
-    }
     let sigma = match (&options.calibration, &options.alarm_sigma) {
-        (Some(path), _) => calibrate(&model, &gains, &mapping, path, options)?,
+        (Some(path), _) => {
+            let calibration = Recording::load(path)?;
+            calibration_sigma(&model, &gains, &calibration, options)?
+        }
         (None, Some(s)) if s.len() == l_f => s.clone(),
         (None, Some(s)) => {
             return Err(AnalyzeError::Options(format!(
@@ -290,6 +290,33 @@ pub fn analyze(options: &AnalyzeOptions) -> Result<AnalyzeReport, AnalyzeError> 
         }
     };
     let recording = Recording::load(&options.input)?;
+    analyze_recording(&model, &gains, &recording, sigma, options)
+}
+
+/// The analysis of a recording already in memory, with the alarm thresholds from `sigma` (one
+/// per fault channel, see [`calibration_sigma`]); writes [`AnalyzeOptions::out`] if given
+/// (the other paths of `options` are not used).
+///
+/// # Errors
+/// [`AnalyzeError`].
+#[allow(clippy::too_many_lines)]
+pub fn analyze_recording(
+    model: &Model,
+    gains: &GainsFile,
+    recording: &Recording,
+    sigma: Vec<f64>,
+    options: &AnalyzeOptions,
+) -> Result<AnalyzeReport, AnalyzeError> {
+    let mapping = TurbineMapping::default();
+    let l_f = model.faults.len();
+    if mapping.fault_targets.len() != l_f || sigma.len() != l_f {
+        return Err(AnalyzeError::Options(format!(
+            "the model has {l_f} fault channels; the turbine mapping knows {} and {} σ values \
+             were given",
+            mapping.fault_targets.len(),
+            sigma.len()
+        )));
+    }
     let rate = 1.0 / recording.sample_time_s;
     let alarms: Vec<AlarmConfig> = sigma
         .iter()
@@ -304,7 +331,7 @@ pub fn analyze(options: &AnalyzeOptions) -> Result<AnalyzeReport, AnalyzeError> 
         fault_filter_s: options.fault_filter_s,
         alarm_startup_samples: (ALARM_STARTUP_S / recording.sample_time_s).round() as u64,
     };
-    let mut engine = Engine::new(&model, &gains, config)?;
+    let mut engine = Engine::new(model, gains, config)?;
     let fault_names = engine.observer().fault_names().to_vec();
     let state_names = engine.observer().state_names().to_vec();
 
@@ -347,7 +374,7 @@ pub fn analyze(options: &AnalyzeOptions) -> Result<AnalyzeReport, AnalyzeError> 
         .collect();
     let mut buf = Vec::with_capacity(1024);
     let started = std::time::Instant::now();
-    run_engine(&mut engine, &mapping, &recording, |s, step| {
+    run_engine(&mut engine, &mapping, recording, |s, step| {
         if !step.observer_ok {
             refused += 1;
         }

@@ -1,0 +1,160 @@
+//! The acceptance figures of the estimation engine on the full 4400 s scenarios, in process
+//! (no MCAP files): the `thesis` scenario's torque-actuator and rotor-speed-sensor faults are
+//! estimated to better than 5 % RMS of their size after 10 s of settling and detected within
+//! a second; a `fault-free` run raises no alarm with thresholds calibrated on another seed.
+//! (The closing notes give the same figures over more seeds, from `fdid analyze`.)
+
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use std::path::PathBuf;
+
+use estimation::Model;
+use estimation::gains_file::GainsFile;
+use fdid::analyze::recording::{
+    Commands, DeclaredFault, FaultValue, RecordedSample, Recording, Sensors,
+};
+use fdid::analyze::run::{AnalyzeOptions, analyze_recording, calibration_sigma};
+use synth::output::FaultLabel;
+use synth::scenario::builtin;
+use synth::sensors::SensorId;
+use synth::sim::Simulation;
+
+fn root() -> PathBuf {
+    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
+}
+
+/// What `Recording::load` would read from the MCAP file `synth generate` writes.
+fn record(name: &str, seed: u64) -> Recording {
+    let mut scenario = builtin::resolve(name).unwrap();
+    scenario.seed = seed;
+    let faults: Vec<DeclaredFault> = scenario
+        .faults
+        .iter()
+        .map(|f| {
+            let label = FaultLabel::of(&f.kind);
+            DeclaredFault {
+                name: f.name.clone(),
+                kind: label.kind.to_owned(),
+                target: label.target.to_owned(),
+            }
+        })
+        .collect();
+    let mut sim = Simulation::new(&scenario).unwrap();
+    let mut samples = Vec::with_capacity(sim.total_samples() as usize);
+    let ns = (scenario.sample_time_s * 1e9).round() as u64;
+    while let Some(s) = sim.next_sample() {
+        let m = |id: SensorId| s.measured[id.index()];
+        samples.push(RecordedSample {
+            log_time_ns: s.index * ns,
+            sensors: Sensors {
+                wind_speed: m(SensorId::WindSpeed),
+                rotor_speed_m1: m(SensorId::RotorSpeed1),
+                rotor_speed_m2: m(SensorId::RotorSpeed2),
+                generator_speed_m1: m(SensorId::GeneratorSpeed1),
+                generator_speed_m2: m(SensorId::GeneratorSpeed2),
+                generator_torque: m(SensorId::GeneratorTorque),
+                generator_power: m(SensorId::GeneratorPower),
+                pitch1_m1: m(SensorId::Pitch1Sensor1),
+                pitch1_m2: m(SensorId::Pitch1Sensor2),
+                pitch2_m1: m(SensorId::Pitch2Sensor1),
+                pitch2_m2: m(SensorId::Pitch2Sensor2),
+                pitch3_m1: m(SensorId::Pitch3Sensor1),
+                pitch3_m2: m(SensorId::Pitch3Sensor2),
+            },
+            commands: Commands {
+                generator_torque_ref_nm: s.commands.generator_torque_ref_nm,
+                pitch_ref_deg: s.commands.pitch_ref_deg,
+                converter_input_nm: s.commands.converter_input_nm,
+            },
+            faults: s
+                .faults
+                .iter()
+                .map(|f| FaultValue {
+                    active: f.active,
+                    magnitude: f.magnitude,
+                })
+                .collect(),
+        });
+    }
+    Recording {
+        samples,
+        has_truth: true,
+        faults,
+        sample_time_s: scenario.sample_time_s,
+    }
+}
+
+fn files() -> (Model, GainsFile) {
+    let model = Model::load(root().join("examples/turbine-ts-model.toml")).unwrap();
+    let path = root().join("examples/turbine-gains.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let gains = GainsFile::load_for(&text, &path.display().to_string(), &model).unwrap();
+    (model, gains)
+}
+
+fn options() -> AnalyzeOptions {
+    AnalyzeOptions {
+        input: PathBuf::new(),
+        model: PathBuf::new(),
+        gains: PathBuf::new(),
+        out: None,
+        calibration: None,
+        alarm_sigma: None,
+        settling_s: 10.0,
+        fault_filter_s: Some(1.0),
+    }
+}
+
+#[test]
+fn thesis_faults_tracked_detected_and_no_alarm_when_fault_free() {
+    let (model, gains) = files();
+    let options = options();
+    let sigma = calibration_sigma(&model, &gains, &record("fault-free", 2), &options).unwrap();
+
+    let report = analyze_recording(
+        &model,
+        &gains,
+        &record("thesis", 1),
+        sigma.clone(),
+        &options,
+    )
+    .unwrap();
+    let scores = report.scores.unwrap();
+    assert_eq!(scores.len(), 2);
+    for (name, score) in report.fault_names.iter().zip(&scores) {
+        assert_eq!(score.windows.len(), 1, "{name}");
+        let w = score.windows[0];
+        let relative = w.rms_inside / w.rms_fault;
+        eprintln!(
+            "{name}: window {}–{} s, RMS error {:.3e} = {:.2} % of the fault, detected after \
+             {:?} s, cleared {:?} s after the end; false alarms {} at {:?}",
+            w.start_s,
+            w.end_s,
+            w.rms_inside,
+            100.0 * relative,
+            w.detection_delay_s,
+            w.clearing_delay_s,
+            score.false_alarms,
+            score.false_alarm_starts_s
+        );
+        assert!(relative < 0.05, "{name}: {relative}");
+        assert!(w.detection_delay_s.unwrap() < 1.0, "{name}");
+        // A false alarm may only be the torque fault's end seen by the rotor-speed channel.
+        for t in &score.false_alarm_starts_s {
+            assert!((2000.0..2001.0).contains(t), "{name}: false alarm at {t} s");
+        }
+    }
+    assert_eq!(scores[0].false_alarms, 0, "torque channel");
+
+    let report =
+        analyze_recording(&model, &gains, &record("fault-free", 3), sigma, &options).unwrap();
+    let scores = report.scores.unwrap();
+    for (name, score) in report.fault_names.iter().zip(&scores) {
+        assert_eq!(
+            score.false_alarms, 0,
+            "{name}: {:?}",
+            score.false_alarm_starts_s
+        );
+    }
+    assert_eq!(report.refused, 0);
+}
