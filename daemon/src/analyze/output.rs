@@ -74,6 +74,9 @@ impl EstimatesWriter {
             .profile("")
             .library(format!("fdid {}", env!("CARGO_PKG_VERSION")))
             .compression(Some(Compression::Zstd))
+            // Level 1: the estimates compress well at any level, and the higher default
+            // levels cost seconds over a 4400 s run.
+            .compression_level(1)
             .chunk_size(Some(1 << 20))
             .create(BufWriter::new(file))
             .map_err(mcap_err)?;
