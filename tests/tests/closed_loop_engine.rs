@@ -12,8 +12,8 @@
 use estimation::Model;
 use estimation::gains_file::GainsFile;
 use estimation::runtime::alarm::AlarmConfig;
-use estimation::runtime::compensation::{ChannelLimits, CompensationConfig};
 use estimation::runtime::engine::{AppliedCommand, Engine, EngineConfig};
+use fdid::analyze::run::turbine_compensation;
 use synth::closed_loop::{ActuatorSetpoints, LoopElement, Tick};
 use synth::controller::ControllerOutput;
 use synth::record::Sample;
@@ -36,21 +36,9 @@ fn engine() -> Engine {
     let path = format!("{}/examples/turbine-gains.toml", root());
     let text = std::fs::read_to_string(&path).unwrap();
     let gains = GainsFile::load_for(&text, &path, &model).unwrap();
-    let mut compensation = CompensationConfig::uniform(2, ChannelLimits::UNLIMITED);
-    compensation.channels = vec![
-        // A 50 % loss at rated torque (about 30 kN·m) needs a correction of a full rated
-        // torque: the limit must allow it.
-        ChannelLimits {
-            max_correction: 40e3,
-            max_rate_per_s: 10e3,
-            plausible_max: 60e3,
-        },
-        ChannelLimits {
-            max_correction: 1.0,
-            max_rate_per_s: 1.0,
-            plausible_max: 2.0,
-        },
-    ];
+    // The analysis defaults: torque correction up to 40 kN·m (a 50 % loss at rated torque,
+    // about 30 kN·m, needs a full rated torque of correction), rotor speed up to 1 rad/s.
+    let compensation = turbine_compensation();
     let config = EngineConfig {
         compensation,
         // Thresholds do not matter for the compensation; these are the analysis defaults'
