@@ -8,9 +8,9 @@ use estimation::model::Model;
 use nalgebra::DMatrix;
 
 use super::observer::{
-    check_options, check_rules, eigenvalues, lmi_checks, time_constants, two_stage,
+    Candidate, check_options, eigenvalues, lmi_checks, lyapunov_factor, two_stage, verified,
 };
-use super::{Design, DesignError, DesignOptions, Gamma, Method, Verification};
+use super::{Design, DesignError, DesignOptions, Gamma, Method};
 use crate::sdp::{BlockMatrix, Expr, LmiProblem, SdpError, SolveSettings, he};
 
 /// The region `D(c, μ, δ) = {x + jy : x < −c, |x + jy| < μ, tan(δ)·x < −|y|}` of remark
@@ -360,61 +360,33 @@ fn solve_6_1_21(
     let solution = lmi
         .solve(&SolveSettings::default())
         .map_err(|source| DesignError::from_solve(label, detail, source))?;
-    let pb_val = solution.value(pb).map_err(sdp_err)?;
-    let pb_sym = (pb_val + pb_val.transpose()) * 0.5;
-    let p_min = nalgebra::SymmetricEigen::new(pb_sym.clone())
-        .eigenvalues
-        .min();
-    let Some(chol) = pb_sym.clone().cholesky() else {
-        return Err(DesignError::Verification {
-            method: label,
-            failures: vec![format!("P̄ is not positive definite (λ_min = {p_min:e})")],
-        });
-    };
+    let (pb_sym, p_min, chol) = lyapunov_factor(label, "P̄", solution.value(pb).map_err(sdp_err)?)?;
     let l1 = chol.solve(solution.value(y).map_err(sdp_err)?);
     let gains = fixed.complete(&aug, &[l1])?;
     let gamma = match s2 {
         Some(v) => solution.scalar(v).map_err(sdp_err)?.max(0.0).sqrt(),
         None => scale,
     };
-    let mut failures = Vec::new();
     let opts = DesignOptions {
         decay_rate: Some(a_rate),
         disk: None,
         ..*options
     };
-    let (max_re, all_eigs) = check_rules(&gains, &opts, &mut failures);
-    let lmis = lmi_checks(&solution);
-    for c in lmis.iter().filter(|c| !c.passed) {
-        failures.push(format!("{}: worst eigenvalue {:e}", c.name, c.worst));
-    }
-    if !failures.is_empty() {
-        return Err(DesignError::Verification {
-            method: label,
-            failures,
-        });
-    }
-    let time_constants_s = time_constants(&all_eigs);
-    Ok(Design {
-        method: label,
-        kind: method,
-        gains,
-        p: pb_sym,
-        n: None,
-        gamma: Some(gamma),
-        gamma_min: None,
-        gamma_infeasible: None,
-        info: solution.info.clone(),
-        verification: Verification {
-            lmis,
-            p_min_eigenvalue: p_min,
-            max_re_r: max_re,
-            r_eigenvalues: all_eigs,
-            passed: true,
-            failures: Vec::new(),
+    verified(
+        Candidate {
+            kind: method,
+            error_method: label,
+            gains,
+            p: pb_sym,
+            p_min,
+            n: None,
+            gamma: Some(gamma),
+            info: solution.info.clone(),
+            lmis: lmi_checks(&solution),
         },
-        time_constants_s,
-    })
+        &opts,
+        Vec::new(),
+    )
 }
 
 /// Scalars of theorem 6.4.3 that the thesis leaves to the designer.
@@ -641,17 +613,7 @@ pub fn design_6_4_sliding(
     let sol2 = lmi
         .solve(&SolveSettings::default())
         .map_err(|e| DesignError::from_solve(S2, detail(), e))?;
-    let pb_val = sol2.value(pb).map_err(e2)?;
-    let pb_sym = (pb_val + pb_val.transpose()) * 0.5;
-    let p_min = nalgebra::SymmetricEigen::new(pb_sym.clone())
-        .eigenvalues
-        .min();
-    let Some(chol) = pb_sym.clone().cholesky() else {
-        return Err(DesignError::Verification {
-            method: S2,
-            failures: vec![format!("P̄ is not positive definite (λ_min = {p_min:e})")],
-        });
-    };
+    let (pb_sym, p_min, chol) = lyapunov_factor(S2, "P̄", sol2.value(pb).map_err(e2)?)?;
     let mut l1 = Vec::with_capacity(r);
     for q in &qs {
         l1.push(chol.solve(sol2.value(*q).map_err(e2)?));
@@ -661,40 +623,23 @@ pub fn design_6_4_sliding(
     let lhs = &jt * &pb_sym;
     let surface_residual = (&lhs - &n_val * &aug.c_bar).norm() / lhs.norm().max(f64::MIN_POSITIVE);
     let theta_val = sol2.scalar(theta).map_err(e2)?;
-    let mut failures = Vec::new();
-    let (max_re, all_eigs) = check_rules(&gains, options, &mut failures);
     let mut lmis = lmi_checks(&sol1);
     lmis.extend(lmi_checks(&sol2));
-    for c in lmis.iter().filter(|c| !c.passed) {
-        failures.push(format!("{}: worst eigenvalue {:e}", c.name, c.worst));
-    }
-    if !failures.is_empty() {
-        return Err(DesignError::Verification {
-            method: S2,
-            failures,
-        });
-    }
-    let time_constants_s = time_constants(&all_eigs);
-    let observer = Design {
-        method: Method::SlidingMode6_4.label(),
-        kind: Method::SlidingMode6_4,
-        gains,
-        p: pb_sym,
-        n: None,
-        gamma: Some(gamma),
-        gamma_min: None,
-        gamma_infeasible: None,
-        info: sol2.info.clone(),
-        verification: Verification {
+    let observer = verified(
+        Candidate {
+            kind: Method::SlidingMode6_4,
+            error_method: S2,
+            gains,
+            p: pb_sym,
+            p_min,
+            n: None,
+            gamma: Some(gamma),
+            info: sol2.info.clone(),
             lmis,
-            p_min_eigenvalue: p_min,
-            max_re_r: max_re,
-            r_eigenvalues: all_eigs,
-            passed: true,
-            failures: Vec::new(),
         },
-        time_constants_s,
-    };
+        options,
+        Vec::new(),
+    )?;
     Ok(SlidingModeDesign {
         k: ks,
         p_plant,

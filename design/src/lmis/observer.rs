@@ -840,38 +840,109 @@ fn solve_once(
         None
     };
 
-    // Independent checks of R_i.
-    let (max_re, all_eigs) = check_rules(&gains, options, &mut failures);
-    let lmis = lmi_checks(&solution);
-    for c in lmis.iter().filter(|c| !c.passed) {
-        failures.push(format!("{}: worst eigenvalue {:e}", c.name, c.worst));
+    verified(
+        Candidate {
+            kind: method,
+            error_method: method.label(),
+            gains,
+            p: p_sym,
+            p_min,
+            n: n_val.or_else(|| keep_n.map(|(_, n)| n.clone())),
+            gamma,
+            info: solution.info.clone(),
+            lmis: lmi_checks(&solution),
+        },
+        options,
+        failures,
+    )
+}
+
+/// `(P, λ_min(P), chol(P))` of [`lyapunov_factor`].
+pub(crate) type LyapunovFactor = (DMatrix<f64>, f64, nalgebra::Cholesky<f64, nalgebra::Dyn>);
+
+/// A solved Lyapunov matrix made symmetric, its smallest eigenvalue and its Cholesky factor
+/// (from which the gains `K = P⁻¹Y` are recovered); `name` is how errors call it (`"P"`,
+/// `"P̄"`).
+///
+/// # Errors
+/// [`DesignError::Verification`] under `method` when it is not positive definite.
+pub(crate) fn lyapunov_factor(
+    method: &'static str,
+    name: &str,
+    value: &DMatrix<f64>,
+) -> Result<LyapunovFactor, DesignError> {
+    let sym = (value + value.transpose()) * 0.5;
+    let min = nalgebra::SymmetricEigen::new(sym.clone()).eigenvalues.min();
+    match sym.clone().cholesky() {
+        Some(chol) => Ok((sym, min, chol)),
+        None => Err(DesignError::Verification {
+            method,
+            failures: vec![format!("{name} is not positive definite (λ_min = {min:e})")],
+        }),
+    }
+}
+
+/// What a design has computed, before the independent checks of [`verified`].
+pub(crate) struct Candidate {
+    /// The LMI, as reported in the [`Design`].
+    pub(crate) kind: Method,
+    /// The name under which a failed check is reported.
+    pub(crate) error_method: &'static str,
+    /// The gains.
+    pub(crate) gains: ObserverGains,
+    /// The (symmetric) Lyapunov matrix and its smallest eigenvalue.
+    pub(crate) p: DMatrix<f64>,
+    pub(crate) p_min: f64,
+    /// `N` of (4-12), if solved for.
+    pub(crate) n: Option<DMatrix<f64>>,
+    /// The certified attenuation level.
+    pub(crate) gamma: Option<f64>,
+    /// clarabel's report of the solve the design comes from.
+    pub(crate) info: crate::sdp::SolveInfo,
+    /// The sdp layer's checks of every constraint (see [`lmi_checks`]).
+    pub(crate) lmis: Vec<LmiCheck>,
+}
+
+/// The end of every design: checks every `R_i` (Hurwitz, the decay rate and disk of
+/// `options`) and every LMI of the candidate; with `failures` found earlier, any failure is
+/// [`DesignError::Verification`], else the [`Design`].
+pub(crate) fn verified(
+    c: Candidate,
+    options: &DesignOptions,
+    mut failures: Vec<String>,
+) -> Result<Design, DesignError> {
+    let (max_re, all_eigs) = check_rules(&c.gains, options, &mut failures);
+    for check in c.lmis.iter().filter(|check| !check.passed) {
+        failures.push(format!(
+            "{}: worst eigenvalue {:e}",
+            check.name, check.worst
+        ));
     }
     if !failures.is_empty() {
         return Err(DesignError::Verification {
-            method: method.label(),
+            method: c.error_method,
             failures,
         });
     }
     let time_constants_s = time_constants(&all_eigs);
-    let verification = Verification {
-        lmis,
-        p_min_eigenvalue: p_min,
-        max_re_r: max_re,
-        r_eigenvalues: all_eigs,
-        passed: true,
-        failures: Vec::new(),
-    };
     Ok(Design {
-        method: method.label(),
-        kind: method,
-        gains,
-        p: p_sym,
-        n: n_val.or_else(|| keep_n.map(|(_, n)| n.clone())),
-        gamma,
+        method: c.kind.label(),
+        kind: c.kind,
+        gains: c.gains,
+        p: c.p,
+        n: c.n,
+        gamma: c.gamma,
         gamma_min: None,
         gamma_infeasible: None,
-        info: solution.info.clone(),
-        verification,
+        info: c.info,
+        verification: Verification {
+            lmis: c.lmis,
+            p_min_eigenvalue: c.p_min,
+            max_re_r: max_re,
+            r_eigenvalues: all_eigs,
+            passed: true,
+            failures: Vec::new(),
+        },
         time_constants_s,
     })
 }

@@ -7,8 +7,8 @@ use estimation::linalg::DEFAULT_RANK_TOLERANCE;
 use estimation::model::{Model, Nonlinearity};
 use nalgebra::DMatrix;
 
-use super::observer::{check_options, check_rules, lmi_checks, time_constants, two_stage};
-use super::{Design, DesignError, DesignOptions, Gamma, Method, Verification};
+use super::observer::{Candidate, check_options, lmi_checks, lyapunov_factor, two_stage, verified};
+use super::{Design, DesignError, DesignOptions, Gamma, Method};
 use crate::sdp::{BlockMatrix, Expr, LmiProblem, SdpError, SolveSettings, he};
 
 /// Designs `K_1` with LMI (5-3-14) (theorems 5.3.1 and 5.3.2; stochastic system (5-3-1) with
@@ -225,18 +225,7 @@ fn solve_once(
     let solution = lmi
         .solve(&SolveSettings::default())
         .map_err(|source| DesignError::from_solve(label, detail, source))?;
-    let p_val = solution.value(p).map_err(sdp_err)?;
-    let p_sym = (p_val + p_val.transpose()) * 0.5;
-    let mut failures = Vec::new();
-    let p_min = nalgebra::SymmetricEigen::new(p_sym.clone())
-        .eigenvalues
-        .min();
-    let Some(chol) = p_sym.clone().cholesky() else {
-        return Err(DesignError::Verification {
-            method: label,
-            failures: vec![format!("P is not positive definite (λ_min = {p_min:e})")],
-        });
-    };
+    let (p_sym, p_min, chol) = lyapunov_factor(label, "P", solution.value(p).map_err(sdp_err)?)?;
     let k1 = chol.solve(solution.value(y).map_err(sdp_err)?);
     let gains = fixed.complete(&aug, &[k1])?;
     let gamma = match (g2, options.gamma) {
@@ -244,38 +233,21 @@ fn solve_once(
         (None, Gamma::Fixed(g)) => g,
         (None, Gamma::Minimize) => f64::NAN,
     };
-    let (max_re, all_eigs) = check_rules(&gains, options, &mut failures);
-    let lmis = lmi_checks(&solution);
-    for c in lmis.iter().filter(|c| !c.passed) {
-        failures.push(format!("{}: worst eigenvalue {:e}", c.name, c.worst));
-    }
-    if !failures.is_empty() {
-        return Err(DesignError::Verification {
-            method: label,
-            failures,
-        });
-    }
-    let time_constants_s = time_constants(&all_eigs);
-    Ok(Design {
-        method: label,
-        kind: method,
-        gains,
-        p: p_sym,
-        n: None,
-        gamma: Some(gamma),
-        gamma_min: None,
-        gamma_infeasible: None,
-        info: solution.info.clone(),
-        verification: Verification {
-            lmis,
-            p_min_eigenvalue: p_min,
-            max_re_r: max_re,
-            r_eigenvalues: all_eigs,
-            passed: true,
-            failures: Vec::new(),
+    verified(
+        Candidate {
+            kind: method,
+            error_method: label,
+            gains,
+            p: p_sym,
+            p_min,
+            n: None,
+            gamma: Some(gamma),
+            info: solution.info.clone(),
+            lmis: lmi_checks(&solution),
         },
-        time_constants_s,
-    })
+        options,
+        Vec::new(),
+    )
 }
 
 /// Designs `K_i1` (per rule) with LMIs (5-4-15) of theorem 5.4.1 (stochastic T-S system
@@ -417,17 +389,7 @@ fn solve_5_4_15(model: &Model, options: &DesignOptions) -> Result<Design, Design
     let solution = lmi
         .solve(&SolveSettings::default())
         .map_err(|source| DesignError::from_solve(label, detail, source))?;
-    let p_val = solution.value(p).map_err(sdp_err)?;
-    let p_sym = (p_val + p_val.transpose()) * 0.5;
-    let p_min = nalgebra::SymmetricEigen::new(p_sym.clone())
-        .eigenvalues
-        .min();
-    let Some(chol) = p_sym.clone().cholesky() else {
-        return Err(DesignError::Verification {
-            method: label,
-            failures: vec![format!("P is not positive definite (λ_min = {p_min:e})")],
-        });
-    };
+    let (p_sym, p_min, chol) = lyapunov_factor(label, "P", solution.value(p).map_err(sdp_err)?)?;
     let mut k1 = Vec::with_capacity(ys.len());
     for y in &ys {
         k1.push(chol.solve(solution.value(*y).map_err(sdp_err)?));
@@ -438,37 +400,19 @@ fn solve_5_4_15(model: &Model, options: &DesignOptions) -> Result<Design, Design
         (None, Gamma::Fixed(g)) => g,
         (None, Gamma::Minimize) => f64::NAN,
     };
-    let mut failures = Vec::new();
-    let (max_re, all_eigs) = check_rules(&gains, options, &mut failures);
-    let lmis = lmi_checks(&solution);
-    for c in lmis.iter().filter(|c| !c.passed) {
-        failures.push(format!("{}: worst eigenvalue {:e}", c.name, c.worst));
-    }
-    if !failures.is_empty() {
-        return Err(DesignError::Verification {
-            method: label,
-            failures,
-        });
-    }
-    let time_constants_s = time_constants(&all_eigs);
-    Ok(Design {
-        method: label,
-        kind: method,
-        gains,
-        p: p_sym,
-        n: None,
-        gamma: Some(gamma),
-        gamma_min: None,
-        gamma_infeasible: None,
-        info: solution.info.clone(),
-        verification: Verification {
-            lmis,
-            p_min_eigenvalue: p_min,
-            max_re_r: max_re,
-            r_eigenvalues: all_eigs,
-            passed: true,
-            failures: Vec::new(),
+    verified(
+        Candidate {
+            kind: method,
+            error_method: label,
+            gains,
+            p: p_sym,
+            p_min,
+            n: None,
+            gamma: Some(gamma),
+            info: solution.info.clone(),
+            lmis: lmi_checks(&solution),
         },
-        time_constants_s,
-    })
+        options,
+        Vec::new(),
+    )
 }
