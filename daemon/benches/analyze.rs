@@ -4,13 +4,16 @@
 //!
 //! Run with `cargo bench -p fdid --bench analyze`. The recording is generated first with the
 //! simulator (release, about 4 s; not timed). The alarm thresholds are given (`σ` of the
-//! fault-free estimates), so no calibration run is timed.
+//! fault-free estimates), so no calibration run is timed. Criterion times two cases (score
+//! only; with the estimates file); then the median of a few plain runs is printed with its
+//! split (model and gains, reading, engine, writing) beside the simulated time.
 
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::PathBuf;
 use std::time::Instant;
 
+use criterion::Criterion;
 use fdid::analyze::run::{AnalyzeOptions, analyze};
 use synth::output::mcap::McapRunWriter;
 use synth::scenario::builtin;
@@ -41,33 +44,57 @@ fn main() -> anyhow::Result<()> {
         settling_s: 10.0,
         fault_filter_s: Some(1.0),
     };
-    for (label, out) in [
+    let cases = [
         ("score only", None),
         (
             "with the estimates file",
             Some(dir.path().join("estimates.mcap")),
         ),
-    ] {
-        let mut wall = Vec::with_capacity(RUNS);
-        let mut engine = Vec::with_capacity(RUNS);
+    ];
+    let mut criterion = Criterion::default()
+        .sample_size(10)
+        .warm_up_time(std::time::Duration::from_secs(1))
+        .measurement_time(std::time::Duration::from_secs(12))
+        .configure_from_args();
+    let mut group = criterion.benchmark_group("analyze_benchmark_4400s");
+    for (label, out) in &cases {
+        let o = options(out.clone());
+        group.bench_function(*label, |b| {
+            b.iter(|| {
+                if let Err(e) = analyze(&o) {
+                    eprintln!("{e}");
+                    std::process::exit(1)
+                }
+            });
+        });
+    }
+    group.finish();
+    criterion.final_summary();
+    println!();
+    for (label, out) in cases {
+        // (wall, report) of each run; the run of median wall time is shown.
+        let mut runs = Vec::with_capacity(RUNS);
         for _ in 0..RUNS {
             let started = Instant::now();
             let report = analyze(&options(out.clone()))?;
-            wall.push(started.elapsed().as_secs_f64());
-            engine.push(report.engine_s);
+            runs.push((started.elapsed().as_secs_f64(), report));
         }
-        wall.sort_by(f64::total_cmp);
-        engine.sort_by(f64::total_cmp);
-        let (w, e) = (wall[RUNS / 2], engine[RUNS / 2]);
+        runs.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let (w, r) = &runs[RUNS / 2];
         println!(
             "fdid analyze, benchmark scenario ({:.0} s simulated), {label}: median of {RUNS} \
-             {w:.3} s = {:.0}× real time (target < {TARGET_S} s: {}); engine loop {e:.3} s \
-             ({:.0}× real time), reading/writing {:.3} s",
+             {w:.3} s = {:.0}× real time (target < {TARGET_S} s: {}); model and gains {:.3} s, \
+             reading {:.3} s, engine loop {:.3} s ({:.0}× real time), writing {:.3} s, rest \
+             (scores) {:.3} s",
             scenario.duration_s,
             scenario.duration_s / w,
-            if w < TARGET_S { "met" } else { "missed" },
-            scenario.duration_s / e,
-            w - e
+            if *w < TARGET_S { "met" } else { "missed" },
+            r.load_s,
+            r.read_s,
+            r.engine_s,
+            scenario.duration_s / r.engine_s,
+            r.write_s,
+            w - r.load_s - r.read_s - r.engine_s - r.write_s,
         );
     }
     Ok(())

@@ -106,11 +106,15 @@ fn opt(v: Option<f64>) -> String {
 fn print_report(options: &AnalyzeOptions, r: &AnalyzeReport, wall_s: f64) {
     let simulated = r.samples as f64 * r.sample_time_s;
     println!(
-        "{}: {} samples ({simulated:.1} s) in {wall_s:.2} s (engine {:.3} s, {:.0}× real time)",
+        "{}: {} samples ({simulated:.1} s) in {wall_s:.2} s: model and gains {:.3} s, \
+         reading {:.3} s, engine {:.3} s ({:.0}× real time), writing {:.3} s",
         options.input.display(),
         r.samples,
+        r.load_s,
+        r.read_s,
         r.engine_s,
-        simulated / r.engine_s.max(1e-9)
+        simulated / r.engine_s.max(1e-9),
+        r.write_s,
     );
     for (j, name) in r.fault_names.iter().enumerate() {
         let (sigma, raise) = (

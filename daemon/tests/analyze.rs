@@ -135,7 +135,19 @@ fn analyze_scores_a_recording_and_writes_the_estimates() {
         let message = message.unwrap();
         *counts.entry(message.channel.topic.clone()).or_default() += 1;
         first_time.get_or_insert(message.log_time);
-        let _: serde_json::Value = serde_json::from_slice(&message.data).unwrap();
+        // Each payload fills the fixed layout of the schema the file carries for its channel.
+        let schema = message.channel.schema.as_ref().unwrap();
+        assert_eq!(schema.encoding, "ros2msg");
+        assert_eq!(message.channel.message_encoding, "cdr");
+        let text = std::str::from_utf8(&schema.data).unwrap();
+        let layout = logformat::MessageDef::parse(&schema.name, text)
+            .unwrap()
+            .layout()
+            .unwrap();
+        assert_eq!(message.data.len(), 4 + layout.size(), "{}", schema.name);
+        let body = logformat::CdrReader::new(&message.data).unwrap().body();
+        let t = layout.slot("time_s").unwrap().f64(body, 0).unwrap();
+        assert_eq!((t * 1e9).round() as u64, message.log_time);
     }
     for topic in [
         "/estimates/state",

@@ -54,7 +54,8 @@ fn generate_writes_a_complete_mcap_and_prints_a_summary() {
         "{}",
         String::from_utf8_lossy(&output.stderr)
     );
-    let counts = topic_counts(&dir.path().join("thesis.mcap"));
+    let mut counts = topic_counts(&dir.path().join("thesis.mcap"));
+    assert_eq!(counts.remove("/faults/declared"), Some(1));
     let topics: Vec<_> = counts.keys().cloned().collect();
     assert_eq!(
         topics,

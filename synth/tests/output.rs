@@ -6,7 +6,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::io::Cursor;
 use std::time::Instant;
 
-use serde_json::{Value, json};
+use logformat::{CdrReader, FieldType, MessageDef};
 use synth::output::{CsvRunWriter, McapRunWriter, OutputError, PendingFile, RunWriter};
 use synth::record::{Commands, FaultValue, Region, Sample, TruthSignals, TruthState};
 use synth::scenario::{
@@ -148,94 +148,167 @@ fn write_mcap(scenario: &Scenario, n: u64) -> Vec<u8> {
     w.finish().unwrap().into_inner()
 }
 
-fn sensor_object(values: &[f64; SENSOR_COUNT]) -> Value {
-    Value::Object(
-        SensorId::ALL
-            .iter()
-            .map(|s| (s.name().to_string(), json!(values[s.index()])))
-            .collect(),
-    )
+/// A decoded field value.
+#[derive(Debug, Clone, PartialEq)]
+enum V {
+    F(f64),
+    B(bool),
+    U8(u8),
+    U32(u32),
+    S(String),
 }
 
-/// The message each topic should carry for `s`, built independently of the writer.
-fn expected(topic: &str, s: &Sample, scenario: &Scenario) -> Value {
-    let t = &s.truth;
-    let g = &s.signals;
-    let c = &s.commands;
-    match topic {
-        "/truth/state" => json!({
-            "time_s": s.time_s,
-            "rotor_speed_rad_s": t.rotor_speed_rad_s,
-            "generator_speed_rad_s": t.generator_speed_rad_s,
-            "torsion_angle_rad": t.torsion_angle_rad,
-            "pitch_deg": t.pitch_deg,
-            "pitch_rate_deg_s": t.pitch_rate_deg_s,
-            "generator_torque_nm": t.generator_torque_nm,
-            "azimuth_rad": t.azimuth_rad,
-        }),
-        "/truth/signals" => json!({
-            "time_s": s.time_s,
-            "hub_wind_m_s": g.hub_wind_m_s,
-            "mean_wind_m_s": g.mean_wind_m_s,
-            "blade_wind_m_s": g.blade_wind_m_s,
-            "tip_speed_ratio": g.tip_speed_ratio,
-            "aero_torque_nm": g.aero_torque_nm,
-            "aero_power_w": g.aero_power_w,
-            "generator_power_w": g.generator_power_w,
-            "sensors": sensor_object(&g.sensors),
-        }),
-        "/sensors/measured" => {
-            let mut m = sensor_object(&s.measured);
-            m["time_s"] = json!(s.time_s);
-            m
-        }
-        "/controller/commands" => json!({
-            "time_s": s.time_s,
-            "generator_torque_ref_nm": c.generator_torque_ref_nm,
-            "pitch_ref_deg": c.pitch_ref_deg,
-            "region": match c.region {
-                Region::PartialLoad => "partial_load",
-                Region::FullLoad => "full_load",
-            },
-            "converter_input_nm": c.converter_input_nm,
-            "pitch_actuator_input_deg": c.pitch_actuator_input_deg,
-            "input_generator_speed_rad_s": c.input_generator_speed_rad_s,
-            "input_generator_power_w": c.input_generator_power_w,
-            "generator_torque_setpoint_nm": c.generator_torque_setpoint_nm,
-            "pitch_setpoint_deg": c.pitch_setpoint_deg,
-        }),
-        "/faults/truth" => {
-            let labels = [
-                ("sensor_fixed", "generator_speed_m1", "rad/s"),
-                ("actuator_offset", "pitch2", "deg"),
-            ];
-            let faults: Vec<Value> = scenario
-                .faults
-                .iter()
-                .zip(&s.faults)
-                .zip(labels)
-                .map(|((spec, f), (kind, target, unit))| {
-                    json!({
-                        "name": spec.name,
-                        "kind": kind,
-                        "target": target,
-                        "active": f.active,
-                        "severity": f.severity,
-                        "magnitude": f.magnitude,
-                        "unit": unit,
-                    })
-                })
-                .collect();
-            json!({"time_s": s.time_s, "faults": faults})
-        }
-        other => panic!("unexpected topic {other}"),
+type Decoded = BTreeMap<String, Vec<V>>;
+
+/// Decodes `data` by the ros2msg schema the file carries for its channel (so the test checks
+/// that the bytes follow the published schema, not the writer's own idea of it), checking that
+/// the payload ends where the schema does.
+fn decode(schema: &mcap::Schema, data: &[u8]) -> Decoded {
+    assert_eq!(schema.encoding, "ros2msg");
+    let def = MessageDef::parse(&schema.name, std::str::from_utf8(&schema.data).unwrap()).unwrap();
+    let mut r = CdrReader::new(data).unwrap();
+    let mut out = Decoded::new();
+    for f in &def.fields {
+        let values = (0..f.array_len.unwrap_or(1))
+            .map(|_| match f.ty {
+                FieldType::Float64 => V::F(r.f64(&f.name).unwrap()),
+                FieldType::Bool => V::B(r.bool(&f.name).unwrap()),
+                FieldType::Uint8 => V::U8(r.u8(&f.name).unwrap()),
+                FieldType::Uint32 => V::U32(r.u32(&f.name).unwrap()),
+                FieldType::String => V::S(r.string(&f.name).unwrap().to_string()),
+            })
+            .collect();
+        assert!(out.insert(f.name.clone(), values).is_none());
+    }
+    assert_eq!(
+        r.position(),
+        r.body().len(),
+        "{}: trailing bytes",
+        schema.name
+    );
+    out
+}
+
+fn f(x: f64) -> Vec<V> {
+    vec![V::F(x)]
+}
+
+fn fs(xs: &[f64]) -> Vec<V> {
+    xs.iter().map(|&x| V::F(x)).collect()
+}
+
+fn put_sensors(m: &mut Decoded, prefix: &str, values: &[f64; SENSOR_COUNT]) {
+    for s in SensorId::ALL {
+        m.insert(format!("{prefix}{}", s.name()), f(values[s.index()]));
     }
 }
 
-/// `value` as it reads back through JSON text (serde_json's default float parsing is
-/// best-effort; going through the same text on both sides compares like with like).
-fn through_text(value: &Value) -> Value {
-    serde_json::from_str(&serde_json::to_string(value).unwrap()).unwrap()
+/// The message each topic should carry for `s`, built independently of the writer.
+fn expected(topic: &str, s: &Sample) -> Decoded {
+    let t = &s.truth;
+    let g = &s.signals;
+    let c = &s.commands;
+    let mut m = Decoded::new();
+    m.insert("time_s".into(), f(s.time_s));
+    match topic {
+        "/truth/state" => {
+            m.insert("rotor_speed_rad_s".into(), f(t.rotor_speed_rad_s));
+            m.insert("generator_speed_rad_s".into(), f(t.generator_speed_rad_s));
+            m.insert("torsion_angle_rad".into(), f(t.torsion_angle_rad));
+            m.insert("pitch_deg".into(), fs(&t.pitch_deg));
+            m.insert("pitch_rate_deg_s".into(), fs(&t.pitch_rate_deg_s));
+            m.insert("generator_torque_nm".into(), f(t.generator_torque_nm));
+            m.insert("azimuth_rad".into(), f(t.azimuth_rad));
+        }
+        "/truth/signals" => {
+            m.insert("hub_wind_m_s".into(), f(g.hub_wind_m_s));
+            m.insert("mean_wind_m_s".into(), f(g.mean_wind_m_s));
+            m.insert("blade_wind_m_s".into(), fs(&g.blade_wind_m_s));
+            m.insert("tip_speed_ratio".into(), f(g.tip_speed_ratio));
+            m.insert("aero_torque_nm".into(), f(g.aero_torque_nm));
+            m.insert("aero_power_w".into(), f(g.aero_power_w));
+            m.insert("generator_power_w".into(), f(g.generator_power_w));
+            put_sensors(&mut m, "true_", &g.sensors);
+        }
+        "/sensors/measured" => put_sensors(&mut m, "", &s.measured),
+        "/controller/commands" => {
+            m.insert(
+                "generator_torque_ref_nm".into(),
+                f(c.generator_torque_ref_nm),
+            );
+            m.insert("pitch_ref_deg".into(), f(c.pitch_ref_deg));
+            m.insert(
+                "region".into(),
+                vec![V::U8(match c.region {
+                    Region::PartialLoad => 0,
+                    Region::FullLoad => 1,
+                })],
+            );
+            m.insert("converter_input_nm".into(), f(c.converter_input_nm));
+            m.insert(
+                "pitch_actuator_input_deg".into(),
+                fs(&c.pitch_actuator_input_deg),
+            );
+            m.insert(
+                "input_generator_speed_rad_s".into(),
+                f(c.input_generator_speed_rad_s),
+            );
+            m.insert(
+                "input_generator_power_w".into(),
+                f(c.input_generator_power_w),
+            );
+            m.insert(
+                "generator_torque_setpoint_nm".into(),
+                f(c.generator_torque_setpoint_nm),
+            );
+            m.insert("pitch_setpoint_deg".into(), fs(&c.pitch_setpoint_deg));
+        }
+        "/faults/truth" => {
+            if !s.faults.is_empty() {
+                m.insert(
+                    "active".into(),
+                    s.faults.iter().map(|x| V::B(x.active)).collect(),
+                );
+                m.insert(
+                    "severity".into(),
+                    s.faults.iter().map(|x| V::F(x.severity)).collect(),
+                );
+                m.insert(
+                    "magnitude".into(),
+                    s.faults.iter().map(|x| V::F(x.magnitude)).collect(),
+                );
+            }
+        }
+        other => panic!("unexpected topic {other}"),
+    }
+    m
+}
+
+/// The `/faults/declared` message of a file.
+fn declared(bytes: &[u8]) -> Decoded {
+    let mut found = Vec::new();
+    for message in mcap::MessageStream::new(bytes).unwrap() {
+        let message = message.unwrap();
+        if message.channel.topic == "/faults/declared" {
+            assert_eq!(message.log_time, 0);
+            found.push(decode(
+                message.channel.schema.as_ref().unwrap(),
+                &message.data,
+            ));
+        }
+    }
+    assert_eq!(found.len(), 1, "one /faults/declared message");
+    found.remove(0)
+}
+
+fn strings(values: &[V]) -> Vec<&str> {
+    values
+        .iter()
+        .map(|v| match v {
+            V::S(s) => s.as_str(),
+            other => panic!("not a string: {other:?}"),
+        })
+        .collect()
 }
 
 #[test]
@@ -246,32 +319,28 @@ fn output_mcap_round_trip() {
 
     let mut counts: BTreeMap<String, u64> = BTreeMap::new();
     let mut active_seen = BTreeSet::new();
-    for (i, message) in mcap::MessageStream::new(&bytes).unwrap().enumerate() {
-        let message = message.unwrap();
+    let samples = mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(|m| m.unwrap())
+        .filter(|m| m.channel.topic != "/faults/declared");
+    for (i, message) in samples.enumerate() {
         let k = i as u64 / 5;
         let topic = message.channel.topic.clone();
         assert_eq!(topic, TOPICS[i % 5], "messages of a sample in topic order");
-        assert_eq!(message.channel.message_encoding, "json");
+        assert_eq!(message.channel.message_encoding, "cdr");
         let schema = message.channel.schema.as_ref().unwrap();
-        assert_eq!(schema.encoding, "jsonschema");
         assert_eq!(message.log_time, k * 10_000_000);
         assert_eq!(message.publish_time, message.log_time);
         assert_eq!(message.sequence, k as u32);
 
         let s = sample(k, &scenario);
-        let got: Value = serde_json::from_slice(&message.data).unwrap();
-        assert_eq!(
-            got,
-            through_text(&expected(&topic, &s, &scenario)),
-            "{topic} #{k}"
-        );
-        // And the numbers are the written ones (to within serde_json's parsing precision).
-        let time = got["time_s"].as_f64().unwrap();
-        assert!((time - s.time_s).abs() <= 1e-15 * s.time_s.abs());
+        let got = decode(schema, &message.data);
+        // Exact: CDR carries the f64 bits.
+        assert_eq!(got, expected(&topic, &s), "{topic} #{k}");
         if topic == "/faults/truth" {
-            for f in got["faults"].as_array().unwrap() {
-                if f["active"].as_bool().unwrap() {
-                    active_seen.insert(f["name"].as_str().unwrap().to_string());
+            for (j, a) in got["active"].iter().enumerate() {
+                if *a == V::B(true) {
+                    active_seen.insert(j);
                 }
             }
         }
@@ -281,11 +350,19 @@ fn output_mcap_round_trip() {
     assert!(counts.values().all(|&c| c == n), "{counts:?}");
     assert_eq!(active_seen.len(), 2, "both faults become active");
 
+    let d = declared(&bytes);
+    assert_eq!(d["count"], vec![V::U32(2)]);
+    let names: Vec<&str> = scenario.faults.iter().map(|f| f.name.as_str()).collect();
+    assert_eq!(strings(&d["name"]), names);
+    assert_eq!(strings(&d["kind"]), ["sensor_fixed", "actuator_offset"]);
+    assert_eq!(strings(&d["target"]), ["generator_speed_m1", "pitch2"]);
+    assert_eq!(strings(&d["unit"]), ["rad/s", "deg"]);
+
     let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
     let stats = summary.stats.as_ref().unwrap();
-    assert_eq!(stats.message_count, 5 * n);
-    assert_eq!(stats.channel_count, 5);
-    assert_eq!(stats.schema_count, 5);
+    assert_eq!(stats.message_count, 5 * n + 1);
+    assert_eq!(stats.channel_count, 6);
+    assert_eq!(stats.schema_count, 6);
     assert_eq!(stats.message_start_time, 0);
     assert_eq!(stats.message_end_time, (n - 1) * 10_000_000);
     let topics: BTreeSet<&str> = summary
@@ -293,9 +370,16 @@ fn output_mcap_round_trip() {
         .values()
         .map(|c| c.topic.as_str())
         .collect();
-    assert_eq!(topics, TOPICS.into_iter().collect());
+    let mut all_topics: BTreeSet<&str> = TOPICS.into_iter().collect();
+    all_topics.insert("/faults/declared");
+    assert_eq!(topics, all_topics);
     for channel in summary.channels.values() {
-        assert_eq!(stats.channel_message_counts[&channel.id], n);
+        let expected = if channel.topic == "/faults/declared" {
+            1
+        } else {
+            n
+        };
+        assert_eq!(stats.channel_message_counts[&channel.id], expected);
     }
 
     assert_eq!(summary.metadata_indexes.len(), 1);
@@ -344,7 +428,7 @@ fn output_mcap_round_trip() {
 fn output_mcap_is_deterministic() {
     // Enough samples for several chunks (compressed on zstd's worker thread).
     let scenario = scenario(two_faults());
-    let n = 15_000;
+    let n = 30_000;
     let a = write_mcap(&scenario, n);
     let b = write_mcap(&scenario, n);
     assert_eq!(a.len(), b.len());
@@ -356,34 +440,11 @@ fn output_mcap_is_deterministic() {
         summary.chunk_indexes.len()
     );
     let mut count = 0u64;
-    for (i, message) in mcap::MessageStream::new(&a).unwrap().enumerate() {
+    for (i, message) in mcap::MessageStream::new(&a).unwrap().skip(1).enumerate() {
         assert_eq!(message.unwrap().log_time, (i as u64 / 5) * 10_000_000);
         count += 1;
     }
     assert_eq!(count, 5 * n);
-}
-
-/// The property names of an object schema and whether they are all required.
-fn schema_properties(schema: &Value) -> BTreeSet<String> {
-    assert_eq!(schema["type"], "object");
-    let properties: BTreeSet<String> = schema["properties"]
-        .as_object()
-        .unwrap()
-        .keys()
-        .cloned()
-        .collect();
-    let required: BTreeSet<String> = schema["required"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|r| r.as_str().unwrap().to_string())
-        .collect();
-    assert_eq!(properties, required);
-    properties
-}
-
-fn keys(value: &Value) -> BTreeSet<String> {
-    value.as_object().unwrap().keys().cloned().collect()
 }
 
 #[test]
@@ -393,63 +454,43 @@ fn output_mcap_schemas_describe_the_messages() {
     let mut checked = BTreeSet::new();
     for message in mcap::MessageStream::new(&bytes).unwrap() {
         let message = message.unwrap();
-        let schema_record = message.channel.schema.as_ref().unwrap();
-        let schema: Value = serde_json::from_slice(&schema_record.data).unwrap();
-        assert_eq!(
-            schema["$schema"],
-            "https://json-schema.org/draft/2020-12/schema"
+        let schema = message.channel.schema.as_ref().unwrap();
+        assert!(schema.name.starts_with("synth/msg/"), "{}", schema.name);
+        let text = std::str::from_utf8(&schema.data).unwrap();
+        let def = MessageDef::parse(&schema.name, text).unwrap();
+        assert!(
+            !def.description.is_empty(),
+            "{} has a description",
+            schema.name
         );
-        assert_eq!(schema["title"], schema_record.name.as_str());
-        let got: Value = serde_json::from_slice(&message.data).unwrap();
-        assert_eq!(
-            schema_properties(&schema),
-            keys(&got),
-            "{}",
-            message.channel.topic
-        );
-        for (name, property) in schema["properties"].as_object().unwrap() {
+        for field in &def.fields {
             assert!(
-                property["description"]
-                    .as_str()
-                    .is_some_and(|d| !d.is_empty()),
-                "{name} has a description"
+                !field.comment.is_empty(),
+                "{}.{} has a description",
+                schema.name,
+                field.name
             );
-            match property["type"].as_str().unwrap() {
-                "number" => {
-                    assert!(got[name].is_number());
-                    // Units in brackets at the end of numeric descriptions.
-                    assert!(property["description"].as_str().unwrap().ends_with(']'));
-                }
-                "array" => {
-                    let len = got[name].as_array().unwrap().len() as u64;
-                    if let Some(n) = property["minItems"].as_u64() {
-                        assert_eq!(len, n, "{name}");
-                        assert_eq!(property["maxItems"].as_u64(), Some(n));
-                    }
-                }
-                "string" => {
-                    let allowed = property["enum"].as_array().unwrap();
-                    assert!(allowed.contains(&got[name]), "{name} = {}", got[name]);
-                }
-                "object" => assert_eq!(schema_properties(property), keys(&got[name])),
-                other => panic!("{name}: unexpected type {other}"),
-            }
-        }
-        if message.channel.topic == "/faults/truth" {
-            let entry = &schema["properties"]["faults"]["items"];
-            for f in got["faults"].as_array().unwrap() {
-                assert_eq!(schema_properties(entry), keys(f));
+            if field.ty == FieldType::Float64 {
+                // Units in brackets at the end of numeric descriptions.
                 assert!(
-                    entry["properties"]["kind"]["enum"]
-                        .as_array()
-                        .unwrap()
-                        .contains(&f["kind"])
+                    field.comment.ends_with(']'),
+                    "{}.{}",
+                    schema.name,
+                    field.name
                 );
             }
         }
+        if message.channel.topic != "/faults/declared" {
+            // Per-sample messages have a fixed layout, which their payload fills exactly.
+            let layout = def.layout().unwrap();
+            assert_eq!(message.data.len(), 4 + layout.size(), "{}", schema.name);
+        }
+        // Every schema field decodes (the decoder checks the payload ends with the schema).
+        let got = decode(schema, &message.data);
+        assert_eq!(got.len(), def.fields.len());
         checked.insert(message.channel.topic.clone());
     }
-    assert_eq!(checked.len(), 5);
+    assert_eq!(checked.len(), 6);
 }
 
 #[test]
@@ -457,16 +498,17 @@ fn output_mcap_without_faults_has_every_topic() {
     let scenario = scenario(Vec::new());
     let bytes = write_mcap(&scenario, 10);
     let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
-    assert_eq!(summary.channels.len(), 5);
+    assert_eq!(summary.channels.len(), 6);
     let stats = summary.stats.unwrap();
-    assert_eq!(stats.message_count, 50);
+    assert_eq!(stats.message_count, 51);
     for message in mcap::MessageStream::new(&bytes).unwrap() {
         let message = message.unwrap();
         if message.channel.topic == "/faults/truth" {
-            let got: Value = serde_json::from_slice(&message.data).unwrap();
-            assert_eq!(got["faults"], json!([]));
+            let got = decode(message.channel.schema.as_ref().unwrap(), &message.data);
+            assert_eq!(got.keys().collect::<Vec<_>>(), ["time_s"]);
         }
     }
+    assert_eq!(declared(&bytes)["count"], vec![V::U32(0)]);
 }
 
 #[test]
@@ -529,19 +571,13 @@ fn output_mcap_fault_labels_for_every_kind() {
         .collect();
     let scenario = scenario(faults);
     let bytes = write_mcap(&scenario, 1);
-    let message = mcap::MessageStream::new(&bytes)
-        .unwrap()
-        .map(|m| m.unwrap())
-        .find(|m| m.channel.topic == "/faults/truth")
-        .unwrap();
-    let got: Value = serde_json::from_slice(&message.data).unwrap();
-    let got = got["faults"].as_array().unwrap();
-    assert_eq!(got.len(), kinds.len());
-    for (i, (f, (_, (kind, target, unit)))) in got.iter().zip(&kinds).enumerate() {
-        assert_eq!(f["name"], format!("f{i}"));
-        assert_eq!(f["kind"], *kind);
-        assert_eq!(f["target"], *target);
-        assert_eq!(f["unit"], *unit);
+    let d = declared(&bytes);
+    assert_eq!(d["count"], vec![V::U32(kinds.len() as u32)]);
+    for (i, (_, (kind, target, unit))) in kinds.iter().enumerate() {
+        assert_eq!(strings(&d["name"])[i], format!("f{i}"));
+        assert_eq!(strings(&d["kind"])[i], *kind);
+        assert_eq!(strings(&d["target"])[i], *target);
+        assert_eq!(strings(&d["unit"])[i], *unit);
     }
 }
 

@@ -1,14 +1,27 @@
-//! The estimates file of `fdid analyze`: MCAP with one JSON topic (and JSON schema) per kind
-//! of output, on the input's time base.
+//! The estimates file of `fdid analyze`: MCAP with one CDR topic (and ros2msg schema, see
+//! [`logformat`]) per kind of output, on the input's time base.
+//!
+//! | Topic | Schema | Fields after `time_s` |
+//! |---|---|---|
+//! | `/estimates/state` | `fdid/msg/StateEstimate` | one `float64` per model state (`x̂`) |
+//! | `/estimates/faults` | `fdid/msg/FaultEstimate` | one `float64` per fault channel (`f̂`, (4-21)) |
+//! | `/estimates/residual` | `fdid/msg/OutputResidual` | `omega_r`, `omega_g`, `beta`, `tau_g` (`y − C̄x̂`) |
+//! | `/compensation` | `fdid/msg/Compensation` | `u_c` (4-26), `y_c` (4-22), `compensating`, one `bool` per pass-through reason |
+//! | `/alarms` | `fdid/msg/Alarms` | per fault channel `<name>_active`, `<name>_latched`, `<name>_severity` (`uint8`: `NORMAL`, `WARNING`, `CRITICAL`) |
+//!
+//! Field names are the model's names made valid for ros2msg ([`logformat::field_name`]).
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
+use estimation::runtime::alarm::Severity;
+use estimation::runtime::compensation::HealthIssue;
+use estimation::runtime::engine::EngineStep;
+use logformat::{CdrWriter, FieldType, MessageDef, field_name};
 use mcap::records::MessageHeader;
-use mcap::{Compression, WriteOptions, Writer};
-use serde_json::Value;
+use mcap::{WriteOptions, Writer};
 
 /// Why the estimates file cannot be written.
 #[derive(Debug, thiserror::Error)]
@@ -29,55 +42,285 @@ pub enum OutputError {
         /// The writer's error.
         source: mcap::McapError,
     },
+    /// The model's names do not give valid, distinct field names.
+    #[error("{path}: {source}")]
+    Schema {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        source: logformat::SchemaError,
+    },
 }
 
-/// One output topic: its name, its schema's name and the JSON schema.
-#[derive(Debug, Clone)]
-pub struct Topic {
-    /// Topic, e.g. `/estimates/faults`.
-    pub topic: &'static str,
-    /// Schema name, e.g. `fdid.FaultEstimates`.
-    pub schema_name: &'static str,
-    /// The JSON schema of its messages.
-    pub schema: Value,
+/// Topic of the state estimates.
+pub const TOPIC_STATE: &str = "/estimates/state";
+/// Topic of the fault estimates.
+pub const TOPIC_FAULTS: &str = "/estimates/faults";
+/// Topic of the output residuals.
+pub const TOPIC_RESIDUAL: &str = "/estimates/residual";
+/// Topic of the compensated command and corrected measurement.
+pub const TOPIC_COMPENSATION: &str = "/compensation";
+/// Topic of the alarm states.
+pub const TOPIC_ALARMS: &str = "/alarms";
+
+/// `<name>_severity` of `/alarms`: no alarm.
+pub const SEVERITY_NORMAL: u8 = 0;
+/// `<name>_severity` of `/alarms`: raised.
+pub const SEVERITY_WARNING: u8 = 1;
+/// `<name>_severity` of `/alarms`: above the critical threshold.
+pub const SEVERITY_CRITICAL: u8 = 2;
+
+/// Residual fields of `/estimates/residual`, with their descriptions.
+const RESIDUALS: [(&str, &str); 4] = [
+    ("omega_r", "Rotor speed residual [rad/s]"),
+    ("omega_g", "Generator speed residual [rad/s]"),
+    ("beta", "Pitch residual [deg]"),
+    ("tau_g", "Generator torque residual [N*m]"),
+];
+
+/// ros2msg field names for `names`, distinct.
+fn field_names(names: &[String], what: &str) -> Result<Vec<String>, logformat::SchemaError> {
+    let out: Vec<String> = names.iter().map(|n| field_name(n)).collect();
+    let distinct: BTreeSet<&String> = out.iter().collect();
+    if distinct.len() != out.len() || out.iter().any(|n| n == "time_s") {
+        return Err(logformat::SchemaError {
+            schema: "fdid/msg".into(),
+            line: 0,
+            problem: format!(
+                "the model's {what} names {names:?} give clashing field names {out:?}"
+            ),
+        });
+    }
+    Ok(out)
 }
 
-/// A writer of JSON messages on fixed topics.
+/// `InputStale` → `input_stale`.
+fn snake_case(camel: &str) -> String {
+    let mut out = String::with_capacity(camel.len() + 4);
+    for (i, c) in camel.chars().enumerate() {
+        if c.is_ascii_uppercase() && i > 0 {
+            out.push('_');
+        }
+        out.push(c.to_ascii_lowercase());
+    }
+    out
+}
+
+fn with_time(def: MessageDef) -> MessageDef {
+    def.field("time_s", FieldType::Float64, "Sample time of the input [s]")
+}
+
+/// The five message definitions, in the order of [`EstimatesWriter::write_step`]'s topics.
+///
+/// # Errors
+/// [`logformat::SchemaError`] when the model's names clash once made valid field names.
+pub fn message_defs(
+    state_names: &[String],
+    fault_names: &[String],
+) -> Result<[(&'static str, MessageDef); 5], logformat::SchemaError> {
+    let states = field_names(state_names, "state")?;
+    let faults = field_names(fault_names, "fault")?;
+    let mut state = with_time(MessageDef::new(
+        "fdid/msg/StateEstimate",
+        "Estimated plant state x̂ (units of the model's states)",
+    ));
+    for (f, n) in states.iter().zip(state_names) {
+        state = state.field(
+            f,
+            FieldType::Float64,
+            &format!("Estimate of {n} [model unit]"),
+        );
+    }
+    let mut fault = with_time(MessageDef::new(
+        "fdid/msg/FaultEstimate",
+        "Fault estimates f̂ (4-21), one per fault channel",
+    ));
+    for (f, n) in faults.iter().zip(fault_names) {
+        fault = fault.field(
+            f,
+            FieldType::Float64,
+            &format!("Estimate of {n} [channel unit]"),
+        );
+    }
+    let mut residual = with_time(MessageDef::new(
+        "fdid/msg/OutputResidual",
+        "Output residual y − C̄x̂",
+    ));
+    for (f, d) in RESIDUALS {
+        residual = residual.field(f, FieldType::Float64, d);
+    }
+    let mut compensation = with_time(MessageDef::new(
+        "fdid/msg/Compensation",
+        "Compensated command u_c (4-26) and corrected measurement y_c (4-22), or the \
+         pass-through and its reasons",
+    ))
+    .field(
+        "tau_g_ref_compensated_nm",
+        FieldType::Float64,
+        "Compensated generator-torque reference [N*m]",
+    )
+    .field(
+        "beta_ref_compensated_deg",
+        FieldType::Float64,
+        "Compensated pitch reference [deg]",
+    )
+    .field(
+        "omega_r_corrected_rad_s",
+        FieldType::Float64,
+        "Corrected rotor speed [rad/s]",
+    )
+    .field(
+        "compensating",
+        FieldType::Bool,
+        "Whether the correction is applied",
+    );
+    for issue in HealthIssue::ALL {
+        compensation = compensation.field(
+            &format!("pass_through_{}", snake_case(&format!("{issue:?}"))),
+            FieldType::Bool,
+            &format!("Passing the command through because of {issue:?} at this sample"),
+        );
+    }
+    let mut alarms = with_time(
+        MessageDef::new("fdid/msg/Alarms", "Alarm state per fault channel")
+            .constant("NORMAL", SEVERITY_NORMAL, "no alarm")
+            .constant("WARNING", SEVERITY_WARNING, "raised")
+            .constant(
+                "CRITICAL",
+                SEVERITY_CRITICAL,
+                "above the critical threshold",
+            ),
+    );
+    for (f, n) in faults.iter().zip(fault_names) {
+        alarms = alarms
+            .field(
+                &format!("{f}_active"),
+                FieldType::Bool,
+                &format!("Alarm of {n} raised now"),
+            )
+            .field(
+                &format!("{f}_latched"),
+                FieldType::Bool,
+                &format!("Alarm of {n} raised and not acknowledged"),
+            )
+            .field(
+                &format!("{f}_severity"),
+                FieldType::Uint8,
+                &format!("Severity of {n} (NORMAL, WARNING, CRITICAL)"),
+            );
+    }
+    let defs = [
+        (TOPIC_STATE, state),
+        (TOPIC_FAULTS, fault),
+        (TOPIC_RESIDUAL, residual),
+        (TOPIC_COMPENSATION, compensation),
+        (TOPIC_ALARMS, alarms),
+    ];
+    for (_, d) in &defs {
+        d.validate()?;
+    }
+    Ok(defs)
+}
+
+/// Samples per batch handed from the engine's thread to the writer's.
+const BATCH_SAMPLES: usize = 1024;
+/// Batches in flight between the two threads.
+const BATCHES_IN_FLIGHT: usize = 4;
+
+/// Messages encoded on the engine's thread, to be written on the writer's: the payloads back to
+/// back, and per message its topic number, log time and end offset.
+#[derive(Default)]
+struct Batch {
+    bytes: Vec<u8>,
+    messages: Vec<(usize, u64, usize)>,
+}
+
+/// The writer of the estimates file. The engine's thread encodes the messages
+/// ([`EstimatesWriter::write_step`]); a thread of its own writes them into the MCAP file, so the
+/// two overlap.
 pub struct EstimatesWriter {
     path: PathBuf,
-    writer: Writer<BufWriter<File>>,
-    channels: Vec<u16>,
-    sequence: u32,
+    n_states: usize,
+    cdr: CdrWriter,
+    batch: Batch,
+    to_writer: Option<std::sync::mpsc::SyncSender<Batch>>,
+    /// Written batches come back here to be reused.
+    recycled: std::sync::mpsc::Receiver<Batch>,
+    thread: Option<std::thread::JoinHandle<Result<(), OutputError>>>,
+}
+
+/// The writer thread: writes every batch it receives, then finishes the file.
+fn write_batches(
+    path: &Path,
+    mut writer: Writer<BufWriter<File>>,
+    channels: [u16; 5],
+    batches: &std::sync::mpsc::Receiver<Batch>,
+    recycle: &std::sync::mpsc::Sender<Batch>,
+) -> Result<(), OutputError> {
+    let mcap_err = |source| OutputError::Mcap {
+        path: path.to_owned(),
+        source,
+    };
+    let mut sequence = 0_u32;
+    while let Ok(mut batch) = batches.recv() {
+        let mut start = 0;
+        for &(topic, log_time, end) in &batch.messages {
+            sequence = sequence.wrapping_add(1);
+            let header = MessageHeader {
+                channel_id: channels.get(topic).copied().unwrap_or_default(),
+                sequence,
+                log_time,
+                publish_time: log_time,
+            };
+            let payload = batch.bytes.get(start..end).unwrap_or_default();
+            writer
+                .write_to_known_channel(&header, payload)
+                .map_err(mcap_err)?;
+            start = end;
+        }
+        batch.bytes.clear();
+        batch.messages.clear();
+        // The engine's side may have finished already; then the batch is simply dropped.
+        recycle.send(batch).ok();
+    }
+    writer.finish().map(|_summary| ()).map_err(mcap_err)
 }
 
 impl EstimatesWriter {
-    /// Creates `path` with the given topics (schemas and channels written up front) and the
-    /// metadata `analysis` (input, model, gains …).
+    /// Creates `path` with the five topics (schemas and channels written up front) and the
+    /// metadata `analysis` (input, model, gains …), and starts the writer thread.
     ///
     /// # Errors
     /// [`OutputError`] naming the file.
     pub fn create(
         path: &Path,
-        topics: &[Topic],
+        state_names: &[String],
+        fault_names: &[String],
         metadata: BTreeMap<String, String>,
     ) -> Result<Self, OutputError> {
-        let io = |source| OutputError::Io {
-            path: path.to_owned(),
-            source,
-        };
         let mcap_err = |source| OutputError::Mcap {
             path: path.to_owned(),
             source,
         };
-        let file = File::create(path).map_err(io)?;
+        let defs =
+            message_defs(state_names, fault_names).map_err(|source| OutputError::Schema {
+                path: path.to_owned(),
+                source,
+            })?;
+        let file = File::create(path).map_err(|source| OutputError::Io {
+            path: path.to_owned(),
+            source,
+        })?;
         let mut writer = WriteOptions::new()
             .profile("")
             .library(format!("fdid {}", env!("CARGO_PKG_VERSION")))
-            .compression(Some(Compression::Zstd))
-            // Level 1: the estimates compress well at any level, and the higher default
-            // levels cost seconds over a 4400 s run.
-            .compression_level(1)
-            .chunk_size(Some(1 << 20))
+            // Uncompressed, and without per-message indexes (chunk indexes remain, which is
+            // what viewers seek with): the 4400 s benchmark gives 2.2 million messages, 154 MB.
+            // zstd level 1 made it 63 MB but cost 0.4 s more, and the message indexes 35 MB
+            // and 0.3 s; the run is meant to take about a second.
+            .compression(None)
+            .emit_message_indexes(false)
+            .chunk_size(Some(8 << 20))
             .create(BufWriter::new(file))
             .map_err(mcap_err)?;
         writer
@@ -86,99 +329,138 @@ impl EstimatesWriter {
                 metadata,
             })
             .map_err(mcap_err)?;
-        let mut channels = Vec::with_capacity(topics.len());
-        for t in topics {
-            let data = serde_json::to_vec(&t.schema).map_err(|e| io(std::io::Error::other(e)))?;
+        let mut channels = [0_u16; 5];
+        for (channel, (topic, def)) in channels.iter_mut().zip(&defs) {
             let schema = writer
-                .add_schema(t.schema_name, "jsonschema", &data)
+                .add_schema(
+                    &def.name,
+                    logformat::SCHEMA_ENCODING,
+                    def.schema_text().as_bytes(),
+                )
                 .map_err(mcap_err)?;
-            channels.push(
-                writer
-                    .add_channel(schema, t.topic, "json", &BTreeMap::new())
-                    .map_err(mcap_err)?,
-            );
+            *channel = writer
+                .add_channel(schema, topic, logformat::MESSAGE_ENCODING, &BTreeMap::new())
+                .map_err(mcap_err)?;
         }
+        let (to_writer, batches) = std::sync::mpsc::sync_channel(BATCHES_IN_FLIGHT);
+        let (recycle, recycled) = std::sync::mpsc::channel();
+        let thread_path = path.to_owned();
+        let thread = std::thread::Builder::new()
+            .name("estimates-writer".into())
+            .spawn(move || write_batches(&thread_path, writer, channels, &batches, &recycle))
+            .map_err(|source| OutputError::Io {
+                path: path.to_owned(),
+                source,
+            })?;
         Ok(Self {
             path: path.to_owned(),
-            writer,
-            channels,
-            sequence: 0,
+            n_states: state_names.len(),
+            cdr: CdrWriter::with_capacity(512),
+            batch: Batch::default(),
+            to_writer: Some(to_writer),
+            recycled,
+            thread: Some(thread),
         })
     }
 
-    /// Writes one message (already serialised JSON) on topic number `topic` (the order given
-    /// to [`EstimatesWriter::create`]) at `log_time_ns`.
+    /// Appends the message in `self.cdr` to the batch.
+    fn put(&mut self, topic: usize, log_time_ns: u64) {
+        self.batch.bytes.extend_from_slice(self.cdr.bytes());
+        self.batch
+            .messages
+            .push((topic, log_time_ns, self.batch.bytes.len()));
+    }
+
+    /// Hands the batch to the writer thread.
+    fn send(&mut self) -> Result<(), OutputError> {
+        let next = self.recycled.try_recv().unwrap_or_default();
+        let batch = std::mem::replace(&mut self.batch, next);
+        let sent = self.to_writer.as_ref().map(|t| t.send(batch));
+        match sent {
+            Some(Ok(())) => Ok(()),
+            // The writer thread has stopped: its result says why.
+            _ => self.join(),
+        }
+    }
+
+    /// Stops the writer thread and returns its result.
+    fn join(&mut self) -> Result<(), OutputError> {
+        self.to_writer = None;
+        let Some(thread) = self.thread.take() else {
+            return Ok(());
+        };
+        thread.join().unwrap_or_else(|_| {
+            Err(OutputError::Io {
+                path: self.path.clone(),
+                source: std::io::Error::other("the estimates writer thread panicked"),
+            })
+        })
+    }
+
+    /// Writes the five messages of one engine step at `log_time_ns`.
     ///
     /// # Errors
     /// [`OutputError`].
-    pub fn write(
-        &mut self,
-        topic: usize,
-        log_time_ns: u64,
-        json: &[u8],
-    ) -> Result<(), OutputError> {
-        let Some(&channel_id) = self.channels.get(topic) else {
-            return Err(OutputError::Io {
-                path: self.path.clone(),
-                source: std::io::Error::other(format!("no topic number {topic}")),
-            });
-        };
-        self.sequence = self.sequence.wrapping_add(1);
-        self.writer
-            .write_to_known_channel(
-                &MessageHeader {
-                    channel_id,
-                    sequence: self.sequence,
-                    log_time: log_time_ns,
-                    publish_time: log_time_ns,
-                },
-                json,
-            )
-            .map_err(|source| OutputError::Mcap {
-                path: self.path.clone(),
-                source,
-            })
+    pub fn write_step(&mut self, log_time_ns: u64, step: &EngineStep) -> Result<(), OutputError> {
+        let t = log_time_ns as f64 * 1e-9;
+        let states = step
+            .x_hat
+            .iter()
+            .copied()
+            .chain(std::iter::repeat(f64::NAN));
+        self.cdr.start().f64(t).f64s(states.take(self.n_states));
+        self.put(0, log_time_ns);
+        self.cdr.start().f64(t).f64s(step.fault.iter().copied());
+        self.put(1, log_time_ns);
+        let residuals = step
+            .output_residual
+            .iter()
+            .copied()
+            .chain(std::iter::repeat(f64::NAN));
+        self.cdr
+            .start()
+            .f64(t)
+            .f64s(residuals.take(RESIDUALS.len()));
+        self.put(2, log_time_ns);
+        let value = |v: &[f64], i: usize| v.get(i).copied().unwrap_or(f64::NAN);
+        self.cdr
+            .start()
+            .f64(t)
+            .f64(value(&step.u_c, 0))
+            .f64(value(&step.u_c, 1))
+            .f64(value(&step.y_c, 0))
+            .bool(step.compensating);
+        for issue in HealthIssue::ALL {
+            self.cdr.bool(step.pass_through.contains(issue));
+        }
+        self.put(3, log_time_ns);
+        self.cdr.start().f64(t);
+        for a in &step.alarms {
+            self.cdr
+                .bool(a.active)
+                .bool(a.latched)
+                .u8(match a.severity {
+                    Severity::Normal => SEVERITY_NORMAL,
+                    Severity::Warning => SEVERITY_WARNING,
+                    Severity::Critical => SEVERITY_CRITICAL,
+                });
+        }
+        self.put(4, log_time_ns);
+        if self.batch.messages.len() >= 5 * BATCH_SAMPLES {
+            self.send()?;
+        }
+        Ok(())
     }
 
-    /// Finishes the file (summary, index, footer).
+    /// Writes what is left, finishes the file (summary, index, footer) and waits for the writer
+    /// thread.
     ///
     /// # Errors
     /// [`OutputError`].
     pub fn finish(mut self) -> Result<(), OutputError> {
-        self.writer
-            .finish()
-            .map(|_summary| ())
-            .map_err(|source| OutputError::Mcap {
-                path: self.path.clone(),
-                source,
-            })
+        if !self.batch.messages.is_empty() {
+            self.send()?;
+        }
+        self.join()
     }
-}
-
-/// A closed JSON-schema object whose properties are all numbers, with descriptions.
-#[must_use]
-pub fn number_object_schema(title: &str, description: &str, fields: &[(String, String)]) -> Value {
-    let mut properties = serde_json::Map::new();
-    properties.insert(
-        "time_s".to_owned(),
-        serde_json::json!({"type": "number", "description": "Sample time of the input [s]"}),
-    );
-    for (name, desc) in fields {
-        properties.insert(
-            name.clone(),
-            serde_json::json!({"type": "number", "description": desc}),
-        );
-    }
-    let required: Vec<Value> = properties
-        .keys()
-        .map(|k| Value::String(k.clone()))
-        .collect();
-    serde_json::json!({
-        "$schema": "https://json-schema.org/draft/2020-12/schema",
-        "title": title,
-        "description": description,
-        "type": "object",
-        "properties": properties,
-        "required": required,
-    })
 }

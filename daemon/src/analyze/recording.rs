@@ -1,11 +1,17 @@
-//! Reading a `synth` recording (MCAP, JSON messages; topics of `synth/src/output/mcap.rs`):
-//! per 100 Hz sample the measured sensors, the controller's commands and, when present, the
-//! true faults. Only what the engine needs and what the score needs is kept.
+//! Reading a `synth` recording (MCAP, CDR messages with ros2msg schemas; topics of
+//! `synth/src/output/mcap.rs`): per 100 Hz sample the measured sensors, the controller's
+//! commands and, when present, the true faults. Only what the engine needs and what the score
+//! needs is kept.
+//!
+//! Fields are found by name in the schema each channel carries, so a recording whose messages
+//! have more fields, or the fields in another order, reads the same. The chunks of an indexed
+//! file are decoded on every core; a file without a summary is read front to back, and damage
+//! is an error naming the file.
 
-use std::collections::BTreeMap;
+use std::collections::HashMap;
 use std::path::Path;
 
-use serde::Deserialize;
+use logformat::{CdrReader, DecodeError, FieldType, MessageDef, SchemaError, Slot};
 
 /// Topic of the measured sensor values in a `synth` recording.
 pub const TOPIC_SENSORS: &str = "/sensors/measured";
@@ -13,6 +19,8 @@ pub const TOPIC_SENSORS: &str = "/sensors/measured";
 pub const TOPIC_COMMANDS: &str = "/controller/commands";
 /// Topic of the true faults (absent in a recording from a real turbine).
 pub const TOPIC_FAULTS: &str = "/faults/truth";
+/// Topic of the declared faults (names, kinds, targets; one message).
+pub const TOPIC_FAULTS_DECLARED: &str = "/faults/declared";
 
 /// Why a recording cannot be read.
 #[derive(Debug, thiserror::Error)]
@@ -33,7 +41,17 @@ pub enum RecordingError {
         /// The reader's error.
         source: mcap::McapError,
     },
-    /// A message does not have the fields of its topic.
+    /// A channel's schema lacks a field the analysis needs, or is not CDR/ros2msg.
+    #[error("{path}: channel {topic}: {source}")]
+    Schema {
+        /// The file.
+        path: String,
+        /// The topic.
+        topic: String,
+        /// What is wrong.
+        source: SchemaError,
+    },
+    /// A message does not decode by its schema.
     #[error("{path}: message {sequence} on {topic} (log time {log_time_ns} ns): {source}")]
     Message {
         /// The file.
@@ -45,7 +63,7 @@ pub enum RecordingError {
         /// Its log time.
         log_time_ns: u64,
         /// What is wrong.
-        source: serde_json::Error,
+        source: DecodeError,
     },
     /// A sample lacks the sensors or the commands.
     #[error("{path}: the sample at log time {log_time_ns} ns has no {missing} message")]
@@ -65,8 +83,25 @@ pub enum RecordingError {
     },
 }
 
+/// Field names of [`Sensors`], in its field order.
+pub const SENSOR_NAMES: [&str; 13] = [
+    "wind_speed",
+    "rotor_speed_m1",
+    "rotor_speed_m2",
+    "generator_speed_m1",
+    "generator_speed_m2",
+    "generator_torque",
+    "generator_power",
+    "pitch1_m1",
+    "pitch1_m2",
+    "pitch2_m1",
+    "pitch2_m2",
+    "pitch3_m1",
+    "pitch3_m2",
+];
+
 /// The 13 benchmark sensors as recorded (names of `synth::sensors::SensorId`), units as there.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Deserialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
 #[allow(missing_docs)] // one field per benchmark sensor, named as in the recording
 pub struct Sensors {
     pub wind_speed: f64,
@@ -85,6 +120,41 @@ pub struct Sensors {
 }
 
 impl Sensors {
+    /// The sensors from their values in the order of [`SENSOR_NAMES`].
+    #[must_use]
+    pub fn from_array(v: [f64; 13]) -> Self {
+        let [
+            wind_speed,
+            rotor_speed_m1,
+            rotor_speed_m2,
+            generator_speed_m1,
+            generator_speed_m2,
+            generator_torque,
+            generator_power,
+            pitch1_m1,
+            pitch1_m2,
+            pitch2_m1,
+            pitch2_m2,
+            pitch3_m1,
+            pitch3_m2,
+        ] = v;
+        Self {
+            wind_speed,
+            rotor_speed_m1,
+            rotor_speed_m2,
+            generator_speed_m1,
+            generator_speed_m2,
+            generator_torque,
+            generator_power,
+            pitch1_m1,
+            pitch1_m2,
+            pitch2_m1,
+            pitch2_m2,
+            pitch3_m1,
+            pitch3_m2,
+        }
+    }
+
     /// The value of the sensor named `name` (as in the recording), if there is one.
     #[must_use]
     pub fn get(&self, name: &str) -> Option<f64> {
@@ -120,7 +190,7 @@ impl Sensors {
 }
 
 /// The controller's commands as recorded.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Deserialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Commands {
     /// Generator-torque reference `τ_g,r` from the controller [N·m].
     pub generator_torque_ref_nm: f64,
@@ -151,25 +221,6 @@ pub struct FaultValue {
     pub magnitude: f64,
 }
 
-/// An entry of a faults message, borrowing its strings from the message (no allocation).
-#[derive(Deserialize)]
-struct FaultEntry<'a> {
-    #[serde(borrow)]
-    name: std::borrow::Cow<'a, str>,
-    #[serde(borrow)]
-    kind: std::borrow::Cow<'a, str>,
-    #[serde(borrow)]
-    target: std::borrow::Cow<'a, str>,
-    active: bool,
-    magnitude: f64,
-}
-
-#[derive(Deserialize)]
-struct FaultsMessage<'a> {
-    #[serde(borrow)]
-    faults: Vec<FaultEntry<'a>>,
-}
-
 /// One sample of a recording.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RecordedSample {
@@ -197,11 +248,467 @@ pub struct Recording {
     pub sample_time_s: f64,
 }
 
+/// How the messages of one channel are decoded (built from its schema).
+enum Decoder {
+    Sensors(Box<[Slot; 13]>),
+    Commands([Slot; 3]),
+    Faults {
+        active: Option<Slot>,
+        magnitude: Option<Slot>,
+    },
+    Declared(MessageDef),
+}
+
+/// The decoded messages of some chunks, per analysed topic, each with its log time, in file
+/// order.
 #[derive(Default)]
-struct Partial {
-    sensors: Option<Sensors>,
-    commands: Option<Commands>,
-    faults: Option<Vec<FaultValue>>,
+struct Parts {
+    sensors: Vec<(u64, Sensors)>,
+    commands: Vec<(u64, Commands)>,
+    faults: Vec<(u64, Vec<FaultValue>)>,
+    declared: Vec<DeclaredFault>,
+}
+
+impl Parts {
+    fn push(&mut self, log_time_ns: u64, part: Part) {
+        match part {
+            Part::Sensors(x) => self.sensors.push((log_time_ns, x)),
+            Part::Commands(x) => self.commands.push((log_time_ns, x)),
+            Part::Faults(x) => self.faults.push((log_time_ns, x)),
+            Part::Declared(x) => {
+                if self.declared.is_empty() {
+                    self.declared = x;
+                }
+            }
+        }
+    }
+
+    fn append(&mut self, mut other: Self) {
+        self.sensors.append(&mut other.sensors);
+        self.commands.append(&mut other.commands);
+        self.faults.append(&mut other.faults);
+        if self.declared.is_empty() {
+            self.declared = other.declared;
+        }
+    }
+}
+
+/// One decoded message.
+enum Part {
+    Sensors(Sensors),
+    Commands(Commands),
+    Faults(Vec<FaultValue>),
+    Declared(Vec<DeclaredFault>),
+}
+
+/// The message definition of a channel, checking its encodings.
+fn message_def(channel: &mcap::Channel<'_>) -> Result<MessageDef, SchemaError> {
+    let problem = |problem: String| SchemaError {
+        schema: channel
+            .schema
+            .as_ref()
+            .map_or_else(String::new, |s| s.name.clone()),
+        line: 0,
+        problem,
+    };
+    if channel.message_encoding != logformat::MESSAGE_ENCODING {
+        return Err(problem(format!(
+            "message encoding `{}`, expected `{}` (a recording of an older synth?)",
+            channel.message_encoding,
+            logformat::MESSAGE_ENCODING
+        )));
+    }
+    let Some(schema) = channel.schema.as_ref() else {
+        return Err(problem("no schema".into()));
+    };
+    if schema.encoding != logformat::SCHEMA_ENCODING {
+        return Err(problem(format!(
+            "schema encoding `{}`, expected `{}`",
+            schema.encoding,
+            logformat::SCHEMA_ENCODING
+        )));
+    }
+    let text = std::str::from_utf8(&schema.data)
+        .map_err(|_| problem("the schema text is not UTF-8".into()))?;
+    MessageDef::parse(&schema.name, text)
+}
+
+impl Decoder {
+    /// The decoder of a channel, `None` for a topic the analysis does not read.
+    fn for_channel(channel: &mcap::Channel<'_>) -> Result<Option<Self>, SchemaError> {
+        let topic = channel.topic.as_str();
+        if ![
+            TOPIC_SENSORS,
+            TOPIC_COMMANDS,
+            TOPIC_FAULTS,
+            TOPIC_FAULTS_DECLARED,
+        ]
+        .contains(&topic)
+        {
+            return Ok(None);
+        }
+        let def = message_def(channel)?;
+        if topic == TOPIC_FAULTS_DECLARED {
+            return Ok(Some(Self::Declared(def)));
+        }
+        let layout = def.layout()?;
+        let f64_slot = |name| layout.require(name, FieldType::Float64, Some(1));
+        Ok(Some(match topic {
+            TOPIC_SENSORS => {
+                let mut slots = Vec::with_capacity(13);
+                for name in SENSOR_NAMES {
+                    slots.push(f64_slot(name)?);
+                }
+                let slots: [Slot; 13] = slots.try_into().map_err(|_| SchemaError {
+                    schema: def.name.clone(),
+                    line: 0,
+                    problem: "13 sensor slots".into(),
+                })?;
+                Self::Sensors(Box::new(slots))
+            }
+            TOPIC_COMMANDS => Self::Commands([
+                f64_slot("generator_torque_ref_nm")?,
+                f64_slot("pitch_ref_deg")?,
+                f64_slot("converter_input_nm")?,
+            ]),
+            _ => {
+                let active = layout.slot("active");
+                let magnitude = layout.slot("magnitude");
+                match (active, magnitude) {
+                    (None, None) => {}
+                    (Some(_), Some(_)) => {
+                        layout.require("active", FieldType::Bool, None)?;
+                        let m = layout.require("magnitude", FieldType::Float64, None)?;
+                        layout.require("active", FieldType::Bool, Some(m.len))?;
+                    }
+                    _ => {
+                        return Err(SchemaError {
+                            schema: def.name.clone(),
+                            line: 0,
+                            problem: "`active` and `magnitude` must come together".into(),
+                        });
+                    }
+                }
+                Self::Faults { active, magnitude }
+            }
+        }))
+    }
+
+    fn decode(&self, data: &[u8]) -> Result<Part, DecodeError> {
+        let reader = CdrReader::new(data)?;
+        let body = reader.body();
+        let short = |field: &str, slot: &Slot| DecodeError::Truncated {
+            field: field.to_owned(),
+            len: body.len(),
+            needed: slot.offset + slot.len * 8,
+        };
+        let read =
+            |slot: &Slot, name: &str, i: usize| slot.f64(body, i).ok_or_else(|| short(name, slot));
+        Ok(match self {
+            Self::Sensors(slots) => {
+                let mut v = [0.0; 13];
+                for ((x, slot), name) in v.iter_mut().zip(slots.iter()).zip(SENSOR_NAMES) {
+                    *x = read(slot, name, 0)?;
+                }
+                Part::Sensors(Sensors::from_array(v))
+            }
+            Self::Commands([torque, pitch, converter]) => Part::Commands(Commands {
+                generator_torque_ref_nm: read(torque, "generator_torque_ref_nm", 0)?,
+                pitch_ref_deg: read(pitch, "pitch_ref_deg", 0)?,
+                converter_input_nm: read(converter, "converter_input_nm", 0)?,
+            }),
+            Self::Faults {
+                active: Some(active),
+                magnitude: Some(magnitude),
+            } => {
+                let mut faults = Vec::with_capacity(magnitude.len);
+                for i in 0..magnitude.len {
+                    faults.push(FaultValue {
+                        active: active
+                            .bool(body, i)
+                            .ok_or_else(|| short("active", active))?,
+                        magnitude: read(magnitude, "magnitude", i)?,
+                    });
+                }
+                Part::Faults(faults)
+            }
+            Self::Faults { .. } => Part::Faults(Vec::new()),
+            Self::Declared(def) => {
+                let mut reader = reader;
+                let mut columns: HashMap<&str, Vec<String>> = HashMap::new();
+                for f in &def.fields {
+                    for _ in 0..f.array_len.unwrap_or(1) {
+                        match f.ty {
+                            FieldType::Float64 => {
+                                reader.f64(&f.name)?;
+                            }
+                            FieldType::Bool | FieldType::Uint8 => {
+                                reader.u8(&f.name)?;
+                            }
+                            FieldType::Uint32 => {
+                                reader.u32(&f.name)?;
+                            }
+                            FieldType::String => {
+                                let text = reader.string(&f.name)?.to_owned();
+                                columns.entry(f.name.as_str()).or_default().push(text);
+                            }
+                        }
+                    }
+                }
+                let mut column = |name| columns.remove(name).unwrap_or_default();
+                let (names, kinds, targets) = (column("name"), column("kind"), column("target"));
+                Part::Declared(
+                    names
+                        .into_iter()
+                        .enumerate()
+                        .map(|(i, name)| DeclaredFault {
+                            name,
+                            kind: kinds.get(i).cloned().unwrap_or_default(),
+                            target: targets.get(i).cloned().unwrap_or_default(),
+                        })
+                        .collect(),
+                )
+            }
+        })
+    }
+}
+
+/// Decodes messages into [`Parts`], with one decoder per channel built on first sight.
+#[derive(Default)]
+struct MessageDecoder {
+    /// Per channel ID: not seen yet (`None`), not analysed (`Some(None)`), or its decoder.
+    decoders: Vec<Option<Option<Decoder>>>,
+    parts: Parts,
+}
+
+impl MessageDecoder {
+    /// Decodes one message of `channel` (kept if its topic is analysed).
+    fn message(
+        &mut self,
+        channel: &mcap::Channel<'_>,
+        header: &mcap::records::MessageHeader,
+        data: &[u8],
+        name: &str,
+    ) -> Result<(), RecordingError> {
+        let id = usize::from(channel.id);
+        if self.decoders.len() <= id {
+            self.decoders.resize_with(id + 1, || None);
+        }
+        let Some(slot) = self.decoders.get_mut(id) else {
+            return Ok(());
+        };
+        if slot.is_none() {
+            let d = Decoder::for_channel(channel).map_err(|source| RecordingError::Schema {
+                path: name.to_owned(),
+                topic: channel.topic.clone(),
+                source,
+            })?;
+            *slot = Some(d);
+        }
+        let Some(Some(decoder)) = slot.as_ref() else {
+            return Ok(());
+        };
+        let part = decoder
+            .decode(data)
+            .map_err(|source| RecordingError::Message {
+                path: name.to_owned(),
+                topic: channel.topic.clone(),
+                sequence: header.sequence,
+                log_time_ns: header.log_time,
+                source,
+            })?;
+        self.parts.push(header.log_time, part);
+        Ok(())
+    }
+}
+
+/// Where the bytes of a recording are: in memory, or in a file read chunk by chunk (so the
+/// workers read and decode in parallel, and the file is never held whole).
+#[derive(Clone, Copy)]
+enum Source<'a> {
+    Memory(&'a [u8]),
+    File(&'a std::fs::File),
+}
+
+impl Source<'_> {
+    /// The bytes `[start, start + len)`, read into `buf` for a file.
+    fn range<'b>(
+        &'b self,
+        start: u64,
+        len: u64,
+        buf: &'b mut Vec<u8>,
+    ) -> std::io::Result<&'b [u8]> {
+        let bad = || {
+            std::io::Error::new(
+                std::io::ErrorKind::UnexpectedEof,
+                "chunk index past the end of the file",
+            )
+        };
+        match self {
+            Self::Memory(bytes) => {
+                let start = usize::try_from(start).map_err(|_| bad())?;
+                let end = start.saturating_add(usize::try_from(len).map_err(|_| bad())?);
+                bytes.get(start..end).ok_or_else(bad)
+            }
+            Self::File(file) => {
+                use std::os::unix::fs::FileExt as _;
+                buf.resize(usize::try_from(len).map_err(|_| bad())?, 0);
+                file.read_exact_at(buf, start)?;
+                Ok(buf)
+            }
+        }
+    }
+}
+
+/// The summary section of a file, read with the library's seeking summary reader.
+fn file_summary(mut file: &std::fs::File) -> std::io::Result<Option<mcap::Summary>> {
+    use mcap::sans_io::summary_reader::{SummaryReadEvent, SummaryReader, SummaryReaderOptions};
+    use std::io::{Read as _, Seek as _};
+    let size = file.metadata()?.len();
+    let mut reader =
+        SummaryReader::new_with_options(SummaryReaderOptions::default().with_file_size(size));
+    while let Some(event) = reader.next_event() {
+        match event {
+            Ok(SummaryReadEvent::ReadRequest(n)) => {
+                let read = file.read(reader.insert(n))?;
+                reader.notify_read(read);
+            }
+            Ok(SummaryReadEvent::SeekRequest(to)) => {
+                let pos = file.seek(to)?;
+                reader.notify_seeked(pos);
+            }
+            // No readable summary: the caller reads the file front to back.
+            Err(_) => return Ok(None),
+        }
+    }
+    Ok(reader.finish())
+}
+
+/// Decodes one chunk (located by its index entry).
+fn decode_chunk(
+    source: Source<'_>,
+    summary: &mcap::Summary,
+    index: &mcap::records::ChunkIndex,
+    buf: &mut Vec<u8>,
+    name: &str,
+    decoder: &mut MessageDecoder,
+) -> Result<(), RecordingError> {
+    let mcap_error = |source| RecordingError::Mcap {
+        path: name.to_owned(),
+        source,
+    };
+    let record = source
+        .range(index.chunk_start_offset, index.chunk_length, buf)
+        .map_err(|source| RecordingError::Io {
+            path: name.to_owned(),
+            source,
+        })?;
+    // A record is its opcode (1 byte), its length (8 bytes) and its body.
+    let body = record
+        .get(9..)
+        .ok_or(mcap::McapError::BadIndex)
+        .map_err(mcap_error)?;
+    let (header, data) = match mcap::parse_record(mcap::records::op::CHUNK, body) {
+        Ok(mcap::records::Record::Chunk { header, data }) => (header, data),
+        Ok(_) => return Err(mcap_error(mcap::McapError::BadIndex)),
+        Err(e) => return Err(mcap_error(e)),
+    };
+    for record in mcap::read::ChunkReader::new(header, &data).map_err(mcap_error)? {
+        if let mcap::records::Record::Message { header, data } = record.map_err(mcap_error)? {
+            // The channel is borrowed, not cloned: the workers would otherwise contend on
+            // its reference count for every message.
+            let Some(channel) = summary.channels.get(&header.channel_id) else {
+                return Err(mcap_error(mcap::McapError::UnknownChannel(
+                    header.sequence,
+                    header.channel_id,
+                )));
+            };
+            decoder.message(channel, &header, &data, name)?;
+        }
+    }
+    Ok(())
+}
+
+/// All messages of the analysed topics, in file order: the chunks of an indexed file decoded
+/// in parallel (each worker a contiguous run of chunks), otherwise a front-to-back stream.
+fn read_parts(
+    source: Source<'_>,
+    summary: Option<mcap::Summary>,
+    name: &str,
+) -> Result<Parts, RecordingError> {
+    let mcap_error = |source| RecordingError::Mcap {
+        path: name.to_owned(),
+        source,
+    };
+    let Some(summary) = summary.filter(|s| !s.chunk_indexes.is_empty()) else {
+        let owned;
+        let bytes = match source {
+            Source::Memory(bytes) => bytes,
+            Source::File(mut file) => {
+                use std::io::{Read as _, Seek as _};
+                let io = |source| RecordingError::Io {
+                    path: name.to_owned(),
+                    source,
+                };
+                let mut all = Vec::new();
+                file.seek(std::io::SeekFrom::Start(0)).map_err(io)?;
+                file.read_to_end(&mut all).map_err(io)?;
+                owned = all;
+                &owned
+            }
+        };
+        let mut decoder = MessageDecoder::default();
+        for message in mcap::MessageStream::new(bytes).map_err(mcap_error)? {
+            let message = message.map_err(mcap_error)?;
+            let header = mcap::records::MessageHeader {
+                channel_id: message.channel.id,
+                sequence: message.sequence,
+                log_time: message.log_time,
+                publish_time: message.publish_time,
+            };
+            decoder.message(&message.channel, &header, &message.data, name)?;
+        }
+        return Ok(decoder.parts);
+    };
+    let mut chunks = summary.chunk_indexes.clone();
+    chunks.sort_by_key(|c| c.chunk_start_offset);
+    let workers = std::thread::available_parallelism()
+        .map_or(1, std::num::NonZero::get)
+        .clamp(1, 8);
+    let per_worker = chunks.len().div_ceil(workers).max(1);
+    let summary = &summary;
+    let results: Vec<Result<Parts, RecordingError>> = std::thread::scope(|scope| {
+        let handles: Vec<_> = chunks
+            .chunks(per_worker)
+            .map(|group| {
+                scope.spawn(move || {
+                    let mut decoder = MessageDecoder::default();
+                    let mut buf = Vec::new();
+                    for index in group {
+                        decode_chunk(source, summary, index, &mut buf, name, &mut decoder)?;
+                    }
+                    Ok(decoder.parts)
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| {
+                h.join().unwrap_or_else(|_| {
+                    Err(RecordingError::Mcap {
+                        path: name.to_owned(),
+                        source: mcap::McapError::BadIndex,
+                    })
+                })
+            })
+            .collect()
+    });
+    // Messages outside chunks (none in a synth file) are not in the chunk indexes.
+    let mut parts = Parts::default();
+    for r in results {
+        parts.append(r?);
+    }
+    Ok(parts)
 }
 
 impl Recording {
@@ -212,11 +719,13 @@ impl Recording {
     /// time.
     pub fn load(path: &Path) -> Result<Self, RecordingError> {
         let name = path.display().to_string();
-        let bytes = std::fs::read(path).map_err(|source| RecordingError::Io {
+        let io = |source| RecordingError::Io {
             path: name.clone(),
             source,
-        })?;
-        Self::from_bytes(&bytes, &name)
+        };
+        let file = std::fs::File::open(path).map_err(io)?;
+        let summary = file_summary(&file).map_err(io)?;
+        Self::from_parts(read_parts(Source::File(&file), summary, &name)?, &name)
     }
 
     /// Reads a recording held in memory; `name` is used in messages.
@@ -224,75 +733,87 @@ impl Recording {
     /// # Errors
     /// As [`Recording::load`].
     pub fn from_bytes(bytes: &[u8], name: &str) -> Result<Self, RecordingError> {
-        let mcap_error = |source| RecordingError::Mcap {
-            path: name.to_owned(),
-            source,
-        };
-        let mut by_time: BTreeMap<u64, Partial> = BTreeMap::new();
-        let mut has_truth = false;
-        let mut declared: Vec<DeclaredFault> = Vec::new();
-        for message in mcap::MessageStream::new(bytes).map_err(mcap_error)? {
-            let message = message.map_err(mcap_error)?;
-            let topic = message.channel.topic.as_str();
-            let bad = |source| RecordingError::Message {
-                path: name.to_owned(),
-                topic: topic.to_owned(),
-                sequence: message.sequence,
-                log_time_ns: message.log_time,
-                source,
-            };
-            let entry = by_time.entry(message.log_time).or_default();
-            match topic {
-                TOPIC_SENSORS => {
-                    entry.sensors = Some(serde_json::from_slice(&message.data).map_err(bad)?);
-                }
-                TOPIC_COMMANDS => {
-                    entry.commands = Some(serde_json::from_slice(&message.data).map_err(bad)?);
-                }
-                TOPIC_FAULTS => {
-                    let m: FaultsMessage<'_> =
-                        serde_json::from_slice(&message.data).map_err(bad)?;
-                    if declared.is_empty() {
-                        declared = m
-                            .faults
-                            .iter()
-                            .map(|f| DeclaredFault {
-                                name: f.name.clone().into_owned(),
-                                kind: f.kind.clone().into_owned(),
-                                target: f.target.clone().into_owned(),
-                            })
-                            .collect();
-                    }
-                    entry.faults = Some(
-                        m.faults
-                            .iter()
-                            .map(|f| FaultValue {
-                                active: f.active,
-                                magnitude: f.magnitude,
-                            })
-                            .collect(),
-                    );
-                    has_truth = true;
-                }
-                _ => {}
+        let summary = mcap::Summary::read(bytes).ok().flatten();
+        Self::from_parts(read_parts(Source::Memory(bytes), summary, name)?, name)
+    }
+
+    /// The samples from the decoded messages.
+    fn from_parts(mut parts: Parts, name: &str) -> Result<Self, RecordingError> {
+        // Stable sorts (a no-op on a synth file, whose messages are in time order).
+        for sorted in [
+            parts.sensors.is_sorted_by_key(|p| p.0),
+            parts.commands.is_sorted_by_key(|p| p.0),
+            parts.faults.is_sorted_by_key(|p| p.0),
+        ] {
+            if !sorted {
+                parts.sensors.sort_by_key(|p| p.0);
+                parts.commands.sort_by_key(|p| p.0);
+                parts.faults.sort_by_key(|p| p.0);
+                break;
             }
         }
-        let mut samples = Vec::with_capacity(by_time.len());
-        for (log_time_ns, p) in by_time {
-            if p.sensors.is_none() && p.commands.is_none() && p.faults.is_none() {
-                continue;
-            }
-            let incomplete = |missing| RecordingError::Incomplete {
-                path: name.to_owned(),
-                log_time_ns,
-                missing,
+        let has_truth = !parts.faults.is_empty();
+        let mut declared = parts.declared;
+        // Join the three topics on log time: every sample needs sensors and commands.
+        let incomplete = |log_time_ns, missing| RecordingError::Incomplete {
+            path: name.to_owned(),
+            log_time_ns,
+            missing,
+        };
+        let mut samples = Vec::with_capacity(parts.sensors.len());
+        let mut commands = parts.commands.into_iter().peekable();
+        let mut faults = parts.faults.into_iter().peekable();
+        for (log_time_ns, sensors) in parts.sensors {
+            let command = match commands.next() {
+                Some((t, c)) if t == log_time_ns => c,
+                Some((t, _)) => {
+                    return Err(incomplete(
+                        log_time_ns.min(t),
+                        if t < log_time_ns {
+                            TOPIC_SENSORS
+                        } else {
+                            TOPIC_COMMANDS
+                        },
+                    ));
+                }
+                None => return Err(incomplete(log_time_ns, TOPIC_COMMANDS)),
             };
+            let mut fault_values = Vec::new();
+            while let Some((t, _)) = faults.peek() {
+                if *t > log_time_ns {
+                    break;
+                }
+                if let Some((t, f)) = faults.next()
+                    && t == log_time_ns
+                {
+                    fault_values = f;
+                }
+            }
             samples.push(RecordedSample {
                 log_time_ns,
-                sensors: p.sensors.ok_or_else(|| incomplete(TOPIC_SENSORS))?,
-                commands: p.commands.ok_or_else(|| incomplete(TOPIC_COMMANDS))?,
-                faults: p.faults.unwrap_or_default(),
+                sensors,
+                commands: command,
+                faults: fault_values,
             });
+        }
+        if let Some((t, _)) = commands.next() {
+            return Err(incomplete(t, TOPIC_SENSORS));
+        }
+        // A truth topic without declarations (another producer): name the faults by position.
+        let n_faults = samples.first().map_or(0, |s| s.faults.len());
+        if declared.len() != n_faults {
+            declared = (0..n_faults)
+                .map(|i| DeclaredFault {
+                    name: declared
+                        .get(i)
+                        .map_or_else(|| format!("fault {i}"), |d| d.name.clone()),
+                    kind: declared.get(i).map(|d| d.kind.clone()).unwrap_or_default(),
+                    target: declared
+                        .get(i)
+                        .map(|d| d.target.clone())
+                        .unwrap_or_default(),
+                })
+                .collect();
         }
         let sample_time_s = match samples.as_slice() {
             [] => {

@@ -6,12 +6,11 @@ use std::path::PathBuf;
 
 use estimation::Model;
 use estimation::gains_file::GainsFile;
-use estimation::runtime::alarm::{AlarmConfig, RAISE_SIGMAS, Severity, estimate_noise};
+use estimation::runtime::alarm::{AlarmConfig, RAISE_SIGMAS, estimate_noise};
 use estimation::runtime::compensation::{ChannelLimits, CompensationConfig, HealthIssue};
 use estimation::runtime::engine::{AppliedCommand, Engine, EngineConfig, EngineStep};
-use serde_json::json;
 
-use super::output::{EstimatesWriter, Topic, number_object_schema};
+use super::output::EstimatesWriter;
 use super::recording::{RecordedSample, Recording};
 use super::score::{ChannelScore, ChannelSeries, score_channel};
 
@@ -121,6 +120,14 @@ pub struct AnalyzeReport {
     pub scores: Option<Vec<ChannelScore>>,
     /// Wall time of the engine loop (without reading and writing) [s].
     pub engine_s: f64,
+    /// Wall time of loading the model and the gains [s] (0 for [`analyze_recording`]).
+    pub load_s: f64,
+    /// Wall time of reading the recording (and the calibration run) [s] (0 for
+    /// [`analyze_recording`]).
+    pub read_s: f64,
+    /// Wall time of writing the estimates file [s] (inside the engine loop's span but not in
+    /// [`AnalyzeReport::engine_s`]).
+    pub write_s: f64,
 }
 
 /// Why an analysis failed.
@@ -267,7 +274,9 @@ const PEAK_MARGIN: f64 = 1.25;
 /// # Errors
 /// [`AnalyzeError`] naming the file or option.
 pub fn analyze(options: &AnalyzeOptions) -> Result<AnalyzeReport, AnalyzeError> {
+    let started = std::time::Instant::now();
     let (model, gains) = load_inputs(options)?;
+    let load_s = started.elapsed().as_secs_f64();
     let l_f = model.faults.len();
     let sigma = match (&options.calibration, &options.alarm_sigma) {
         (Some(path), _) => {
@@ -290,7 +299,11 @@ pub fn analyze(options: &AnalyzeOptions) -> Result<AnalyzeReport, AnalyzeError> 
         }
     };
     let recording = Recording::load(&options.input)?;
-    analyze_recording(&model, &gains, &recording, sigma, options)
+    let read_s = started.elapsed().as_secs_f64() - load_s;
+    let mut report = analyze_recording(&model, &gains, &recording, sigma, options)?;
+    report.load_s = load_s;
+    report.read_s = read_s;
+    Ok(report)
 }
 
 /// The analysis of a recording already in memory, with the alarm thresholds from `sigma` (one
@@ -344,7 +357,8 @@ pub fn analyze_recording(
             metadata.insert("alarm_sigma".to_owned(), format!("{sigma:?}"));
             Some(EstimatesWriter::create(
                 path,
-                &topics(&state_names, &fault_names),
+                &state_names,
+                &fault_names,
                 metadata,
             )?)
         }
@@ -359,6 +373,7 @@ pub fn analyze_recording(
     let mut refused = 0;
     let mut reasons = [0_usize; HealthIssue::ALL.len()];
     let mut engine_s = 0.0;
+    let mut write_s = 0.0;
     // Per fault channel, the recording's faults on its target.
     let channel_faults: Vec<Vec<usize>> = (0..l_f)
         .map(|j| {
@@ -372,7 +387,6 @@ pub fn analyze_recording(
                 .collect()
         })
         .collect();
-    let mut buf = Vec::with_capacity(1024);
     let started = std::time::Instant::now();
     run_engine(&mut engine, &mapping, recording, |s, step| {
         if !step.observer_ok {
@@ -401,14 +415,16 @@ pub fn analyze_recording(
         }
         if let Some(w) = writer.as_mut() {
             let t0 = std::time::Instant::now();
-            write_sample(w, &mut buf, s, step, &state_names, &fault_names)?;
-            engine_s -= t0.elapsed().as_secs_f64();
+            w.write_step(s.log_time_ns, step)?;
+            write_s += t0.elapsed().as_secs_f64();
         }
         Ok(())
     })?;
-    engine_s += started.elapsed().as_secs_f64();
+    engine_s += started.elapsed().as_secs_f64() - write_s;
     if let Some(w) = writer {
+        let t0 = std::time::Instant::now();
         w.finish()?;
+        write_s += t0.elapsed().as_secs_f64();
     }
     let scores = recording.has_truth.then(|| {
         (0..l_f)
@@ -441,6 +457,9 @@ pub fn analyze_recording(
             .collect(),
         scores,
         engine_s,
+        load_s: 0.0,
+        read_s: 0.0,
+        write_s,
     })
 }
 
@@ -448,261 +467,4 @@ fn push<T>(series: &mut [Vec<T>], j: usize, value: T) {
     if let Some(s) = series.get_mut(j) {
         s.push(value);
     }
-}
-
-/// Topics of the estimates file, in the order [`write_sample`] uses.
-fn topics(state_names: &[String], fault_names: &[String]) -> Vec<Topic> {
-    let named = |names: &[String], what: &str| -> Vec<(String, String)> {
-        names
-            .iter()
-            .map(|n| (n.clone(), format!("{what} {n}")))
-            .collect()
-    };
-    vec![
-        Topic {
-            topic: "/estimates/state",
-            schema_name: "fdid.StateEstimate",
-            schema: number_object_schema(
-                "fdid.StateEstimate",
-                "Estimated plant state x̂ (units of the model's states)",
-                &named(state_names, "estimate of"),
-            ),
-        },
-        Topic {
-            topic: "/estimates/faults",
-            schema_name: "fdid.FaultEstimate",
-            schema: number_object_schema(
-                "fdid.FaultEstimate",
-                "Fault estimates f̂ (4-21), one per fault channel, in the channel's unit",
-                &named(fault_names, "estimate of"),
-            ),
-        },
-        Topic {
-            topic: "/estimates/residual",
-            schema_name: "fdid.OutputResidual",
-            schema: number_object_schema(
-                "fdid.OutputResidual",
-                "Output residual y − C̄x̂ (omega_r rad/s, omega_g rad/s, beta deg, tau_g N·m)",
-                &[
-                    (
-                        "omega_r".to_owned(),
-                        "rotor speed residual [rad/s]".to_owned(),
-                    ),
-                    (
-                        "omega_g".to_owned(),
-                        "generator speed residual [rad/s]".to_owned(),
-                    ),
-                    ("beta".to_owned(), "pitch residual [deg]".to_owned()),
-                    (
-                        "tau_g".to_owned(),
-                        "generator torque residual [N·m]".to_owned(),
-                    ),
-                ],
-            ),
-        },
-        Topic {
-            topic: "/compensation",
-            schema_name: "fdid.Compensation",
-            schema: json!({
-                "$schema": "https://json-schema.org/draft/2020-12/schema",
-                "title": "fdid.Compensation",
-                "description": "Compensated command u_c (4-26) and corrected measurement y_c (4-22), or the pass-through and its reasons",
-                "type": "object",
-                "properties": {
-                    "time_s": {"type": "number", "description": "Sample time of the input [s]"},
-                    "tau_g_ref_compensated_nm": {"type": "number", "description": "Compensated generator-torque reference [N·m]"},
-                    "beta_ref_compensated_deg": {"type": "number", "description": "Compensated pitch reference [deg]"},
-                    "omega_r_corrected_rad_s": {"type": "number", "description": "Corrected rotor speed [rad/s]"},
-                    "compensating": {"type": "boolean", "description": "Whether the correction is applied"},
-                    "pass_through": {"type": "array", "items": {"type": "string"}, "description": "Why not (health issues of this sample)"},
-                },
-                "required": ["time_s", "tau_g_ref_compensated_nm", "beta_ref_compensated_deg", "omega_r_corrected_rad_s", "compensating", "pass_through"],
-            }),
-        },
-        Topic {
-            topic: "/alarms",
-            schema_name: "fdid.Alarms",
-            schema: json!({
-                "$schema": "https://json-schema.org/draft/2020-12/schema",
-                "title": "fdid.Alarms",
-                "description": "Alarm state per fault channel",
-                "type": "object",
-                "properties": {
-                    "time_s": {"type": "number", "description": "Sample time of the input [s]"},
-                    "channels": {"type": "array", "items": {
-                        "type": "object",
-                        "properties": {
-                            "name": {"type": "string"},
-                            "active": {"type": "boolean"},
-                            "latched": {"type": "boolean"},
-                            "severity": {"type": "string", "enum": ["normal", "warning", "critical"]},
-                        },
-                        "required": ["name", "active", "latched", "severity"],
-                    }},
-                },
-                "required": ["time_s", "channels"],
-            }),
-        },
-    ]
-}
-
-/// Appends `v` as a JSON number (`null` when not finite: JSON has no NaN).
-fn num(buf: &mut Vec<u8>, v: f64) {
-    use std::io::Write as _;
-    if v.is_finite() {
-        let _ = write!(buf, "{v}");
-    } else {
-        buf.extend_from_slice(b"null");
-    }
-}
-
-/// Appends `text` as a JSON string (quotes, backslashes and control characters escaped).
-fn string(buf: &mut Vec<u8>, text: &str) {
-    use std::io::Write as _;
-    buf.push(b'"');
-    for c in text.chars() {
-        match c {
-            '"' => buf.extend_from_slice(b"\\\""),
-            '\\' => buf.extend_from_slice(b"\\\\"),
-            c if (c as u32) < 0x20 => {
-                let _ = write!(buf, "\\u{:04x}", c as u32);
-            }
-            c => {
-                let mut tmp = [0_u8; 4];
-                buf.extend_from_slice(c.encode_utf8(&mut tmp).as_bytes());
-            }
-        }
-    }
-    buf.push(b'"');
-}
-
-/// Appends `"name":`.
-fn key(buf: &mut Vec<u8>, name: &str) {
-    string(buf, name);
-    buf.push(b':');
-}
-
-/// `{"time_s":t,"name":v,…}` for the given names and values.
-fn number_object(buf: &mut Vec<u8>, t: f64, names: &[String], values: &[f64]) {
-    buf.clear();
-    buf.push(b'{');
-    key(buf, "time_s");
-    num(buf, t);
-    for (n, v) in names.iter().zip(values) {
-        buf.push(b',');
-        key(buf, n);
-        num(buf, *v);
-    }
-    buf.push(b'}');
-}
-
-/// The five messages of one sample, written as JSON directly (the per-sample cost of building
-/// `serde_json::Value`s dominated the analysis).
-fn write_sample(
-    w: &mut EstimatesWriter,
-    buf: &mut Vec<u8>,
-    s: &RecordedSample,
-    step: &EngineStep,
-    state_names: &[String],
-    fault_names: &[String],
-) -> Result<(), AnalyzeError> {
-    const RESIDUALS: [&str; 4] = ["omega_r", "omega_g", "beta", "tau_g"];
-    let t = s.log_time_ns as f64 * 1e-9;
-    let n_states = state_names.len();
-    number_object(
-        buf,
-        t,
-        state_names,
-        step.x_hat.get(..n_states).unwrap_or_default(),
-    );
-    w.write(0, s.log_time_ns, buf)?;
-    number_object(buf, t, fault_names, &step.fault);
-    w.write(1, s.log_time_ns, buf)?;
-    buf.clear();
-    buf.push(b'{');
-    key(buf, "time_s");
-    num(buf, t);
-    for (n, v) in RESIDUALS.iter().zip(&step.output_residual) {
-        buf.push(b',');
-        key(buf, n);
-        num(buf, *v);
-    }
-    buf.push(b'}');
-    w.write(2, s.log_time_ns, buf)?;
-
-    buf.clear();
-    buf.push(b'{');
-    key(buf, "time_s");
-    num(buf, t);
-    for (n, v) in [
-        ("tau_g_ref_compensated_nm", step.u_c.first()),
-        ("beta_ref_compensated_deg", step.u_c.get(1)),
-        ("omega_r_corrected_rad_s", step.y_c.first()),
-    ] {
-        buf.push(b',');
-        key(buf, n);
-        num(buf, v.copied().unwrap_or(f64::NAN));
-    }
-    buf.push(b',');
-    key(buf, "compensating");
-    buf.extend_from_slice(if step.compensating {
-        &b"true"[..]
-    } else {
-        &b"false"[..]
-    });
-    buf.push(b',');
-    key(buf, "pass_through");
-    buf.push(b'[');
-    for (i, issue) in step.pass_through.iter().enumerate() {
-        if i > 0 {
-            buf.push(b',');
-        }
-        string(buf, &format!("{issue:?}"));
-    }
-    buf.extend_from_slice(b"]}");
-    w.write(3, s.log_time_ns, buf)?;
-
-    buf.clear();
-    buf.push(b'{');
-    key(buf, "time_s");
-    num(buf, t);
-    buf.push(b',');
-    key(buf, "channels");
-    buf.push(b'[');
-    for (i, (a, n)) in step.alarms.iter().zip(fault_names).enumerate() {
-        if i > 0 {
-            buf.push(b',');
-        }
-        buf.push(b'{');
-        key(buf, "name");
-        string(buf, n);
-        buf.push(b',');
-        key(buf, "active");
-        buf.extend_from_slice(if a.active {
-            &b"true"[..]
-        } else {
-            &b"false"[..]
-        });
-        buf.push(b',');
-        key(buf, "latched");
-        buf.extend_from_slice(if a.latched {
-            &b"true"[..]
-        } else {
-            &b"false"[..]
-        });
-        buf.push(b',');
-        key(buf, "severity");
-        string(
-            buf,
-            match a.severity {
-                Severity::Normal => "normal",
-                Severity::Warning => "warning",
-                Severity::Critical => "critical",
-            },
-        );
-        buf.push(b'}');
-    }
-    buf.extend_from_slice(b"]}");
-    w.write(4, s.log_time_ns, buf)?;
-    Ok(())
 }

@@ -1,9 +1,7 @@
 //! The MCAP writer of a run (layout in the [module docs](super)).
 //!
-//! Speed: a run is about 2.2 million messages. Each message is laid out once, in
-//! [`McapRunWriter::new`], as literal JSON fragments (keys, punctuation, fixed strings) around
-//! number slots; writing a message then only formats its numbers (with serde_json's own float
-//! formatter, so the text is what `serde_json` would produce) into one reused buffer, without any
+//! Speed: a run is about 2.2 million messages. Each message is CDR (the encoding of
+//! [`logformat`]): the numbers in a fixed layout, written into one reused buffer without any
 //! allocation. zstd compresses on one background thread.
 
 use std::borrow::Cow;
@@ -12,8 +10,7 @@ use std::io::{Seek, Write};
 
 use ::mcap::records::{MessageHeader, Metadata};
 use ::mcap::{Attachment, Compression, WriteOptions, Writer};
-use serde_json::ser::{CompactFormatter, Formatter};
-use serde_json::{Value, json};
+use logformat::{CdrWriter, FieldType, MessageDef};
 
 use super::{
     COMMAND_FIELDS_AFTER_REGION, COMMAND_FIELDS_BEFORE_REGION, FaultLabel, Field, OutputError,
@@ -33,8 +30,10 @@ pub const TOPIC_SENSORS_MEASURED: &str = "/sensors/measured";
 pub const TOPIC_CONTROLLER_COMMANDS: &str = "/controller/commands";
 /// Topic of the fault truth.
 pub const TOPIC_FAULTS_TRUTH: &str = "/faults/truth";
+/// Topic of the declared faults (one message, at log time 0).
+pub const TOPIC_FAULTS_DECLARED: &str = "/faults/declared";
 
-/// All topics, in the order their messages are written for each sample.
+/// The per-sample topics, in the order their messages are written for each sample.
 pub const TOPICS: [&str; 5] = [
     TOPIC_TRUTH_STATE,
     TOPIC_TRUTH_SIGNALS,
@@ -43,21 +42,28 @@ pub const TOPICS: [&str; 5] = [
     TOPIC_FAULTS_TRUTH,
 ];
 
-/// zstd level of the chunks. On these messages level 1 compresses better than the default level
-/// 3 (3.6:1 against 3.2:1) and about 1.5 times faster; negative levels are barely faster and
-/// give files 1.6 times larger.
+/// `region` of `/controller/commands` in partial load.
+pub const REGION_PARTIAL_LOAD: u8 = 0;
+/// `region` of `/controller/commands` in full load.
+pub const REGION_FULL_LOAD: u8 = 1;
+
+/// Prefix of the noise-free sensor values in `/truth/signals` (`true_rotor_speed_m1` …).
+pub const TRUE_SENSOR_PREFIX: &str = "true_";
+
+/// zstd level of the chunks: about 1.5 times faster than the default level 3 for files a few
+/// per cent larger; negative levels are barely faster and give much larger files.
 const COMPRESSION_LEVEL: u32 = 1;
 
 /// zstd worker threads. Compression is most of the writing cost; one worker runs it beside the
 /// simulation loop. The count is fixed rather than the machine's core count: zstd's
-/// multi-threaded output is the same for any count of one or more (checked here for 1, 2 and 4),
-/// but a fixed count makes that a non-question.
+/// multi-threaded output is the same for any count of one or more, but a fixed count makes that
+/// a non-question.
 const COMPRESSION_THREADS: u32 = 1;
 
-/// Target uncompressed chunk size in bytes, about 7000 samples. A zstd job is 2 MiB at level 1 and
-/// the writer waits for the last job of each chunk, so chunks of several jobs keep the worker
-/// busy; 16 MiB chunks were the fastest measured (1 MiB: about 1.7 times slower).
-const CHUNK_BYTES: u64 = 16 << 20;
+/// Target uncompressed chunk size in bytes (about 10 000 samples). A zstd job is 2 MiB at
+/// level 1 and the writer waits for the last job of each chunk, so chunks of several jobs keep
+/// the worker busy.
+const CHUNK_BYTES: u64 = 8 << 20;
 
 /// Writes the samples of a run to an MCAP stream.
 ///
@@ -69,15 +75,29 @@ pub struct McapRunWriter<W: Write + Seek> {
     channels: [u16; 5],
     /// Sample time in nanoseconds.
     step_ns: u64,
-    /// Message layouts.
-    layout: Layout,
-    /// Reused serialization buffer.
-    buf: Vec<u8>,
+    /// Number of declared faults.
+    fault_count: usize,
+    /// Reused payload buffer.
+    cdr: CdrWriter,
+}
+
+/// The message definitions of a run's topics, in the order of [`TOPICS`], then the one of
+/// [`TOPIC_FAULTS_DECLARED`]. `fault_count` sizes the fault arrays.
+#[must_use]
+pub fn message_defs(fault_count: usize) -> [MessageDef; 6] {
+    [
+        truth_state_def(),
+        truth_signals_def(),
+        sensors_measured_def(),
+        commands_def(),
+        faults_truth_def(fault_count),
+        faults_declared_def(fault_count),
+    ]
 }
 
 impl<W: Write + Seek> McapRunWriter<W> {
-    /// Starts the MCAP stream: header, `scenario` metadata, `scenario.toml` attachment, schemas
-    /// and channels.
+    /// Starts the MCAP stream: header, `scenario` metadata, `scenario.toml` attachment, schemas,
+    /// channels and the one `/faults/declared` message.
     pub fn new(w: W, scenario: &Scenario) -> Result<Self, OutputError> {
         let step_ns = sample_time_ns(scenario.sample_time_s)?;
         let version = env!("CARGO_PKG_VERSION");
@@ -115,32 +135,51 @@ impl<W: Write + Seek> McapRunWriter<W> {
             data: Cow::Borrowed(scenario.source_text.as_bytes()),
         })?;
 
-        let schemas = [
-            ("synth.TruthState", truth_state_schema()),
-            ("synth.TruthSignals", truth_signals_schema()),
-            ("synth.SensorsMeasured", sensors_measured_schema()),
-            ("synth.ControllerCommands", commands_schema()),
-            ("synth.FaultsTruth", faults_schema()),
-        ];
+        let fault_count = scenario.faults.len();
+        let [state, signals, measured, commands, truth, declared] = message_defs(fault_count);
         let mut channels = [0u16; 5];
-        for ((channel, topic), (name, schema)) in channels.iter_mut().zip(TOPICS).zip(schemas) {
-            let data = serde_json::to_vec(&schema)?;
-            let schema_id = writer.add_schema(name, "jsonschema", &data)?;
-            *channel = writer.add_channel(schema_id, topic, "json", &BTreeMap::new())?;
+        for ((channel, topic), def) in channels
+            .iter_mut()
+            .zip(TOPICS)
+            .zip([&state, &signals, &measured, &commands, &truth])
+        {
+            *channel = add_channel(&mut writer, topic, def)?;
         }
+        let declared_channel = add_channel(&mut writer, TOPIC_FAULTS_DECLARED, &declared)?;
+        let mut cdr = CdrWriter::with_capacity(1024);
+        cdr.start()
+            .u32(u32::try_from(fault_count).unwrap_or(u32::MAX));
+        let labels: Vec<FaultLabel> = scenario
+            .faults
+            .iter()
+            .map(|f| FaultLabel::of(&f.kind))
+            .collect();
+        for f in &scenario.faults {
+            cdr.string(&f.name);
+        }
+        for l in &labels {
+            cdr.string(l.kind);
+        }
+        for l in &labels {
+            cdr.string(l.target);
+        }
+        for l in &labels {
+            cdr.string(l.unit);
+        }
+        writer.write_to_known_channel(&header(declared_channel, 0, 0), cdr.bytes())?;
 
         Ok(Self {
             writer,
             channels,
             step_ns,
-            layout: Layout::new(scenario),
-            buf: Vec::with_capacity(4096),
+            fault_count,
+            cdr,
         })
     }
 
     /// Writes the five messages of one sample.
     pub fn write_sample(&mut self, s: &Sample) -> Result<(), OutputError> {
-        check_fault_count(s, self.layout.fault_entries.len())?;
+        check_fault_count(s, self.fault_count)?;
         let log_time = s
             .index
             .checked_mul(self.step_ns)
@@ -148,90 +187,72 @@ impl<W: Write + Seek> McapRunWriter<W> {
         let Self {
             writer,
             channels,
-            layout,
-            buf,
+            cdr,
             ..
         } = self;
         let [state, signals, measured, commands, faults] = *channels;
-        let mut put = |channel: u16, buf: &[u8]| {
-            writer.write_to_known_channel(&header(channel, s.index, log_time), buf)
+        let mut put = |channel: u16, payload: &[u8]| {
+            writer.write_to_known_channel(&header(channel, s.index, log_time), payload)
         };
         let t = s.time_s;
 
         let x = &s.truth;
-        buf.clear();
-        layout.state.write(
-            buf,
-            [
+        cdr.start()
+            .f64s([
                 t,
                 x.rotor_speed_rad_s,
                 x.generator_speed_rad_s,
                 x.torsion_angle_rad,
-            ]
-            .into_iter()
-            .chain(x.pitch_deg)
-            .chain(x.pitch_rate_deg_s)
-            .chain([x.generator_torque_nm, x.azimuth_rad]),
-        )?;
-        put(state, buf)?;
+            ])
+            .f64s(x.pitch_deg)
+            .f64s(x.pitch_rate_deg_s)
+            .f64s([x.generator_torque_nm, x.azimuth_rad]);
+        put(state, cdr.bytes())?;
 
         let g = &s.signals;
-        buf.clear();
-        layout.signals.write(
-            buf,
-            [t, g.hub_wind_m_s, g.mean_wind_m_s]
-                .into_iter()
-                .chain(g.blade_wind_m_s)
-                .chain([
-                    g.tip_speed_ratio,
-                    g.aero_torque_nm,
-                    g.aero_power_w,
-                    g.generator_power_w,
-                ])
-                .chain(g.sensors),
-        )?;
-        put(signals, buf)?;
+        cdr.start()
+            .f64s([t, g.hub_wind_m_s, g.mean_wind_m_s])
+            .f64s(g.blade_wind_m_s)
+            .f64s([
+                g.tip_speed_ratio,
+                g.aero_torque_nm,
+                g.aero_power_w,
+                g.generator_power_w,
+            ])
+            .f64s(g.sensors);
+        put(signals, cdr.bytes())?;
 
-        buf.clear();
-        layout
-            .measured
-            .write(buf, std::iter::once(t).chain(s.measured))?;
-        put(measured, buf)?;
+        cdr.start().f64(t).f64s(s.measured);
+        put(measured, cdr.bytes())?;
 
         let c = &s.commands;
-        buf.clear();
-        layout
-            .commands_head
-            .write(buf, [t, c.generator_torque_ref_nm, c.pitch_ref_deg])?;
-        buf.extend_from_slice(match c.region {
-            Region::PartialLoad => b"\"partial_load\"",
-            Region::FullLoad => b"\"full_load\"",
-        });
-        layout.commands_tail.write(
-            buf,
-            std::iter::once(c.converter_input_nm)
-                .chain(c.pitch_actuator_input_deg)
-                .chain([
-                    c.input_generator_speed_rad_s,
-                    c.input_generator_power_w,
-                    c.generator_torque_setpoint_nm,
-                ])
-                .chain(c.pitch_setpoint_deg),
-        )?;
-        put(commands, buf)?;
+        cdr.start()
+            .f64s([
+                t,
+                c.generator_torque_ref_nm,
+                c.pitch_ref_deg,
+                c.converter_input_nm,
+            ])
+            .f64s(c.pitch_actuator_input_deg)
+            .f64s([
+                c.input_generator_speed_rad_s,
+                c.input_generator_power_w,
+                c.generator_torque_setpoint_nm,
+            ])
+            .f64s(c.pitch_setpoint_deg)
+            .u8(match c.region {
+                Region::PartialLoad => REGION_PARTIAL_LOAD,
+                Region::FullLoad => REGION_FULL_LOAD,
+            });
+        put(commands, cdr.bytes())?;
 
-        buf.clear();
-        layout.faults_head.write(buf, [t])?;
-        for (i, ((prefix, tail), f)) in layout.fault_entries.iter().zip(&s.faults).enumerate() {
-            if i > 0 {
-                buf.push(b',');
-            }
-            buf.extend_from_slice(prefix);
-            buf.extend_from_slice(if f.active { b"true" } else { b"false" });
-            tail.write(buf, [f.severity, f.magnitude])?;
+        cdr.start().f64(t);
+        for f in &s.faults {
+            cdr.bool(f.active);
         }
-        buf.extend_from_slice(b"]}");
-        put(faults, buf)?;
+        cdr.f64s(s.faults.iter().map(|f| f.severity))
+            .f64s(s.faults.iter().map(|f| f.magnitude));
+        put(faults, cdr.bytes())?;
         Ok(())
     }
 
@@ -250,6 +271,25 @@ impl<W: Write + Seek> RunWriter for McapRunWriter<W> {
     fn write_sample(&mut self, s: &Sample) -> Result<(), OutputError> {
         McapRunWriter::write_sample(self, s)
     }
+}
+
+/// Adds the schema of `def` and a CDR channel for `topic`.
+fn add_channel<W: Write + Seek>(
+    writer: &mut Writer<W>,
+    topic: &str,
+    def: &MessageDef,
+) -> Result<u16, OutputError> {
+    let schema_id = writer.add_schema(
+        &def.name,
+        logformat::SCHEMA_ENCODING,
+        def.schema_text().as_bytes(),
+    )?;
+    Ok(writer.add_channel(
+        schema_id,
+        topic,
+        logformat::MESSAGE_ENCODING,
+        &BTreeMap::new(),
+    )?)
 }
 
 /// The sample time as a whole number of nanoseconds.
@@ -274,428 +314,162 @@ fn header(channel_id: u16, index: u64, log_time: u64) -> MessageHeader {
     }
 }
 
-// ---- Message layouts -----------------------------------------------------------------------
+// ---- Message definitions --------------------------------------------------------------------
 
-/// The layouts of the five messages for one scenario.
-struct Layout {
-    state: Template,
-    signals: Template,
-    measured: Template,
-    /// `/controller/commands` up to `"region":`.
-    commands_head: Template,
-    /// `/controller/commands` after the region string.
-    commands_tail: Template,
-    /// `/faults/truth` up to the opening `[` of the list.
-    faults_head: Template,
-    /// Per fault: the entry up to `"active":`, and the rest after the boolean.
-    fault_entries: Vec<(Box<[u8]>, Template)>,
-}
-
-impl Layout {
-    fn new(scenario: &Scenario) -> Self {
-        let state = TemplateBuilder::object()
-            .key("time_s")
-            .number()
-            .fields(&TRUTH_STATE_FIELDS)
-            .text("}")
-            .build();
-        let signals = TemplateBuilder::object()
-            .key("time_s")
-            .number()
-            .fields(&TRUTH_SIGNAL_FIELDS)
-            .key("sensors")
-            .text("{")
-            .sensors()
-            .text("}}")
-            .build();
-        let measured = TemplateBuilder::object()
-            .key("time_s")
-            .number()
-            .sensors()
-            .text("}")
-            .build();
-        let commands_head = TemplateBuilder::object()
-            .key("time_s")
-            .number()
-            .fields(&COMMAND_FIELDS_BEFORE_REGION)
-            .key("region")
-            .build();
-        let commands_tail = TemplateBuilder::default()
-            .text(",")
-            .fields(&COMMAND_FIELDS_AFTER_REGION)
-            .text("}")
-            .build();
-        let faults_head = TemplateBuilder::object()
-            .key("time_s")
-            .number()
-            .key("faults")
-            .text("[")
-            .build();
-        let fault_entries = scenario
-            .faults
-            .iter()
-            .map(|f| {
-                let label = FaultLabel::of(&f.kind);
-                let prefix = TemplateBuilder::object()
-                    .key("name")
-                    .text(&json_string(&f.name))
-                    .key("kind")
-                    .text(&json_string(label.kind))
-                    .key("target")
-                    .text(&json_string(label.target))
-                    .key("active")
-                    .build()
-                    .literal();
-                let tail = TemplateBuilder::default()
-                    .text(",")
-                    .key("severity")
-                    .number()
-                    .key("magnitude")
-                    .number()
-                    .key("unit")
-                    .text(&json_string(label.unit))
-                    .text("}")
-                    .build();
-                (prefix, tail)
-            })
-            .collect();
-        Self {
-            state,
-            signals,
-            measured,
-            commands_head,
-            commands_tail,
-            faults_head,
-            fault_entries,
-        }
-    }
-}
-
-/// A message layout: literal JSON fragments around number slots,
-/// `parts[0] x₀ parts[1] x₁ … x₍ₙ₋₁₎ parts[n]`.
-struct Template {
-    parts: Vec<Box<[u8]>>,
-}
-
-impl Template {
-    /// Appends the message with `values` in the slots (as many values as slots).
-    fn write(
-        &self,
-        buf: &mut Vec<u8>,
-        values: impl IntoIterator<Item = f64>,
-    ) -> std::io::Result<()> {
-        let Some((last, parts)) = self.parts.split_last() else {
-            return Ok(());
-        };
-        for (part, x) in parts.iter().zip(values) {
-            buf.extend_from_slice(part);
-            if x.is_finite() {
-                CompactFormatter.write_f64(buf, x)?;
-            } else {
-                // What serde_json writes for non-finite numbers.
-                buf.extend_from_slice(b"null");
-            }
-        }
-        buf.extend_from_slice(last);
-        Ok(())
-    }
-
-    /// The text of a template without slots.
-    fn literal(self) -> Box<[u8]> {
-        self.parts.concat().into_boxed_slice()
-    }
-}
-
-/// Builds a [`Template`] token by token, adding the commas between members.
-#[derive(Default)]
-struct TemplateBuilder {
-    parts: Vec<Box<[u8]>>,
-    current: Vec<u8>,
-}
-
-impl TemplateBuilder {
-    /// Starts an object: `{`.
-    fn object() -> Self {
-        Self::default().text("{")
-    }
-
-    /// Appends literal JSON text.
-    fn text(mut self, text: &str) -> Self {
-        self.current.extend_from_slice(text.as_bytes());
-        self
-    }
-
-    /// Appends `"name":`, preceded by a comma unless it opens the object or follows one.
-    fn key(mut self, name: &str) -> Self {
-        let follows_value = match self.current.last() {
-            Some(b'{' | b'[' | b',') => false,
-            Some(_) => true,
-            None => !self.parts.is_empty(),
-        };
-        if follows_value {
-            self.current.push(b',');
-        }
-        self.current.extend_from_slice(json_string(name).as_bytes());
-        self.current.push(b':');
-        self
-    }
-
-    /// Appends a number slot.
-    fn number(mut self) -> Self {
-        self.parts
-            .push(std::mem::take(&mut self.current).into_boxed_slice());
-        self
-    }
-
-    /// Appends the members of `fields`: a number, or an array of numbers per blade.
-    fn fields(mut self, fields: &[Field]) -> Self {
-        for f in fields {
-            self = self.key(f.name);
-            if f.len == 1 {
-                self = self.number();
-            } else {
-                self = self.text("[");
-                for i in 0..f.len {
-                    if i > 0 {
-                        self = self.text(",");
-                    }
-                    self = self.number();
-                }
-                self = self.text("]");
-            }
-        }
-        self
-    }
-
-    /// Appends one number member per sensor, keyed by sensor name.
-    fn sensors(mut self) -> Self {
-        for sensor in SensorId::ALL {
-            self = self.key(sensor.name()).number();
-        }
-        self
-    }
-
-    fn build(mut self) -> Template {
-        self.parts.push(self.current.into_boxed_slice());
-        Template { parts: self.parts }
-    }
-}
-
-/// `s` as a JSON string literal.
-fn json_string(s: &str) -> String {
-    Value::String(s.to_string()).to_string()
-}
-
-// ---- Schemas --------------------------------------------------------------------------------
-
-/// `time_s`, the first property of every message.
-fn time_property() -> (String, Value) {
-    (
-        "time_s".to_string(),
-        json!({"type": "number", "description": "Simulation time t_k = k·Ts [s]"}),
+/// `time_s`, the first field of every per-sample message.
+fn with_time(def: MessageDef) -> MessageDef {
+    def.field(
+        "time_s",
+        FieldType::Float64,
+        "Simulation time t_k = k·Ts [s]",
     )
 }
 
-/// A number (or a 3-element per-blade array of numbers) with its description and unit.
-fn field_property(f: &Field) -> (String, Value) {
-    let description = format!("{} [{}]", f.description, f.unit);
-    let schema = if f.len == 1 {
-        json!({"type": "number", "description": description})
-    } else {
-        json!({
-            "type": "array",
-            "items": {"type": "number"},
-            "minItems": f.len,
-            "maxItems": f.len,
-            "description": description,
-        })
-    };
-    (f.name.to_string(), schema)
+/// A `float64` (or a per-blade `float64[3]`) with its description and unit.
+fn with_fields(mut def: MessageDef, fields: &[Field]) -> MessageDef {
+    for f in fields {
+        let comment = format!("{} [{}]", f.description, f.unit);
+        def = if f.len == 1 {
+            def.field(f.name, FieldType::Float64, &comment)
+        } else {
+            def.array(f.name, FieldType::Float64, f.len, &comment)
+        };
+    }
+    def
 }
 
-/// One property per sensor, keyed by sensor name.
-fn sensor_properties(what: &str) -> Vec<(String, Value)> {
-    SensorId::ALL
-        .iter()
-        .map(|&s| {
-            let description = format!(
-                "{} ({what}) [{}]",
-                sensor_description(s),
-                s.dimension().unit()
-            );
-            (
-                s.name().to_string(),
-                json!({"type": "number", "description": description}),
-            )
-        })
-        .collect()
-}
-
-/// A closed object schema whose properties are all required.
-fn object(description: &str, properties: Vec<(String, Value)>) -> Value {
-    let required: Vec<Value> = properties
-        .iter()
-        .map(|(name, _)| Value::String(name.clone()))
-        .collect();
-    let properties: serde_json::Map<String, Value> = properties.into_iter().collect();
-    json!({
-        "type": "object",
-        "description": description,
-        "properties": properties,
-        "required": required,
-        "additionalProperties": false,
-    })
-}
-
-/// Adds the top-level `$schema` and `title` to an object schema.
-fn root(title: &str, mut schema: Value) -> Value {
-    if let Value::Object(map) = &mut schema {
-        map.insert(
-            "$schema".to_string(),
-            json!("https://json-schema.org/draft/2020-12/schema"),
+/// One `float64` per sensor, named `prefix` + sensor name.
+fn with_sensors(mut def: MessageDef, prefix: &str, what: &str) -> MessageDef {
+    for s in SensorId::ALL {
+        let comment = format!(
+            "{} ({what}) [{}]",
+            sensor_description(s),
+            s.dimension().unit()
         );
-        map.insert("title".to_string(), json!(title));
+        def = def.field(
+            &format!("{prefix}{}", s.name()),
+            FieldType::Float64,
+            &comment,
+        );
     }
-    schema
+    def
 }
 
-fn truth_state_schema() -> Value {
-    let mut properties = vec![time_property()];
-    properties.extend(TRUTH_STATE_FIELDS.iter().map(field_property));
-    root(
-        "synth.TruthState",
-        object(
+fn truth_state_def() -> MessageDef {
+    with_fields(
+        with_time(MessageDef::new(
+            "synth/msg/TruthState",
             "Continuous plant state at t_k as simulated: no noise, faults included",
-            properties,
-        ),
+        )),
+        &TRUTH_STATE_FIELDS,
     )
 }
 
-fn truth_signals_schema() -> Value {
-    let mut properties = vec![time_property()];
-    properties.extend(TRUTH_SIGNAL_FIELDS.iter().map(field_property));
-    properties.push((
-        "sensors".to_string(),
-        object(
-            "What each sensor would read without noise and without faults, keyed by sensor name",
-            sensor_properties("true value"),
+fn truth_signals_def() -> MessageDef {
+    with_sensors(
+        with_fields(
+            with_time(MessageDef::new(
+                "synth/msg/TruthSignals",
+                "Quantities derived from the truth at t_k (noise-free); true_<sensor> is what \
+                 each sensor would read without noise and without faults",
+            )),
+            &TRUTH_SIGNAL_FIELDS,
         ),
+        TRUE_SENSOR_PREFIX,
+        "true value",
+    )
+}
+
+fn sensors_measured_def() -> MessageDef {
+    with_sensors(
+        with_time(MessageDef::new(
+            "synth/msg/SensorsMeasured",
+            "Sensor readings at t_k with noise, bias, disturbances and faults",
+        )),
+        "",
+        "measured",
+    )
+}
+
+fn commands_def() -> MessageDef {
+    with_fields(
+        with_fields(
+            with_time(
+                MessageDef::new(
+                    "synth/msg/ControllerCommands",
+                    "What the baseline controller read and commanded at t_k, the setpoints sent to \
+                 the actuators and what reached them",
+                )
+                .constant("PARTIAL_LOAD", REGION_PARTIAL_LOAD, "region: partial load")
+                .constant("FULL_LOAD", REGION_FULL_LOAD, "region: full load"),
+            ),
+            &COMMAND_FIELDS_BEFORE_REGION,
+        ),
+        &COMMAND_FIELDS_AFTER_REGION,
+    )
+    .field(
+        "region",
+        FieldType::Uint8,
+        "Operating region of the baseline controller (PARTIAL_LOAD or FULL_LOAD)",
+    )
+}
+
+fn faults_truth_def(n: usize) -> MessageDef {
+    let def = with_time(MessageDef::new(
+        "synth/msg/FaultsTruth",
+        "The declared faults at t_k; element i is the i-th fault of /faults/declared (scenario \
+         order)",
     ));
-    root(
-        "synth.TruthSignals",
-        object(
-            "Quantities derived from the truth at t_k (noise-free)",
-            properties,
-        ),
+    if n == 0 {
+        return def;
+    }
+    def.array(
+        "active",
+        FieldType::Bool,
+        n,
+        "Inside the declared window (including ramps)",
+    )
+    .array(
+        "severity",
+        FieldType::Float64,
+        n,
+        "Ramp factor: 0 outside the window, 1 when fully developed [1]",
+    )
+    .array(
+        "magnitude",
+        FieldType::Float64,
+        n,
+        "The fault as an additive signal: faulty minus healthy reading (sensor), faulty minus \
+         commanded input (actuator), or the parameter's deviation from nominal (natural \
+         frequency for pitch_dynamics, efficiency for drivetrain_efficiency) [unit of \
+         /faults/declared]",
     )
 }
 
-fn sensors_measured_schema() -> Value {
-    let mut properties = vec![time_property()];
-    properties.extend(sensor_properties("measured"));
-    root(
-        "synth.SensorsMeasured",
-        object(
-            "Sensor readings at t_k with noise, bias, disturbances and faults, keyed by sensor \
-             name",
-            properties,
-        ),
+fn faults_declared_def(n: usize) -> MessageDef {
+    let def = MessageDef::new(
+        "synth/msg/FaultsDeclared",
+        "The scenario's faults, in scenario order (one message, at log time 0)",
     )
-}
-
-fn commands_schema() -> Value {
-    let mut properties = vec![time_property()];
-    properties.extend(COMMAND_FIELDS_BEFORE_REGION.iter().map(field_property));
-    properties.push((
-        "region".to_string(),
-        json!({
-            "type": "string",
-            "enum": ["partial_load", "full_load"],
-            "description": "Operating region of the baseline controller",
-        }),
-    ));
-    properties.extend(COMMAND_FIELDS_AFTER_REGION.iter().map(field_property));
-    root(
-        "synth.ControllerCommands",
-        object(
-            "What the baseline controller read and commanded at t_k, the setpoints sent to the \
-             actuators and what reached them",
-            properties,
-        ),
-    )
-}
-
-fn faults_schema() -> Value {
-    let entry = object(
-        "State of one declared fault",
-        vec![
-            (
-                "name".to_string(),
-                json!({"type": "string", "description": "Fault name from the scenario"}),
-            ),
-            (
-                "kind".to_string(),
-                json!({
-                    "type": "string",
-                    "enum": [
-                        "sensor_fixed", "sensor_gain", "sensor_offset", "sensor_drift",
-                        "actuator_loss", "actuator_offset", "pitch_dynamics",
-                        "drivetrain_efficiency",
-                    ],
-                    "description": "Fault kind, as in scenario files",
-                }),
-            ),
-            (
-                "target".to_string(),
-                json!({
-                    "type": "string",
-                    "description": "Affected sensor or actuator name, or drive_train",
-                }),
-            ),
-            (
-                "active".to_string(),
-                json!({
-                    "type": "boolean",
-                    "description": "Inside the declared window (including ramps)",
-                }),
-            ),
-            (
-                "severity".to_string(),
-                json!({
-                    "type": "number",
-                    "minimum": 0,
-                    "maximum": 1,
-                    "description": "Ramp factor: 0 outside the window, 1 when fully developed [1]",
-                }),
-            ),
-            (
-                "magnitude".to_string(),
-                json!({
-                    "type": "number",
-                    "description": "The fault as an additive signal: faulty minus healthy \
-                        reading (sensor), faulty minus commanded input (actuator), or the \
-                        parameter's deviation from nominal (natural frequency for \
-                        pitch_dynamics, efficiency for drivetrain_efficiency) [unit]",
-                }),
-            ),
-            (
-                "unit".to_string(),
-                json!({"type": "string", "description": "Unit of magnitude"}),
-            ),
-        ],
-    );
-    let list = json!({
-        "type": "array",
-        "items": entry,
-        "description": "One entry per scenario fault, in scenario order",
-    });
-    root(
-        "synth.FaultsTruth",
-        object(
-            "The declared faults at t_k",
-            vec![time_property(), ("faults".to_string(), list)],
-        ),
-    )
+    .field("count", FieldType::Uint32, "Number of declared faults");
+    if n == 0 {
+        return def;
+    }
+    def.array("name", FieldType::String, n, "Fault name from the scenario")
+        .array(
+            "kind",
+            FieldType::String,
+            n,
+            "sensor_fixed, sensor_gain, sensor_offset, sensor_drift, actuator_loss, \
+             actuator_offset, pitch_dynamics or drivetrain_efficiency",
+        )
+        .array(
+            "target",
+            FieldType::String,
+            n,
+            "Affected sensor or actuator name, or drive_train",
+        )
+        .array("unit", FieldType::String, n, "Unit of magnitude")
 }
 
 #[cfg(test)]
@@ -712,38 +486,17 @@ mod tests {
     }
 
     #[test]
-    fn output_template_layout() {
-        let t = TemplateBuilder::object()
-            .key("time_s")
-            .number()
-            .fields(&TRUTH_STATE_FIELDS[2..4])
-            .key("sensors")
-            .text("{")
-            .sensors()
-            .text("}}")
-            .build();
-        let mut buf = Vec::new();
-        let values = (0..1 + 1 + 3 + 13).map(|i| i as f64 * 0.5);
-        t.write(&mut buf, values).unwrap();
-        let text = String::from_utf8(buf).unwrap();
-        assert!(
-            text.starts_with(
-                r#"{"time_s":0.0,"torsion_angle_rad":0.5,"pitch_deg":[1.0,1.5,2.0],"sensors":{"wind_speed":2.5,"#
-            ),
-            "{text}"
-        );
-        assert!(text.ends_with(r#""pitch3_m2":8.5}}"#), "{text}");
-        let parsed: Value = serde_json::from_str(&text).unwrap();
-        assert_eq!(parsed["sensors"].as_object().unwrap().len(), 13);
-
-        let mut buf = Vec::new();
-        let t = TemplateBuilder::object()
-            .key("a")
-            .number()
-            .text("}")
-            .build();
-        t.write(&mut buf, [f64::NAN]).unwrap();
-        assert_eq!(buf, br#"{"a":null}"#);
-        assert_eq!(json_string("a\"b"), r#""a\"b""#);
+    fn output_message_defs_are_valid_and_fixed_size() {
+        for n in [0, 1, 10] {
+            let defs = message_defs(n);
+            for d in &defs {
+                d.validate().unwrap();
+                assert_eq!(MessageDef::parse(&d.name, &d.schema_text()).unwrap(), *d);
+            }
+            // Every per-sample message has a fixed layout.
+            for d in &defs[..5] {
+                d.layout().unwrap();
+            }
+        }
     }
 }

@@ -1,4 +1,4 @@
-//! Writers for runs: MCAP (JSON messages with JSON schemas) and CSV.
+//! Writers for runs: MCAP (CDR messages with ROS 2 message schemas, see [`logformat`]) and CSV.
 //!
 //! A run is a stream of [`Sample`]s, one per controller tick (440 000 for the 4400 s benchmark at
 //! 100 Hz). The simulation loop hands each sample to one or more [`RunWriter`]s:
@@ -12,33 +12,34 @@
 //!
 //! # MCAP layout
 //!
-//! Header profile `""`, library `synth <version>`; zstd-compressed chunks (level 1, 16 MiB
+//! Header profile `""`, library `synth <version>`; zstd-compressed chunks (level 1, 8 MiB
 //! uncompressed, compressed on one worker thread), with the usual summary and indexes; no
-//! wall-clock time anywhere, so the same scenario gives byte-identical files. Every message is JSON
-//! (`message_encoding = "json"`) and every channel has a JSON Schema (`encoding = "jsonschema"`,
-//! draft 2020-12, each property with a description ending in its unit). For sample `k`,
-//! `log_time = publish_time = k · round(Ts · 10⁹)` ns (exact integer arithmetic, `Ts` the
-//! scenario's sample time) and `sequence = k`. Each sample gives one message on each topic, in
-//! this order:
+//! wall-clock time anywhere, so the same scenario gives byte-identical files. Every message is
+//! little-endian CDR (`message_encoding = "cdr"`) and every channel has a ROS 2 message
+//! definition (`encoding = "ros2msg"`, schema names `synth/msg/…`, each field commented with
+//! its description and unit), so Foxglove and the Python `mcap-ros2-support` decoder read the
+//! files as they are. For sample `k`, `log_time = publish_time = k · round(Ts · 10⁹)` ns (exact
+//! integer arithmetic, `Ts` the scenario's sample time) and `sequence = k`. Each sample gives
+//! one message on each of these topics, in this order:
 //!
 //! | Topic | Schema | Content |
 //! |---|---|---|
-//! | `/truth/state` | `synth.TruthState` | `time_s` and the fields of [`TruthState`](crate::record::TruthState); per-blade values as 3-element arrays |
-//! | `/truth/signals` | `synth.TruthSignals` | `time_s` and the fields of [`TruthSignals`](crate::record::TruthSignals); `sensors` is an object keyed by sensor name (noise-free, fault-free values) |
-//! | `/sensors/measured` | `synth.SensorsMeasured` | `time_s` and the 13 measured values, keyed by sensor name |
-//! | `/controller/commands` | `synth.ControllerCommands` | `time_s` and the fields of [`Commands`](crate::record::Commands) in declaration order: the controller's references, `region` (`"partial_load"` or `"full_load"`), the actuator inputs, then what the controller read and the setpoints sent (differing from the references and the measured values only with a [`LoopElement`](crate::closed_loop::LoopElement) in the loop) |
-//! | `/faults/truth` | `synth.FaultsTruth` | `{time_s, faults: [{name, kind, target, active, severity, magnitude, unit}]}`, one entry per scenario fault in scenario order (an empty list when there are none) |
+//! | `/truth/state` | `synth/msg/TruthState` | `time_s` and the fields of [`TruthState`](crate::record::TruthState); per-blade values as `float64[3]` |
+//! | `/truth/signals` | `synth/msg/TruthSignals` | `time_s`, the fields of [`TruthSignals`](crate::record::TruthSignals), then `true_<sensor>` per sensor (noise-free, fault-free values) |
+//! | `/sensors/measured` | `synth/msg/SensorsMeasured` | `time_s` and the 13 measured values, one field per sensor name |
+//! | `/controller/commands` | `synth/msg/ControllerCommands` | `time_s` and the fields of [`Commands`](crate::record::Commands) in declaration order: the controller's references, the actuator inputs, then what the controller read and the setpoints sent (differing from the references and the measured values only with a [`LoopElement`](crate::closed_loop::LoopElement) in the loop); last `region` (`uint8`, constants `PARTIAL_LOAD = 0`, `FULL_LOAD = 1`) |
+//! | `/faults/truth` | `synth/msg/FaultsTruth` | `time_s`, then `active` (`bool[N]`), `severity` and `magnitude` (`float64[N]`), element `i` for the scenario's `i`-th fault (only `time_s` when there are none) |
 //!
-//! Fault `kind` is one of `sensor_fixed`, `sensor_gain`, `sensor_offset`, `sensor_drift`,
-//! `actuator_loss`, `actuator_offset`, `pitch_dynamics`, `drivetrain_efficiency`; `target` is the
-//! sensor or actuator name (`pitch1`…`pitch3` for `pitch_dynamics`) or `drive_train`; `unit` is
-//! the unit of `magnitude` (see [`FaultLabel`]).
+//! Before the first sample, at log time 0, one message on `/faults/declared`
+//! (`synth/msg/FaultsDeclared`): `count`, then `name`, `kind`, `target` and `unit` (`string[N]`)
+//! of each fault. Fault `kind` is one of `sensor_fixed`, `sensor_gain`, `sensor_offset`,
+//! `sensor_drift`, `actuator_loss`, `actuator_offset`, `pitch_dynamics`,
+//! `drivetrain_efficiency`; `target` is the sensor or actuator name (`pitch1`…`pitch3` for
+//! `pitch_dynamics`) or `drive_train`; `unit` is the unit of `magnitude` (see [`FaultLabel`]).
 //!
 //! The file also holds a metadata record `scenario` (name, description, seed, duration_s,
 //! sample_time_s, plant_step_s, fault_count, synth_version) and an attachment `scenario.toml`
 //! (`application/toml`) with the scenario's source text.
-//!
-//! Non-finite numbers (which a healthy simulation does not produce) are written as JSON `null`.
 //!
 //! # CSV layout
 //!
@@ -78,9 +79,6 @@ pub enum OutputError {
     /// The MCAP library failed (usually an I/O error of the underlying stream).
     #[error("MCAP: {0}")]
     Mcap(#[from] ::mcap::McapError),
-    /// Serializing a message to JSON failed.
-    #[error("JSON: {0}")]
-    Json(#[from] serde_json::Error),
     /// The scenario's sample time cannot be expressed as a positive whole number of nanoseconds.
     #[error("sample time {0} s is not a positive number of nanoseconds")]
     SampleTime(f64),
@@ -172,7 +170,7 @@ fn actuator_unit(actuator: ActuatorId) -> &'static str {
 /// One numeric field of a record group, shared by the MCAP schemas and the CSV header.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Field {
-    /// Name, as in [`crate::record`] and the JSON messages.
+    /// Name, as in [`crate::record`] and the MCAP messages.
     pub name: &'static str,
     /// 1 for a scalar, 3 for a per-blade array.
     pub len: usize,
