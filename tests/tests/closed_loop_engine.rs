@@ -6,6 +6,10 @@
 //!
 //! The engine only sees what the bus would carry (measured sensors and the controller's
 //! commands): [`synth::closed_loop::LoopElement`] gives it nothing else.
+//!
+//! The data of the figures (generator power and rotor speed of the three runs, per sample) is
+//! written as CSV to `closed-loop-<wind>ms.csv` under cargo's test scratch folder
+//! (`target/tmp/`); run with `--nocapture` to see the path.
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
@@ -155,8 +159,35 @@ fn rms_deviation(a: &[Sample], b: &[Sample], f: impl Fn(&Sample) -> f64) -> f64 
     (sum / n as f64).sqrt()
 }
 
+/// Writes the three runs' generator power and rotor speed (true values) side by side.
+fn write_figure_data(wind_m_s: f64, runs: [&[Sample]; 3]) -> std::path::PathBuf {
+    use std::fmt::Write as _;
+    let mut text = String::from(
+        "time_s,power_fault_free_w,power_faulty_w,power_compensated_w,\
+         rotor_speed_fault_free_rad_s,rotor_speed_faulty_rad_s,rotor_speed_compensated_rad_s\n",
+    );
+    let [healthy, faulty, compensated] = runs;
+    for ((h, f), c) in healthy.iter().zip(faulty).zip(compensated) {
+        let _ = writeln!(
+            text,
+            "{},{},{},{},{},{},{}",
+            h.time_s,
+            h.signals.generator_power_w,
+            f.signals.generator_power_w,
+            c.signals.generator_power_w,
+            h.truth.rotor_speed_rad_s,
+            f.truth.rotor_speed_rad_s,
+            c.truth.rotor_speed_rad_s
+        );
+    }
+    let path = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("closed-loop-{wind_m_s}ms.csv"));
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
 /// Runs the three cases at `wind_m_s`; returns (without, with) compensation deviations of
-/// `f` and the samples the engine compensated.
+/// `f` and the samples the engine compensated, and writes the figure data.
 fn three_runs(wind_m_s: f64, f: impl Fn(&Sample) -> f64 + Copy) -> (f64, f64, usize) {
     let healthy = Simulation::new(&scenario(wind_m_s, false))
         .unwrap()
@@ -171,6 +202,8 @@ fn three_runs(wind_m_s: f64, f: impl Fn(&Sample) -> f64 + Copy) -> (f64, f64, us
     let compensated = Simulation::new(&scenario(wind_m_s, true))
         .unwrap()
         .collect_with(&mut element);
+    let path = write_figure_data(wind_m_s, [&healthy, &faulty, &compensated]);
+    eprintln!("figure data: {}", path.display());
     (
         rms_deviation(&faulty, &healthy, f),
         rms_deviation(&compensated, &healthy, f),
