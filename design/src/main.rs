@@ -3,11 +3,14 @@
 //! ```text
 //! fdid-design --model <file> [--gamma G | --minimize-gamma] [--decay-rate A] [--disk C,R]
 //!             [--free-n] [--ts 0.01] --out <gains>
+//!             [--method joint-6-1-21 [--beta B] [--gamma1 G1] [--gamma2 G2] [--noise-scale K]]
 //! ```
 //!
 //! Reads a model file (`estimation/MODELS.md`), prints the existence analysis (theorem 3.1.1,
 //! assumptions 4.1.1–4.1.3: each condition, pass/fail and why), solves the observer LMI the
 //! model's class calls for ((3-15), (3-29), (3-42) or (4-13); [`fdid_design::lmis::design`]),
+//! or, with `--method joint-6-1-21`, theorem 6.1.1's joint observer-controller LMIs
+//! (6-1-21)+(6-1-22) with `K = 0` ([`fdid_design::lmis::design_6_1_21`]; thesis section 7.4),
 //! prints the solver's report (problem size, iterations, status), the achieved `γ`, the
 //! independent verification margins and the error time constants, discretises the observer
 //! exactly at `Ts` ([`estimation::discrete`]: `Φ_i = e^{R_iTs}`, spectral radius per rule) and
@@ -25,12 +28,23 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::{Context as _, Result, bail};
-use clap::Parser;
+use clap::{Parser, ValueEnum};
 use estimation::analysis::Verdict;
 use estimation::discrete::{self, SampleCheck};
 use estimation::gains_file::{GainsFile, Value, model_hash};
 use estimation::model::Model;
 use fdid_design::lmis::{self, ClassParams, Design, DesignOptions, Disk, Gamma};
+
+/// Which LMI to solve.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum MethodArg {
+    /// From the model's class: (3-15), (3-29), (3-42), (4-13), (5-3-14), (5-4-15).
+    Auto,
+    /// Theorem 6.1.1: (6-1-21)+(6-1-22), joint observer-controller of a one-rule stochastic
+    /// model, with state feedback K = 0 (the plant must be stable; thesis section 7.4).
+    #[value(name = "joint-6-1-21")]
+    Joint6_1_21,
+}
 
 /// Command-line arguments.
 #[derive(Debug, Parser)]
@@ -78,6 +92,25 @@ struct Args {
     /// Accept modes faster than the Nyquist frequency π/Ts (only ρ(Φ_i) < 1 is required).
     #[arg(long)]
     allow_unresolved: bool,
+    /// The LMI: `auto` (from the model's class) or `joint-6-1-21` (theorem 6.1.1, K = 0).
+    #[arg(long, value_enum, default_value_t = MethodArg::Auto)]
+    method: MethodArg,
+    /// β > 1 of theorem 6.1.1: (6-1-22) asks Re λ(R) < −β·θ_l, θ_l = −min Re λ(A)
+    /// (--method joint-6-1-21; the thesis suggests 2 to 5).
+    #[arg(long, value_name = "B", default_value_t = 2.0)]
+    beta: f64,
+    /// γ₁ of (6-1-21), the attenuation of the decoupled d_1; --gamma G (or the minimised
+    /// factor) multiplies γ₁ and γ₂ (--method joint-6-1-21).
+    #[arg(long, value_name = "G1", default_value_t = 10.0)]
+    gamma1: f64,
+    /// γ₂ of (6-1-21), the attenuation of d_2 (--method joint-6-1-21).
+    #[arg(long, value_name = "G2", default_value_t = 20.0)]
+    gamma2: f64,
+    /// Design for the Brownian term K·W instead of the model's W (K in (0, 1]; the gains
+    /// file records it, and its model hash stays the model's). For plants whose W makes the
+    /// LMI unsolvable (thesis section 7.4: see examples/README.md).
+    #[arg(long, value_name = "K", default_value_t = 1.0)]
+    noise_scale: f64,
     /// Where to write the gains file.
     #[arg(long, value_name = "FILE")]
     out: PathBuf,
@@ -142,6 +175,17 @@ fn options(args: &Args) -> Result<DesignOptions> {
     if !(args.ts.is_finite() && args.ts > 0.0) {
         bail!("--ts {}: need a positive sample time in seconds", args.ts);
     }
+    if !(args.beta.is_finite() && args.beta > 1.0) {
+        bail!("--beta {}: need β > 1", args.beta);
+    }
+    for (name, g) in [("--gamma1", args.gamma1), ("--gamma2", args.gamma2)] {
+        if !(g.is_finite() && g > 0.0) {
+            bail!("{name} {g}: need a positive attenuation level");
+        }
+    }
+    if !(args.noise_scale.is_finite() && args.noise_scale > 0.0 && args.noise_scale <= 1.0) {
+        bail!("--noise-scale {}: need 0 < K ≤ 1", args.noise_scale);
+    }
     Ok(DesignOptions {
         gamma,
         decay_rate: args.decay_rate,
@@ -152,6 +196,8 @@ fn options(args: &Args) -> Result<DesignOptions> {
         merge_rules: !args.no_merge_rules,
         extra: ClassParams {
             epsilon: args.epsilon,
+            gamma1: args.gamma1,
+            gamma2: args.gamma2,
             ..ClassParams::default()
         },
     })
@@ -213,8 +259,31 @@ fn run(args: &Args) -> Result<()> {
 
     println!("\nsolving:");
     println!("  {}", describe_options(&options));
-    let design = lmis::design(&model, &options)
-        .with_context(|| format!("observer design for {}", model.origin))?;
+    let design = match args.method {
+        MethodArg::Auto if args.noise_scale != 1.0 => {
+            bail!("--noise-scale is for --method joint-6-1-21")
+        }
+        MethodArg::Auto => lmis::design(&model, &options),
+        MethodArg::Joint6_1_21 => {
+            let mut scaled = model.clone();
+            for rule in &mut scaled.rules {
+                let Some(w) = rule.w.as_mut() else {
+                    bail!(
+                        "{}: --method joint-6-1-21 needs a stochastic model (W)",
+                        model.origin
+                    );
+                };
+                *w *= args.noise_scale;
+            }
+            let k = nalgebra::DMatrix::zeros(model.m(), model.n());
+            println!(
+                "  (6-1-21)+(6-1-22) with K = 0, β = {}, γ₁⁰ = {}, γ₂⁰ = {}, W × {}",
+                args.beta, args.gamma1, args.gamma2, args.noise_scale
+            );
+            lmis::design_6_1_21(&scaled, &k, args.beta, &options)
+        }
+    }
+    .with_context(|| format!("observer design for {}", model.origin))?;
     print_design(&design);
 
     println!(
@@ -439,6 +508,14 @@ fn record_options(file: &mut GainsFile, options: &DesignOptions, args: &Args) {
     o.insert("epsilon".into(), Value::Number(options.extra.epsilon));
     if let Some(theta) = options.extra.theta {
         o.insert("theta".into(), Value::Number(theta));
+    }
+    if args.method == MethodArg::Joint6_1_21 {
+        o.insert("method".into(), Value::Text("joint-6-1-21".into()));
+        o.insert("state_feedback".into(), Value::Text("K = 0".into()));
+        o.insert("beta".into(), Value::Number(args.beta));
+        o.insert("gamma1".into(), Value::Number(args.gamma1));
+        o.insert("gamma2".into(), Value::Number(args.gamma2));
+        o.insert("noise_scale".into(), Value::Number(args.noise_scale));
     }
     o.insert("ts".into(), Value::Number(args.ts));
     o.insert("nyquist_check".into(), Value::Bool(!args.allow_unresolved));

@@ -5,13 +5,14 @@ use estimation::augmented::Augmented;
 use estimation::gains::{DecouplingBasis, FixedGains};
 use estimation::linalg::DEFAULT_RANK_TOLERANCE;
 use estimation::model::Model;
-use nalgebra::DMatrix;
+use nalgebra::{DMatrix, DVector};
 
 use super::observer::{
-    Candidate, check_options, eigenvalues, lmi_checks, lyapunov_factor, two_stage, verified,
+    Candidate, check_options, eigenvalues, lmi_checks, lyapunov_factor, state_scaling, two_stage,
+    verified,
 };
 use super::{Design, DesignError, DesignOptions, Gamma, Method};
-use crate::sdp::{BlockMatrix, Expr, LmiProblem, SdpError, SolveSettings, he};
+use crate::sdp::{BlockMatrix, Expr, LmiProblem, Scaling, SdpError, SolveSettings, he, stack};
 
 /// The region `D(c, μ, δ) = {x + jy : x < −c, |x + jy| < μ, tan(δ)·x < −|y|}` of remark
 /// 6.1.1 (minimum decay rate `c`, radius `μ` about the origin, sector half-angle `δ` about the
@@ -181,7 +182,13 @@ pub fn design_controller_6_1_41(
 ///   class parameters [`super::ClassParams::gamma1`], [`super::ClassParams::gamma2`]
 ///   (thesis 10, 20): [`Gamma::Fixed`]`(s)` fixes the factor (`Fixed(1.0)` is the thesis's
 ///   `γ₁`, `γ₂`), [`Gamma::Minimize`] minimises `s` with their ratio kept. `decay_rate`, if
-///   given, overrides `a = βθ_l`; disk, `free_n`, `scale` are ignored.
+///   given, overrides `a = βθ_l`; `disk` adds `[−ρP̄, P̄(R − cI); *, −ρP̄] ≺ 0` (every
+///   eigenvalue of `R` in `|s − c| < ρ`, with the `P̄` of (6-1-21)); `scale` solves an
+///   equivalent scaled problem (states balanced as [`super::state_scaling`], each fault state
+///   sized to unit gain into the plant, the Lyapunov level set by the plant's stochastic
+///   output Gramian; `joint_scaling` in `controller.rs`), verified on the original data, and
+///   the unscaled one where clarabel stops there without an answer; `free_n` is
+///   ignored (`H = H*` of (6-1-10)).
 ///
 /// # Decision variables
 /// `P`, `Q` (`n×n`), `P̄`, `Q̄` (`n̄×n̄`), `Y = P̄L_1` (`n̄×p`), `s²` when minimised.
@@ -207,7 +214,27 @@ pub fn design_6_1_21(
     options: &DesignOptions,
 ) -> Result<Design, DesignError> {
     check_options(options)?;
-    two_stage(options, true, |o| solve_6_1_21(model, k, beta, o))
+    two_stage(options, true, |o| solve_6_1_21(model, k, beta, o, None))
+}
+
+/// Checks a given observer gain `L_1` (`n̄×p`, e.g. the thesis's printed one) against
+/// (6-1-21)/(6-1-22): the same LMIs as [`design_6_1_21`] with `Y = P̄L_1`, so that only
+/// `P`, `Q`, `P̄`, `Q̄` (and `s²` when minimised) are free. Returns the design made of `L_1`
+/// with its certificate; `R` and `L_2` follow from (6-1-6), (6-1-8).
+///
+/// # Errors
+/// As [`design_6_1_21`]; [`DesignError::Infeasible`] when no certificate exists (e.g. `R`
+/// not Hurwitz, or faster than `−a` not reached), [`DesignError::InvalidOption`] when `L_1`
+/// has the wrong size.
+pub fn verify_6_1_21(
+    model: &Model,
+    k: &DMatrix<f64>,
+    beta: f64,
+    l1: &DMatrix<f64>,
+    options: &DesignOptions,
+) -> Result<Design, DesignError> {
+    check_options(options)?;
+    two_stage(options, true, |o| solve_6_1_21(model, k, beta, o, Some(l1)))
 }
 
 #[allow(clippy::too_many_lines)]
@@ -216,6 +243,7 @@ fn solve_6_1_21(
     k: &DMatrix<f64>,
     beta: f64,
     options: &DesignOptions,
+    given_l1: Option<&DMatrix<f64>>,
 ) -> Result<Design, DesignError> {
     let method = Method::JointStochastic6_1_21;
     let label = method.label();
@@ -288,7 +316,23 @@ fn solve_6_1_21(
     let q = lmi.symmetric("Q", n);
     let pb = lmi.symmetric("P̄", nb);
     let qb = lmi.symmetric("Q̄", nb);
-    let y = lmi.matrix("Y", nb, aug.p);
+    if let Some(l1) = given_l1
+        && l1.shape() != (nb, aug.p)
+    {
+        return Err(DesignError::InvalidOption(format!(
+            "L_1 must be {nb}×{}, got {}×{}",
+            aug.p,
+            l1.nrows(),
+            l1.ncols()
+        )));
+    }
+    // Y = P̄L_1: a variable, or P̄ times the given gain.
+    let y_var = given_l1.is_none().then(|| lmi.matrix("Y", nb, aug.p));
+    let y_expr = match (y_var, given_l1) {
+        (Some(v), _) => Expr::from(v),
+        (None, Some(l1)) => pb * l1,
+        (None, None) => Expr::zeros(nb, aug.p),
+    };
     // γ₁ = s·γ₁⁰, γ₂ = s·γ₂⁰ with the ratio of the class parameters; s² is the variable.
     let s2 = (options.gamma == Gamma::Minimize).then(|| lmi.scalar("s²"));
     let scale = match options.gamma {
@@ -307,7 +351,7 @@ fn solve_6_1_21(
         + Expr::product(&tw.transpose(), pb, &tw)
         + Expr::from(q)
         + Expr::constant(c.transpose() * c);
-    let pr = pb * &fixed.a1[0] - y * &aug.c_bar;
+    let pr = pb * &fixed.a1[0] - y_expr * &aug.c_bar;
     let omega22 = he(pr.clone()) + Expr::from(qb) + Expr::constant(d_e.transpose() * &d_e);
     let mut sizes = vec![n, nb];
     if l_d1 > 0 {
@@ -333,21 +377,100 @@ fn solve_6_1_21(
             .block(1, at, pb * &(t * &ar.b_d2_bar))
             .block(at, at, neg(options.extra.gamma2, l_d2));
     }
-    lmi.negative_definite("(6-1-21)", bm, options.margin)
+    let main_id = lmi
+        .negative_definite("(6-1-21)", bm, options.margin)
         .map_err(sdp_err)?;
-    lmi.negative_definite(
-        "(6-1-22)",
-        he(pr) + 2.0 * a_rate * Expr::from(pb),
-        options.margin,
-    )
-    .map_err(sdp_err)?;
+    let strip_id = lmi
+        .negative_definite(
+            "(6-1-22)",
+            he(pr.clone()) + 2.0 * a_rate * Expr::from(pb),
+            options.margin,
+        )
+        .map_err(sdp_err)?;
+    // The disk `|s − centre| < radius` for every eigenvalue of R: [−ρP̄, P̄(R − cI); *, −ρP̄] ≺ 0.
+    let disk_id = match options.disk {
+        Some(d) => {
+            let bm = BlockMatrix::new(&[nb, nb])
+                .block(0, 0, -d.radius * Expr::from(pb))
+                .block(0, 1, pr.clone() - d.centre * Expr::from(pb))
+                .block(1, 1, -d.radius * Expr::from(pb));
+            Some(
+                lmi.negative_definite("disk", bm, options.margin)
+                    .map_err(sdp_err)?,
+            )
+        }
+        None => None,
+    };
+    let mut pos_ids = Vec::with_capacity(4);
     for (name, v) in [("P ≻ 0", p), ("Q ≻ 0", q), ("P̄ ≻ 0", pb), ("Q̄ ≻ 0", qb)] {
-        lmi.positive_definite(name, v, options.margin)
-            .map_err(sdp_err)?;
+        pos_ids.push((
+            v,
+            lmi.positive_definite(name, v, options.margin)
+                .map_err(sdp_err)?,
+        ));
     }
     if let Some(v) = s2 {
         lmi.minimize(v).map_err(sdp_err)?;
     }
+    let scaling = match options
+        .scale
+        .then(|| joint_scaling(&fixed, &a_cl, &w, c))
+        .flatten()
+    {
+        Some(scale) => {
+            let root = scale.level.sqrt();
+            let mut scaling = Scaling::new(&lmi);
+            let d_rows = |k: usize, g0: f64| DVector::from_element(k, 1.0 / (g0 * root));
+            let x_cong = scale.x.map(|v| v / root);
+            let x_bar_cong = scale.x_bar.map(|v| v / root);
+            let mut parts = vec![x_cong.clone(), x_bar_cong.clone()];
+            if l_d1 > 0 {
+                parts.push(d_rows(l_d1, options.extra.gamma1));
+            }
+            if l_d2 > 0 {
+                parts.push(d_rows(l_d2, options.extra.gamma2));
+            }
+            let refs: Vec<&DVector<f64>> = parts.iter().collect();
+            // P = D P̃ D with D = diag(√c / t).
+            let x_sub = scale.x.map(|v| root / v);
+            let x_bar_sub = scale.x_bar.map(|v| root / v);
+            scaling
+                .congruence(main_id, &stack(&refs))
+                .and_then(|s| s.congruence(strip_id, &x_bar_cong))
+                .map_err(sdp_err)?;
+            if let Some(y) = y_var {
+                // Y = P̄L_1 = (c·T̄⁻¹) Ỹ.
+                scaling
+                    .full(
+                        y,
+                        &scale.x_bar.map(|v| scale.level / v),
+                        &DVector::from_element(aug.p, 1.0),
+                    )
+                    .map_err(sdp_err)?;
+            }
+            if let Some(v) = s2 {
+                scaling.scalar(v, scale.level).map_err(sdp_err)?;
+            }
+            if let Some(id) = disk_id {
+                scaling
+                    .congruence(id, &stack(&[&x_bar_cong, &x_bar_cong]))
+                    .map_err(sdp_err)?;
+            }
+            for (v, id) in pos_ids {
+                let (sub, cong) = if v == p || v == q {
+                    (&x_sub, &x_cong)
+                } else {
+                    (&x_bar_sub, &x_bar_cong)
+                };
+                scaling
+                    .symmetric(v, sub)
+                    .and_then(|s| s.congruence(id, cong))
+                    .map_err(sdp_err)?;
+            }
+            Some(scaling)
+        }
+        None => None,
+    };
     let detail = format!(
         "a = {a_rate} (β = {beta}, θ_l = {theta_l}), γ₁ = s·{}, γ₂ = s·{} with s {}",
         options.extra.gamma1,
@@ -357,11 +480,25 @@ fn solve_6_1_21(
             Gamma::Minimize => "minimised".to_owned(),
         }
     );
-    let solution = lmi
-        .solve(&SolveSettings::default())
-        .map_err(|source| DesignError::from_solve(label, detail, source))?;
+    let settings = SolveSettings::default();
+    // Scaled first; where clarabel stops there without an answer (or one that fails the
+    // check), the unscaled problem, whose answer or verdict then stands.
+    let solution = match &scaling {
+        Some(scaling) => match lmi.solve_scaled(scaling, &settings) {
+            Err(SdpError::NotSolved { .. } | SdpError::VerificationFailed { .. }) => {
+                lmi.solve(&settings)
+            }
+            r => r,
+        },
+        None => lmi.solve(&settings),
+    }
+    .map_err(|source| DesignError::from_solve(label, detail, source))?;
     let (pb_sym, p_min, chol) = lyapunov_factor(label, "P̄", solution.value(pb).map_err(sdp_err)?)?;
-    let l1 = chol.solve(solution.value(y).map_err(sdp_err)?);
+    let l1 = match (y_var, given_l1) {
+        (Some(y), _) => chol.solve(solution.value(y).map_err(sdp_err)?),
+        (None, Some(l1)) => l1.clone(),
+        (None, None) => DMatrix::zeros(nb, aug.p),
+    };
     let gains = fixed.complete(&aug, &[l1])?;
     let gamma = match s2 {
         Some(v) => solution.scalar(v).map_err(sdp_err)?.max(0.0).sqrt(),
@@ -369,7 +506,6 @@ fn solve_6_1_21(
     };
     let opts = DesignOptions {
         decay_rate: Some(a_rate),
-        disk: None,
         ..*options
     };
     verified(
@@ -387,6 +523,87 @@ fn solve_6_1_21(
         &opts,
         Vec::new(),
     )
+}
+
+/// The scalings of (6-1-21)/(6-1-22) (see [`joint_scaling`]).
+struct JointScaling {
+    /// Plant-state factors `t` (`n`): `x = diag(t)·x̃`.
+    x: DVector<f64>,
+    /// Augmented-state factors `t̄` (`n̄`): `ē = diag(t̄)·ẽ`.
+    x_bar: DVector<f64>,
+    /// The level `c > 0` of the Lyapunov matrices: `P = c·T⁻¹P̃T⁻¹`.
+    level: f64,
+}
+
+/// The scaling of [`design_6_1_21`] with [`DesignOptions::scale`].
+///
+/// * States: `t̄` is [`state_scaling`] (half balancing of `|TĀ|`), `t` its first `n` entries
+///   (the plant part of the augmented state, so that `B_e = −B_fJ_2` and `TW̄` keep their
+///   relative scale).
+/// * Level: `c = λ_max(X)` with `X` the solution of the stochastic Lyapunov equation
+///   `X Ã + ÃᵀX + W̃ᵀXW̃ + C̃ᵀC̃ = 0` in the scaled coordinates (`Ã = T⁻¹(A + BK)T`,
+///   `W̃ = T⁻¹WT`, `C̃ = CT`): the output-energy bound that `P̃` of (6-1-21) must exceed
+///   (its (1,1) block contains `he(P(A + BK)) + WᵀPW + CᵀC`). Without it the constant
+///   `C̃ᵀC̃` of a plant with slow modes (the drive train of (7-4-1): rigid mode −0.0072 1/s,
+///   `ω_g` ≈ 95·`ω_r`) puts `P̃` near 10⁹ while the margin is 10⁻⁶, beyond clarabel's relative
+///   tolerances. `c = 1` when the equation has no positive definite solution.
+///
+/// The LMIs are solved for `P̃ = T P T / c`, `Q̃` likewise, `P̄̃ = T̄ P̄ T̄ / c`, `Q̄̃` likewise,
+/// `Ỹ = T̄ Y / c`, `s̃² = s²/c`, with the congruences `diag(t, t̄, 1/γ₁⁰, 1/γ₂⁰)/√c` on (6-1-21),
+/// `t̄/√c` on (6-1-22) and the matching factors on `P, Q, P̄, Q̄ ≻ 0`. Congruences do not change
+/// whether a matrix is negative definite, so the scaled problem is the same problem; the
+/// margin applies to the scaled matrices ([`crate::sdp::scaling`]) and the answer is verified
+/// on the original data. Where clarabel stops on the scaled problem without an answer (or
+/// with one that fails the check), the unscaled problem is solved and its answer or verdict
+/// stands.
+fn joint_scaling(
+    fixed: &FixedGains,
+    a_cl: &DMatrix<f64>,
+    w: &DMatrix<f64>,
+    c: &DMatrix<f64>,
+) -> Option<JointScaling> {
+    let n = a_cl.nrows();
+    let mut x_bar = state_scaling(fixed)?;
+    // A fault state sits at the end of the integrator chain ḟ → f → plant, whose ḟ row is
+    // zero, so balancing cannot size it; size it so that the fault enters the scaled plant
+    // with unit gain (`‖T⁻¹(TĀ)_{x,f}‖ = 1`; the drive train's `B_f = −1/J_g` in N·m makes
+    // `t_f ≈ 2.5·10⁴`), and `ḟ` alike (unit gain along the chain).
+    let l_f = (fixed.t.nrows() - n) / 2;
+    for j in 0..l_f {
+        let col = n + l_f + j;
+        let gain = (0..n)
+            .map(|i| fixed.a1[0][(i, col)] / x_bar[i])
+            .fold(0.0_f64, f64::hypot);
+        if gain.is_finite() && gain > 0.0 {
+            x_bar[col] = 1.0 / gain;
+            x_bar[n + j] = 1.0 / gain;
+        }
+    }
+    let x = x_bar.rows(0, n).into_owned();
+    let t = DMatrix::from_diagonal(&x);
+    let t_inv = DMatrix::from_diagonal(&x.map(|v| 1.0 / v));
+    let level = stochastic_gramian_max(&(&t_inv * a_cl * &t), &(&t_inv * w * &t), &(c * &t))
+        .filter(|l| l.is_finite() && *l > 0.0)
+        .unwrap_or(1.0);
+    Some(JointScaling { x, x_bar, level })
+}
+
+/// `λ_max(X)` for `XA + AᵀX + WᵀXW + CᵀC = 0` (Kronecker form, `n² × n²`), or `None` when the
+/// equation is singular or `X` is not positive definite.
+fn stochastic_gramian_max(a: &DMatrix<f64>, w: &DMatrix<f64>, c: &DMatrix<f64>) -> Option<f64> {
+    let n = a.nrows();
+    let eye = DMatrix::<f64>::identity(n, n);
+    // vec(XA) = (Aᵀ ⊗ I) vec X, vec(AᵀX) = (I ⊗ Aᵀ) vec X, vec(WᵀXW) = (Wᵀ ⊗ Wᵀ) vec X.
+    let op = a.transpose().kronecker(&eye)
+        + eye.kronecker(&a.transpose())
+        + w.transpose().kronecker(&w.transpose());
+    let rhs = -(c.transpose() * c);
+    let rhs = DVector::from_column_slice(rhs.as_slice());
+    let sol = op.lu().solve(&rhs)?;
+    let x = DMatrix::from_column_slice(n, n, sol.as_slice());
+    let sym = (&x + x.transpose()) * 0.5;
+    let eig = nalgebra::SymmetricEigen::new(sym).eigenvalues;
+    (eig.min() > 0.0).then(|| eig.max())
 }
 
 /// Scalars of theorem 6.4.3 that the thesis leaves to the designer.

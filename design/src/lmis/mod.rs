@@ -53,8 +53,10 @@
 //!   free the re-solve keeps the minimiser's `N` (`H` fixed: a smaller SDP), and solves for
 //!   `N` again only if that fails.
 //! * State scaling ([`DesignOptions::scale`]) is applied to (3-15), (3-29), (3-42), (4-13)
-//!   ([`state_scaling`]: half balancing of `Σ|TĀ_i|`); the stochastic and chapter-6 LMIs are
-//!   solved unscaled (verified all the same).
+//!   ([`state_scaling`]: half balancing of `Σ|TĀ_i|`) and to (6-1-21)/(6-1-22) (the same
+//!   balancing, fault states sized to unit gain into the plant, and the Lyapunov level set
+//!   by the plant's output Gramian; see `joint_scaling` in `controller.rs`); the chapter-5
+//!   stochastic LMIs are solved unscaled (verified all the same).
 //! * With `N` free, `N = N'Uᵀ` where `G = UUᵀ` ([`projector_range`]): `Z = PN'` has only the
 //!   columns that reach the LMI.
 //! * Failures are typed: [`DesignError::Infeasible`] only with clarabel's certificate of
@@ -62,6 +64,7 @@
 //!   [`DesignError::NotSolved`].
 
 mod controller;
+mod drivetrain;
 mod existence;
 mod observer;
 mod stochastic;
@@ -76,7 +79,11 @@ use crate::sdp::{SdpError, SolveInfo};
 
 pub use controller::{
     ControllerDesign, PoleRegion, SlidingModeDesign, SlidingParams, design_6_1_21,
-    design_6_4_sliding, design_controller_6_1_41,
+    design_6_4_sliding, design_controller_6_1_41, verify_6_1_21,
+};
+pub use drivetrain::{
+    THESIS_7_4_B_D, THESIS_7_4_GAMMAS, THESIS_7_4_W, drivetrain_7_4_1, drivetrain_7_4_model,
+    drivetrain_7_4_toml,
 };
 pub use existence::{ZeroVerdict, existence, pencil_zeros};
 pub use observer::{
