@@ -314,12 +314,15 @@ impl EstimatesWriter {
         let mut writer = WriteOptions::new()
             .profile("")
             .library(format!("fdid {}", env!("CARGO_PKG_VERSION")))
-            // Uncompressed, and without per-message indexes (chunk indexes remain, which is
-            // what viewers seek with): the 4400 s benchmark gives 2.2 million messages, 154 MB.
-            // zstd level 1 made it 63 MB but cost 0.4 s more, and the message indexes 35 MB
-            // and 0.3 s; the run is meant to take about a second.
+            // Uncompressed, without per-message indexes (chunk indexes remain, which is what
+            // viewers seek with) and without CRCs: the 4400 s benchmark gives 2.2 million
+            // messages, 154 MB. zstd level 1 made it 63 MB but cost 0.4 s more, the message
+            // indexes 35 MB and 0.3 s, the CRCs 0.2 s (they are updated on every small write);
+            // the run is meant to take about a second.
             .compression(None)
             .emit_message_indexes(false)
+            .calculate_chunk_crcs(false)
+            .calculate_data_section_crc(false)
             .chunk_size(Some(8 << 20))
             .create(BufWriter::new(file))
             .map_err(mcap_err)?;
