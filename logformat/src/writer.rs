@@ -6,10 +6,13 @@ use crate::CDR_LE_HEADER;
 /// (no allocation once the buffer has grown to the largest message).
 ///
 /// The caller writes the fields in the order of the message's [`MessageDef`](crate::MessageDef);
-/// the writer adds the alignment padding.
+/// the writer adds the alignment padding. [`CdrWriter::append`] starts a message after the ones
+/// already in the buffer, so a batch of messages can be encoded back to back.
 #[derive(Debug, Default, Clone)]
 pub struct CdrWriter {
     buf: Vec<u8>,
+    /// Where the current message (its header) starts in `buf`.
+    base: usize,
 }
 
 impl CdrWriter {
@@ -18,20 +21,36 @@ impl CdrWriter {
     pub fn with_capacity(capacity: usize) -> Self {
         Self {
             buf: Vec::with_capacity(capacity),
+            base: 0,
         }
     }
 
     /// Starts a new message: clears the buffer and writes the encapsulation header.
     pub fn start(&mut self) -> &mut Self {
         self.buf.clear();
+        self.append()
+    }
+
+    /// Starts a new message after those in the buffer (see [`CdrWriter::all_bytes`]).
+    pub fn append(&mut self) -> &mut Self {
+        self.base = self.buf.len();
         self.buf.extend_from_slice(&CDR_LE_HEADER);
         self
+    }
+
+    /// Empties the buffer (keeping its capacity).
+    pub fn clear(&mut self) {
+        self.buf.clear();
+        self.base = 0;
     }
 
     /// Pads with zeros so that the next byte's offset (after the header) is a multiple of
     /// `alignment`.
     fn align(&mut self, alignment: usize) {
-        let offset = self.buf.len().saturating_sub(CDR_LE_HEADER.len());
+        let offset = self
+            .buf
+            .len()
+            .saturating_sub(self.base + CDR_LE_HEADER.len());
         let padding = (alignment - offset % alignment) % alignment;
         self.buf.resize(self.buf.len() + padding, 0);
     }
@@ -83,9 +102,16 @@ impl CdrWriter {
         self
     }
 
-    /// The payload written since [`CdrWriter::start`].
+    /// The current message: the payload written since the last [`CdrWriter::start`] or
+    /// [`CdrWriter::append`].
     #[must_use]
     pub fn bytes(&self) -> &[u8] {
+        self.buf.get(self.base..).unwrap_or_default()
+    }
+
+    /// Every message in the buffer, back to back.
+    #[must_use]
+    pub fn all_bytes(&self) -> &[u8] {
         &self.buf
     }
 }

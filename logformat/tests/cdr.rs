@@ -137,3 +137,20 @@ fn schema_errors_name_the_line() {
         assert!(err.contains(problem), "{text:?}: {err}");
     }
 }
+
+#[test]
+fn appended_messages_align_each_from_its_own_header() {
+    let mut w = CdrWriter::default();
+    w.start().bool(true).f64(1.0);
+    let first = w.bytes().to_vec();
+    w.append().bool(true).f64(1.0);
+    assert_eq!(
+        w.bytes(),
+        first.as_slice(),
+        "same bytes as a message of its own"
+    );
+    assert_eq!(w.all_bytes().len(), 2 * first.len());
+    assert_eq!(&w.all_bytes()[first.len()..], first.as_slice());
+    w.clear();
+    assert!(w.all_bytes().is_empty());
+}

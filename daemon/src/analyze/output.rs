@@ -231,7 +231,7 @@ const BATCHES_IN_FLIGHT: usize = 4;
 /// back, and per message its topic number, log time and end offset.
 #[derive(Default)]
 struct Batch {
-    bytes: Vec<u8>,
+    bytes: CdrWriter,
     messages: Vec<(usize, u64, usize)>,
 }
 
@@ -241,7 +241,6 @@ struct Batch {
 pub struct EstimatesWriter {
     path: PathBuf,
     n_states: usize,
-    cdr: CdrWriter,
     batch: Batch,
     to_writer: Option<std::sync::mpsc::SyncSender<Batch>>,
     /// Written batches come back here to be reused.
@@ -272,7 +271,7 @@ fn write_batches(
                 log_time,
                 publish_time: log_time,
             };
-            let payload = batch.bytes.get(start..end).unwrap_or_default();
+            let payload = batch.bytes.all_bytes().get(start..end).unwrap_or_default();
             writer
                 .write_to_known_channel(&header, payload)
                 .map_err(mcap_err)?;
@@ -358,7 +357,6 @@ impl EstimatesWriter {
         Ok(Self {
             path: path.to_owned(),
             n_states: state_names.len(),
-            cdr: CdrWriter::with_capacity(512),
             batch: Batch::default(),
             to_writer: Some(to_writer),
             recycled,
@@ -366,12 +364,10 @@ impl EstimatesWriter {
         })
     }
 
-    /// Appends the message in `self.cdr` to the batch.
+    /// Ends the message just encoded into the batch.
     fn put(&mut self, topic: usize, log_time_ns: u64) {
-        self.batch.bytes.extend_from_slice(self.cdr.bytes());
-        self.batch
-            .messages
-            .push((topic, log_time_ns, self.batch.bytes.len()));
+        let end = self.batch.bytes.all_bytes().len();
+        self.batch.messages.push((topic, log_time_ns, end));
     }
 
     /// Hands the batch to the writer thread.
@@ -411,35 +407,46 @@ impl EstimatesWriter {
             .iter()
             .copied()
             .chain(std::iter::repeat(f64::NAN));
-        self.cdr.start().f64(t).f64s(states.take(self.n_states));
+        self.batch
+            .bytes
+            .append()
+            .f64(t)
+            .f64s(states.take(self.n_states));
         self.put(0, log_time_ns);
-        self.cdr.start().f64(t).f64s(step.fault.iter().copied());
+        self.batch
+            .bytes
+            .append()
+            .f64(t)
+            .f64s(step.fault.iter().copied());
         self.put(1, log_time_ns);
         let residuals = step
             .output_residual
             .iter()
             .copied()
             .chain(std::iter::repeat(f64::NAN));
-        self.cdr
-            .start()
+        self.batch
+            .bytes
+            .append()
             .f64(t)
             .f64s(residuals.take(RESIDUALS.len()));
         self.put(2, log_time_ns);
         let value = |v: &[f64], i: usize| v.get(i).copied().unwrap_or(f64::NAN);
-        self.cdr
-            .start()
+        self.batch
+            .bytes
+            .append()
             .f64(t)
             .f64(value(&step.u_c, 0))
             .f64(value(&step.u_c, 1))
             .f64(value(&step.y_c, 0))
             .bool(step.compensating);
         for issue in HealthIssue::ALL {
-            self.cdr.bool(step.pass_through.contains(issue));
+            self.batch.bytes.bool(step.pass_through.contains(issue));
         }
         self.put(3, log_time_ns);
-        self.cdr.start().f64(t);
+        self.batch.bytes.append().f64(t);
         for a in &step.alarms {
-            self.cdr
+            self.batch
+                .bytes
                 .bool(a.active)
                 .bool(a.latched)
                 .u8(match a.severity {
