@@ -1,8 +1,17 @@
 //! The fault-monitoring daemon `fdid`: bus I/O, tick assembly, the estimation step, alarms and
-//! MCAP logging (the CAN-daemon issue), and the offline analysis of recordings
-//! ([`analyze`]).
+//! MCAP logging, and the offline analysis of recordings ([`analyze`]).
 //!
-//! The estimation itself is the pure `estimation` crate; this crate does the I/O around it and
-//! must not link LAPACK or BLAS (`tests/no_lapack.rs`).
+//! Data flow at run time: frame in ([`bus`]) → decode (DBC, `fdid-dbc`) → tick assembly
+//! ([`run::ticks`]) → estimation engine (the pure `estimation` crate) → encode → frames out,
+//! every stage also feeding the MCAP log. [`run::core`] is that path without I/O (so the tests
+//! drive it with a clock of their own); [`run`] puts it on tokio and a socket.
+//!
+//! This crate must not link LAPACK or BLAS (`tests/no_lapack.rs`).
 
 pub mod analyze;
+pub mod bus;
+pub mod config;
+pub mod logging;
+pub mod mcap_log;
+pub mod run;
+pub mod service;

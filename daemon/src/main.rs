@@ -1,11 +1,18 @@
 //! `fdid`: the fault-monitoring daemon's command line.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::time::Duration;
 
 use anyhow::Context as _;
 use clap::{Parser, Subcommand};
 use fdid::analyze::run::{AnalyzeOptions, AnalyzeReport, analyze};
+use fdid::bus::socketcan::SocketCan;
+use fdid::config::Config;
+use fdid::mcap_log::{LogConfig, McapLog};
+use fdid::run::logged::LoggedEvents;
+use fdid::run::{Connect, Core, IoTiming, Setup, serve};
+use fdid::service::Service;
 
 #[derive(Parser)]
 #[command(
@@ -20,6 +27,20 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Run the daemon on the CAN bus: read the turbine's frames, estimate, compensate, raise
+    /// alarms, send the results, log everything to MCAP. Ends cleanly on SIGTERM or SIGINT.
+    Run {
+        /// The configuration file (TOML; every key: examples/fdid.toml).
+        #[arg(long, value_name = "FILE")]
+        config: PathBuf,
+    },
+    /// Validate a configuration and the files it names (DBC, model, gains) without touching
+    /// the bus.
+    Check {
+        /// The configuration file.
+        #[arg(long, value_name = "FILE")]
+        config: PathBuf,
+    },
     /// Run the estimation engine over a synth recording and write its estimates; with the
     /// truth in the recording, print a score per fault.
     Analyze {
@@ -62,6 +83,8 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Run { config } => run_daemon(&config),
+        Command::Check { config } => check(&config),
         Command::Analyze {
             input,
             model,
@@ -89,6 +112,136 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+/// Loads and checks everything `fdid run` would use.
+fn load(config: &Path) -> anyhow::Result<Setup> {
+    let config = Config::load(config)?;
+    Ok(Setup::load(config)?)
+}
+
+fn check(path: &Path) -> anyhow::Result<()> {
+    let setup = load(path)?;
+    let c = setup.config.clone();
+    let inputs: std::collections::BTreeSet<&str> =
+        c.inputs.values().map(|r| r.message.as_str()).collect();
+    let outputs: std::collections::BTreeSet<&str> =
+        c.outputs.values().map(|r| r.message.as_str()).collect();
+    let core = Core::new(setup)?;
+    println!(
+        "{}: ok. Interface {}, {} input messages ({}), {} output messages, sample time {} ms, \
+         log in {}",
+        path.display(),
+        c.bus.interface,
+        inputs.len(),
+        inputs.into_iter().collect::<Vec<_>>().join(", "),
+        outputs.len(),
+        c.engine.sample_time_ms,
+        c.log.dir.display()
+    );
+    drop(core);
+    Ok(())
+}
+
+/// Opens the configured SocketCAN interface (again after a failure).
+struct SocketConnector {
+    interface: String,
+    ids: Vec<u32>,
+}
+
+impl Connect for SocketConnector {
+    type Bus = SocketCan;
+    fn connect(&mut self) -> Result<SocketCan, fdid::bus::BusError> {
+        SocketCan::open(&self.interface, &self.ids)
+    }
+}
+
+fn run_daemon(path: &Path) -> anyhow::Result<()> {
+    let destination = fdid::logging::init(tracing::level_filters::LevelFilter::INFO)?;
+    let service = Service::from_env();
+    let setup = load(path)?;
+    let c = setup.config.clone();
+    let mut core = Core::new(setup)?;
+    let (state_names, fault_names) = (core.state_names(), core.fault_names());
+    std::fs::create_dir_all(&c.log.dir)
+        .with_context(|| format!("log folder {}", c.log.dir.display()))?;
+    let topics = fdid::run::logged::topics(&state_names, &fault_names);
+    let mut metadata = std::collections::BTreeMap::new();
+    metadata.insert("config".to_owned(), c.path.display().to_string());
+    metadata.insert("dbc".to_owned(), c.files.dbc.display().to_string());
+    metadata.insert("model".to_owned(), c.files.model.display().to_string());
+    metadata.insert("gains".to_owned(), c.files.gains.display().to_string());
+    let (log, sender) = McapLog::start(
+        LogConfig {
+            dir: c.log.dir.clone(),
+            file_prefix: "fdid".to_owned(),
+            max_file_bytes: c.log.max_file_mib * 1024 * 1024,
+            max_file_age: Duration::from_secs(c.log.max_file_minutes * 60),
+            flush_interval: Duration::from_secs_f64(c.log.flush_interval_s),
+            queue_capacity: c.log.queue_capacity,
+        },
+        &c.bus.interface,
+        &topics,
+        metadata,
+    )?;
+    let mut events = LoggedEvents::new(sender, log.topic_ids().to_vec(), service.clone());
+    let mut connector = SocketConnector {
+        interface: c.bus.interface.clone(),
+        ids: core.input_ids(),
+    };
+    let timing = IoTiming {
+        tx_attempts: c.bus.tx_attempts,
+        tx_retry_delay: Duration::from_micros(c.bus.tx_retry_delay_us),
+        reconnect: Duration::from_millis(c.bus.reconnect_ms),
+        heartbeat: Duration::from_millis(c.bus.heartbeat_ms),
+    };
+    tracing::info!(
+        "fdid {} on {} (logs to {destination:?}, MCAP in {})",
+        env!("CARGO_PKG_VERSION"),
+        c.bus.interface,
+        c.log.dir.display()
+    );
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .context("tokio runtime")?;
+    let counters = runtime.block_on(async {
+        let shutdown = async {
+            let mut term =
+                match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+                    Ok(s) => s,
+                    Err(e) => {
+                        tracing::error!("SIGTERM handler: {e}");
+                        return;
+                    }
+                };
+            tokio::select! {
+                _ = term.recv() => tracing::info!("SIGTERM: stopping"),
+                _ = tokio::signal::ctrl_c() => tracing::info!("SIGINT: stopping"),
+            }
+        };
+        if let Err(e) = service.ready() {
+            tracing::warn!("READY notification: {e}");
+        }
+        serve(&mut core, &mut connector, timing, &mut events, shutdown).await
+    });
+    if let Err(e) = service.stopping() {
+        tracing::warn!("STOPPING notification: {e}");
+    }
+    let summary = log.finish().context("finishing the MCAP log")?;
+    let counters = counters?;
+    tracing::info!(
+        "stopped: {} steps, {} frames sent, {} dropped, {} reconnects; MCAP {} records in {} \
+         files, {} dropped",
+        core.counters().steps,
+        counters.sent,
+        counters.dropped,
+        counters.reconnects,
+        summary.written,
+        summary.files.len(),
+        summary.dropped
+    );
+    Ok(())
 }
 
 fn run_analyze(options: &AnalyzeOptions) -> anyhow::Result<()> {

@@ -1,0 +1,524 @@
+//! The daemon's configuration: one TOML file with defaults for everything but the files and
+//! the alarm levels, validated as a whole at start (and by `fdid check`) with errors that name
+//! the file, the key and the problem.
+//!
+//! ```toml
+//! [bus]
+//! interface = "can0"
+//!
+//! [files]
+//! dbc = "/usr/share/fdid/turbine.dbc"
+//! model = "/usr/share/fdid/turbine-ts-model.toml"
+//! gains = "/usr/share/fdid/turbine-gains.toml"
+//!
+//! [alarms]
+//! sigma = [21.1, 0.0122]   # fault-free σ of each fault estimate (fdid analyze --calibrate)
+//!
+//! [log]
+//! dir = "/var/log/fdid"
+//! ```
+//!
+//! Every key with its default: `examples/fdid.toml`. Relative paths are relative to the
+//! configuration file's folder.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use serde::Deserialize;
+
+/// Why a configuration is not usable.
+#[derive(Debug, thiserror::Error)]
+#[error("{file}: {location}{problem}")]
+pub struct ConfigError {
+    /// The configuration file.
+    pub file: String,
+    /// `line L, ` and/or `key `a.b`: ` prefix (empty when neither is known).
+    pub location: String,
+    /// What is wrong and what was expected.
+    pub problem: String,
+}
+
+impl ConfigError {
+    fn key(file: &Path, key: &str, problem: impl Into<String>) -> Self {
+        Self {
+            file: file.display().to_string(),
+            location: format!("key `{key}`: "),
+            problem: problem.into(),
+        }
+    }
+}
+
+/// `[bus]`: the CAN interface and the timing of the tick assembly.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BusConfig {
+    /// Interface name (`can0`, `vcan0`).
+    pub interface: String,
+    /// After the first input frame of a sample, how long to wait for the others before the
+    /// step runs with the missing ones stale [ms].
+    pub tick_deadline_ms: u64,
+    /// With no input frame at all for this long, a step runs with every input stale, so the
+    /// bus sees the pass-through status [ms].
+    pub input_timeout_ms: u64,
+    /// Attempts of a send that fails with a full transmit queue (ENOBUFS) before the frame is
+    /// dropped and counted.
+    pub tx_attempts: u32,
+    /// Pause between those attempts [µs].
+    pub tx_retry_delay_us: u64,
+    /// Pause before reopening the interface after it failed (went down) [ms].
+    pub reconnect_ms: u64,
+    /// Period of the heartbeat frame [ms].
+    pub heartbeat_ms: u64,
+}
+
+impl Default for BusConfig {
+    fn default() -> Self {
+        Self {
+            interface: "can0".into(),
+            tick_deadline_ms: 5,
+            input_timeout_ms: 50,
+            tx_attempts: 4,
+            tx_retry_delay_us: 250,
+            reconnect_ms: 500,
+            heartbeat_ms: 100,
+        }
+    }
+}
+
+/// `[files]`: the DBC, the model and its gains.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FilesConfig {
+    /// The DBC file describing every frame.
+    pub dbc: PathBuf,
+    /// The T-S model file.
+    pub model: PathBuf,
+    /// The gains file designed for it.
+    pub gains: PathBuf,
+}
+
+/// What the plant receives, for the observer's input `u`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PlantReceives {
+    /// The compensated command, when the daemon's output drives the actuators.
+    Compensated,
+    /// The controller's own command (monitoring only).
+    Raw,
+}
+
+/// `[engine]`: the estimation engine.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EngineSection {
+    /// Sample time of the turbine controller [ms].
+    pub sample_time_ms: u64,
+    /// Time constant of the low-pass on the fault estimates used by the compensation and the
+    /// alarms [s]; 0 for the raw estimates.
+    pub fault_filter_s: f64,
+    /// Alarms are held off for this long after start [s].
+    pub alarm_startup_s: f64,
+    /// What the plant receives.
+    pub plant_receives: PlantReceives,
+    /// Rotor radius for the tip-speed ratio premise [m].
+    pub rotor_radius_m: f64,
+}
+
+impl Default for EngineSection {
+    fn default() -> Self {
+        Self {
+            sample_time_ms: 10,
+            fault_filter_s: 1.0,
+            alarm_startup_s: 10.0,
+            plant_receives: PlantReceives::Compensated,
+            rotor_radius_m: turbine::TurbineParams::BENCHMARK.rotor_radius_m,
+        }
+    }
+}
+
+/// `[alarms]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AlarmsConfig {
+    /// Fault-free σ of each fault estimate, in the model's fault order (channel units); the
+    /// thresholds derive from it (`AlarmConfig::from_noise`).
+    pub sigma: Vec<f64>,
+}
+
+/// `[log]`: the MCAP log.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LogSection {
+    /// Folder of the log files (created if missing).
+    pub dir: PathBuf,
+    /// A new file after this size [MiB].
+    pub max_file_mib: u64,
+    /// A new file after this time [min].
+    pub max_file_minutes: u64,
+    /// A chunk is closed (and survives a crash) at least this often [s].
+    pub flush_interval_s: f64,
+    /// Records queued for the writer thread before new ones are dropped (and counted).
+    pub queue_capacity: usize,
+}
+
+impl Default for LogSection {
+    fn default() -> Self {
+        Self {
+            dir: PathBuf::from("/var/log/fdid"),
+            max_file_mib: 256,
+            max_file_minutes: 60,
+            flush_interval_s: 2.0,
+            queue_capacity: 8192,
+        }
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FileConfig {
+    #[serde(default)]
+    bus: BusConfig,
+    files: FilesConfig,
+    #[serde(default)]
+    engine: EngineSection,
+    alarms: AlarmsConfig,
+    #[serde(default)]
+    log: LogSection,
+    /// Model signal → `Message.Signal` of the DBC (defaults: the shipped `turbine.dbc`).
+    #[serde(default)]
+    inputs: BTreeMap<String, String>,
+    /// Output quantity → `Message.Signal`.
+    #[serde(default)]
+    outputs: BTreeMap<String, String>,
+}
+
+/// A signal of the DBC: message and signal name.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SignalRef {
+    /// Message name.
+    pub message: String,
+    /// Signal name.
+    pub signal: String,
+}
+
+/// The validated configuration.
+#[derive(Debug, Clone)]
+pub struct Config {
+    /// The file it was read from.
+    pub path: PathBuf,
+    /// `[bus]`.
+    pub bus: BusConfig,
+    /// `[files]`, paths resolved against the file's folder.
+    pub files: FilesConfig,
+    /// `[engine]`.
+    pub engine: EngineSection,
+    /// `[alarms]`.
+    pub alarms: AlarmsConfig,
+    /// `[log]`, the folder resolved against the file's folder.
+    pub log: LogSection,
+    /// Every input of [`INPUTS`] with its DBC signal.
+    pub inputs: BTreeMap<&'static str, SignalRef>,
+    /// Every output of [`OUTPUTS`] with its DBC signal.
+    pub outputs: BTreeMap<&'static str, SignalRef>,
+}
+
+/// The daemon's inputs: the 13 benchmark sensors and the controller's two commands, with their
+/// default signals in the shipped `dbc/turbine.dbc`.
+pub const INPUTS: [(&str, &str); 15] = [
+    ("wind_speed", "Sensors_Speed_M1.wind_speed"),
+    ("rotor_speed_m1", "Sensors_Speed_M1.rotor_speed_m1"),
+    ("rotor_speed_m2", "Sensors_Speed_M2.rotor_speed_m2"),
+    ("generator_speed_m1", "Sensors_Speed_M1.generator_speed_m1"),
+    ("generator_speed_m2", "Sensors_Speed_M2.generator_speed_m2"),
+    ("generator_torque", "Sensors_Generator.generator_torque"),
+    ("generator_power", "Sensors_Generator.generator_power"),
+    ("pitch1_m1", "Sensors_Pitch_M1.pitch1_m1"),
+    ("pitch2_m1", "Sensors_Pitch_M1.pitch2_m1"),
+    ("pitch3_m1", "Sensors_Pitch_M1.pitch3_m1"),
+    ("pitch1_m2", "Sensors_Pitch_M2.pitch1_m2"),
+    ("pitch2_m2", "Sensors_Pitch_M2.pitch2_m2"),
+    ("pitch3_m2", "Sensors_Pitch_M2.pitch3_m2"),
+    (
+        "generator_torque_ref",
+        "Controller_Commands.generator_torque_ref",
+    ),
+    ("pitch_ref", "Controller_Commands.pitch_ref"),
+];
+
+/// The daemon's outputs with their default signals in the shipped `dbc/turbine.dbc`.
+pub const OUTPUTS: [(&str, &str); 25] = [
+    (
+        "generator_torque_ref_compensated",
+        "Fdid_Commands.generator_torque_ref_compensated",
+    ),
+    (
+        "pitch_ref_compensated",
+        "Fdid_Commands.pitch_ref_compensated",
+    ),
+    (
+        "rotor_speed_corrected",
+        "Fdid_Corrected.rotor_speed_corrected",
+    ),
+    (
+        "fault_torque_actuator",
+        "Fdid_FaultEstimates.torque_actuator_fault",
+    ),
+    (
+        "fault_rotor_speed_sensor",
+        "Fdid_FaultEstimates.rotor_speed_sensor_fault",
+    ),
+    (
+        "alarm_torque_actuator_active",
+        "Fdid_Alarms.torque_actuator_active",
+    ),
+    (
+        "alarm_torque_actuator_latched",
+        "Fdid_Alarms.torque_actuator_latched",
+    ),
+    (
+        "alarm_torque_actuator_severity",
+        "Fdid_Alarms.torque_actuator_severity",
+    ),
+    (
+        "alarm_rotor_speed_sensor_active",
+        "Fdid_Alarms.rotor_speed_sensor_active",
+    ),
+    (
+        "alarm_rotor_speed_sensor_latched",
+        "Fdid_Alarms.rotor_speed_sensor_latched",
+    ),
+    (
+        "alarm_rotor_speed_sensor_severity",
+        "Fdid_Alarms.rotor_speed_sensor_severity",
+    ),
+    ("status_state", "Fdid_Status.state"),
+    (
+        "status_reason_input_stale",
+        "Fdid_Status.reason_input_stale",
+    ),
+    ("status_reason_non_finite", "Fdid_Status.reason_non_finite"),
+    (
+        "status_reason_residual_exceeded",
+        "Fdid_Status.reason_residual_exceeded",
+    ),
+    (
+        "status_reason_estimate_implausible",
+        "Fdid_Status.reason_estimate_implausible",
+    ),
+    (
+        "status_reason_observer_failed",
+        "Fdid_Status.reason_observer_failed",
+    ),
+    ("status_reason_time_step", "Fdid_Status.reason_time_step"),
+    ("status_reason_shape", "Fdid_Status.reason_shape"),
+    ("status_malformed_frames", "Fdid_Status.malformed_frames"),
+    ("status_stale_ticks", "Fdid_Status.stale_ticks"),
+    ("status_tx_dropped", "Fdid_Status.tx_dropped"),
+    ("status_log_dropped", "Fdid_Status.log_dropped"),
+    ("heartbeat_uptime", "Fdid_Heartbeat.uptime"),
+    ("heartbeat_sequence", "Fdid_Heartbeat.sequence"),
+];
+
+fn parse_signal_ref(file: &Path, key: &str, text: &str) -> Result<SignalRef, ConfigError> {
+    match text.split_once('.') {
+        Some((m, s)) if !m.is_empty() && !s.is_empty() && !s.contains('.') => Ok(SignalRef {
+            message: m.to_owned(),
+            signal: s.to_owned(),
+        }),
+        _ => Err(ConfigError::key(
+            file,
+            key,
+            format!("`{text}` is not `Message.Signal`"),
+        )),
+    }
+}
+
+/// The mapping of `table` over `known` (name, default): unknown names are errors.
+fn mapping(
+    file: &Path,
+    table: &str,
+    given: &BTreeMap<String, String>,
+    known: &[(&'static str, &'static str)],
+) -> Result<BTreeMap<&'static str, SignalRef>, ConfigError> {
+    if let Some(unknown) = given.keys().find(|k| !known.iter().any(|(n, _)| n == k)) {
+        let names: Vec<&str> = known.iter().map(|(n, _)| *n).collect();
+        return Err(ConfigError::key(
+            file,
+            &format!("{table}.{unknown}"),
+            format!(
+                "unknown {table} signal (expected one of {})",
+                names.join(", ")
+            ),
+        ));
+    }
+    known
+        .iter()
+        .map(|&(name, default)| {
+            let text = given.get(name).map_or(default, String::as_str);
+            Ok((
+                name,
+                parse_signal_ref(file, &format!("{table}.{name}"), text)?,
+            ))
+        })
+        .collect()
+}
+
+/// 1-based line of byte `offset` in `text`.
+fn line_of(text: &str, offset: usize) -> usize {
+    text.get(..offset).map_or(0, |t| t.matches('\n').count()) + 1
+}
+
+impl Config {
+    /// Reads and checks the file's own content (syntax, keys, values, mappings); the files it
+    /// names are checked by [`crate::run::Setup::load`].
+    ///
+    /// # Errors
+    /// [`ConfigError`] naming the key (or line) and what was expected.
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError {
+            file: path.display().to_string(),
+            location: String::new(),
+            problem: format!("cannot be read: {e}"),
+        })?;
+        Self::parse(&text, path)
+    }
+
+    /// [`Config::load`] on text already read; `path` names it and anchors relative paths.
+    ///
+    /// # Errors
+    /// As [`Config::load`].
+    pub fn parse(text: &str, path: &Path) -> Result<Self, ConfigError> {
+        let raw: FileConfig = toml::from_str(text).map_err(|e| ConfigError {
+            file: path.display().to_string(),
+            location: e.span().map_or_else(String::new, |s| {
+                let line = line_of(text, s.start);
+                let source = text.lines().nth(line - 1).unwrap_or("").trim();
+                format!("line {line} (`{source}`): ")
+            }),
+            problem: e.message().to_owned(),
+        })?;
+        let base = path.parent().unwrap_or(Path::new("."));
+        let resolve = |p: &Path| {
+            if p.is_absolute() {
+                p.to_owned()
+            } else {
+                base.join(p)
+            }
+        };
+        let key = |k: &str, problem: String| ConfigError::key(path, k, problem);
+        let b = &raw.bus;
+        if b.interface.is_empty() || b.interface.len() > 15 || b.interface.contains('/') {
+            return Err(key(
+                "bus.interface",
+                format!(
+                    "`{}` is not an interface name (1 to 15 characters, no `/`)",
+                    b.interface
+                ),
+            ));
+        }
+        for (name, value) in [
+            ("bus.tick_deadline_ms", b.tick_deadline_ms),
+            ("bus.input_timeout_ms", b.input_timeout_ms),
+            ("bus.heartbeat_ms", b.heartbeat_ms),
+            ("bus.reconnect_ms", b.reconnect_ms),
+            ("engine.sample_time_ms", raw.engine.sample_time_ms),
+        ] {
+            if value == 0 {
+                return Err(key(name, "must be at least 1".into()));
+            }
+        }
+        if b.tick_deadline_ms >= raw.engine.sample_time_ms {
+            return Err(key(
+                "bus.tick_deadline_ms",
+                format!(
+                    "{} ms must be shorter than the sample time engine.sample_time_ms = {} ms",
+                    b.tick_deadline_ms, raw.engine.sample_time_ms
+                ),
+            ));
+        }
+        if b.tx_attempts == 0 {
+            return Err(key("bus.tx_attempts", "must be at least 1".into()));
+        }
+        let e = &raw.engine;
+        for (name, value) in [
+            ("engine.fault_filter_s", e.fault_filter_s),
+            ("engine.alarm_startup_s", e.alarm_startup_s),
+        ] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(key(name, format!("{value} must be a finite number ≥ 0")));
+            }
+        }
+        if !(e.rotor_radius_m.is_finite() && e.rotor_radius_m > 0.0) {
+            return Err(key(
+                "engine.rotor_radius_m",
+                format!("{} must be a positive length", e.rotor_radius_m),
+            ));
+        }
+        if raw.alarms.sigma.is_empty() {
+            return Err(key(
+                "alarms.sigma",
+                "give the fault-free σ of each fault channel".into(),
+            ));
+        }
+        if let Some((i, s)) = raw
+            .alarms
+            .sigma
+            .iter()
+            .enumerate()
+            .find(|(_, s)| !(s.is_finite() && **s > 0.0))
+        {
+            return Err(key(
+                "alarms.sigma",
+                format!("entry {} = {s} must be a positive number", i + 1),
+            ));
+        }
+        let l = &raw.log;
+        if l.max_file_mib == 0 || l.max_file_minutes == 0 || l.queue_capacity == 0 {
+            return Err(key(
+                "log",
+                "max_file_mib, max_file_minutes and queue_capacity must be at least 1".into(),
+            ));
+        }
+        if !(l.flush_interval_s.is_finite() && l.flush_interval_s > 0.0) {
+            return Err(key(
+                "log.flush_interval_s",
+                format!(
+                    "{} must be a positive number of seconds",
+                    l.flush_interval_s
+                ),
+            ));
+        }
+        let inputs = mapping(path, "inputs", &raw.inputs, &INPUTS)?;
+        let outputs = mapping(path, "outputs", &raw.outputs, &OUTPUTS)?;
+        let files = FilesConfig {
+            dbc: resolve(&raw.files.dbc),
+            model: resolve(&raw.files.model),
+            gains: resolve(&raw.files.gains),
+        };
+        let mut log = raw.log;
+        log.dir = resolve(&log.dir);
+        Ok(Self {
+            path: path.to_owned(),
+            bus: raw.bus,
+            files,
+            engine: raw.engine,
+            alarms: raw.alarms,
+            log,
+            inputs,
+            outputs,
+        })
+    }
+
+    /// The sample time.
+    #[must_use]
+    pub fn sample_time(&self) -> Duration {
+        Duration::from_millis(self.engine.sample_time_ms)
+    }
+
+    /// An error about `key` of this file.
+    #[must_use]
+    pub fn error(&self, key: &str, problem: impl Into<String>) -> ConfigError {
+        ConfigError::key(&self.path, key, problem)
+    }
+}

@@ -1,0 +1,793 @@
+//! The daemon without I/O: frames and clock readings in, frames out. The tokio loop
+//! ([`super::serve`]) and the tests drive the same [`Core`].
+//!
+//! Per sample: the input frames are decoded (DBC) and assembled into a tick
+//! ([`super::ticks`]); the engine steps on the mapped sensors and commands exactly as
+//! `fdid analyze` does on a recording ([`TurbineMapping::vectors`]); the output frames
+//! (compensated commands, corrected sensor, fault estimates, alarms, status) are encoded right
+//! after the step. A malformed frame (unknown ID, wrong length, bad checksum, counter jump) is
+//! counted and otherwise ignored; a missing or late input makes the step stale, which the
+//! engine answers with the pass-through of the controller's command, and the status frame says
+//! why.
+
+use std::path::PathBuf;
+
+use estimation::Model;
+use estimation::gains_file::GainsFile;
+use estimation::runtime::alarm::{AlarmConfig, Severity};
+use estimation::runtime::compensation::HealthIssue;
+use estimation::runtime::engine::{AppliedCommand, Engine, EngineConfig, EngineStep};
+use fdid_dbc::Dbc;
+
+use super::ticks::{TickAssembler, TickEvent};
+use crate::analyze::recording::{Commands, RecordedSample, Sensors};
+use crate::analyze::run::{TurbineMapping, turbine_compensation};
+use crate::bus::CanFrame;
+use crate::config::{Config, ConfigError, PlantReceives};
+
+/// Why the daemon cannot start with a configuration.
+#[derive(Debug, thiserror::Error)]
+pub enum SetupError {
+    /// The configuration itself.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// A file it names.
+    #[error("{path}: {detail}")]
+    File {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        detail: String,
+    },
+}
+
+/// `State` of the status frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u8)]
+pub enum DaemonState {
+    /// No step yet.
+    Starting = 0,
+    /// Correcting: the compensated command is sent.
+    Compensating = 1,
+    /// Passing the controller's command through (reasons in the status frame).
+    PassThrough = 2,
+}
+
+/// Counters of the daemon's life, reported in the status frame (modulo the signals' widths)
+/// and the log.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Counters {
+    /// Input frames decoded.
+    pub frames_in: u64,
+    /// Frames with an ID that is neither an input nor one of ours.
+    pub unknown_ids: u64,
+    /// Input frames with a wrong length or checksum.
+    pub malformed: u64,
+    /// Input frames whose rolling counter skipped values.
+    pub counter_jumps: u64,
+    /// Error frames reported by the kernel.
+    pub error_frames: u64,
+    /// Steps with at least one input missing or late.
+    pub stale_ticks: u64,
+    /// Steps run.
+    pub steps: u64,
+    /// Output values outside their DBC signal's range, sent clamped.
+    pub saturated: u64,
+}
+
+/// Where an input quantity is: input message index and signal index.
+#[derive(Debug, Clone, Copy)]
+struct InputSlot {
+    message: usize,
+    signal: usize,
+}
+
+struct InputMessage {
+    dbc_index: usize,
+    id: u32,
+    extended: bool,
+    values: Vec<f64>,
+    scratch: Vec<f64>,
+    last_counter: Option<u8>,
+}
+
+struct OutputMessage {
+    dbc_index: usize,
+    values: Vec<f64>,
+    counter: u8,
+}
+
+/// Output quantities (the order of [`crate::config::OUTPUTS`]).
+#[derive(Debug, Clone, Copy)]
+struct OutputSlot {
+    message: usize,
+    signal: usize,
+}
+
+/// Everything the daemon loads at start, checked together.
+pub struct Setup {
+    /// The configuration.
+    pub config: Config,
+    /// The DBC.
+    pub dbc: Dbc,
+    /// The model.
+    pub model: Model,
+    /// Its gains.
+    pub gains: GainsFile,
+}
+
+impl Setup {
+    /// Loads the files the configuration names and checks them against each other: the DBC
+    /// has every mapped signal, no message is both an input and an output, the gains match
+    /// the model, and the alarm levels the model's fault channels.
+    ///
+    /// # Errors
+    /// [`SetupError`] naming the file or key.
+    pub fn load(config: Config) -> Result<Self, SetupError> {
+        let file = |path: &PathBuf, detail: String| SetupError::File {
+            path: path.clone(),
+            detail,
+        };
+        let f = &config.files;
+        let dbc = Dbc::load(&f.dbc).map_err(|e| file(&f.dbc, e.to_string()))?;
+        let model = Model::load(&f.model).map_err(|e| file(&f.model, e.to_string()))?;
+        let text = std::fs::read_to_string(&f.gains).map_err(|e| file(&f.gains, e.to_string()))?;
+        let gains = GainsFile::load_for(&text, &f.gains.display().to_string(), &model)
+            .map_err(|e| file(&f.gains, e.to_string()))?;
+        if config.alarms.sigma.len() != model.faults.len() {
+            return Err(config
+                .error(
+                    "alarms.sigma",
+                    format!(
+                        "{} values for the model's {} fault channels",
+                        config.alarms.sigma.len(),
+                        model.faults.len()
+                    ),
+                )
+                .into());
+        }
+        check_log_dir(&config)?;
+        let setup = Self {
+            config,
+            dbc,
+            model,
+            gains,
+        };
+        setup.plan()?;
+        Ok(setup)
+    }
+
+    /// The input and output messages and slots.
+    fn plan(&self) -> Result<Plan, SetupError> {
+        let c = &self.config;
+        let mut inputs: Vec<InputMessage> = Vec::new();
+        let mut input_slots = Vec::with_capacity(c.inputs.len());
+        for (name, r) in &c.inputs {
+            let key = format!("inputs.{name}");
+            let (dbc_index, signal) = self.find(&key, &r.message, &r.signal)?;
+            let message = match inputs.iter().position(|m| m.dbc_index == dbc_index) {
+                Some(i) => i,
+                None => {
+                    let m = self.dbc.messages().get(dbc_index).ok_or_else(|| {
+                        c.error(&key, format!("message `{}` not found", r.message))
+                    })?;
+                    inputs.push(InputMessage {
+                        dbc_index,
+                        id: m.id,
+                        extended: m.extended,
+                        values: vec![f64::NAN; m.signals().len()],
+                        scratch: vec![f64::NAN; m.signals().len()],
+                        last_counter: None,
+                    });
+                    inputs.len() - 1
+                }
+            };
+            input_slots.push((*name, InputSlot { message, signal }));
+        }
+        if inputs.len() > 64 {
+            return Err(c
+                .error("inputs", "more than 64 input messages".to_owned())
+                .into());
+        }
+        let mut outputs: Vec<OutputMessage> = Vec::new();
+        let mut output_slots = Vec::with_capacity(c.outputs.len());
+        for (name, r) in &c.outputs {
+            let key = format!("outputs.{name}");
+            let (dbc_index, signal) = self.find(&key, &r.message, &r.signal)?;
+            if inputs.iter().any(|m| m.dbc_index == dbc_index) {
+                return Err(c
+                    .error(
+                        &key,
+                        format!(
+                            "message `{}` carries inputs too: the daemon would read its own \
+                             frames back",
+                            r.message
+                        ),
+                    )
+                    .into());
+            }
+            let message = match outputs.iter().position(|m| m.dbc_index == dbc_index) {
+                Some(i) => i,
+                None => {
+                    let n = self
+                        .dbc
+                        .messages()
+                        .get(dbc_index)
+                        .map_or(0, |m| m.signals().len());
+                    outputs.push(OutputMessage {
+                        dbc_index,
+                        values: vec![0.0; n],
+                        counter: 0,
+                    });
+                    outputs.len() - 1
+                }
+            };
+            output_slots.push((*name, OutputSlot { message, signal }));
+        }
+        Ok(Plan {
+            inputs,
+            input_slots,
+            outputs,
+            output_slots,
+        })
+    }
+
+    fn find(&self, key: &str, message: &str, signal: &str) -> Result<(usize, usize), SetupError> {
+        let c = &self.config;
+        let Some(index) = self.dbc.messages().iter().position(|m| m.name == message) else {
+            return Err(c
+                .error(
+                    key,
+                    format!("message `{message}` is not in {}", c.files.dbc.display()),
+                )
+                .into());
+        };
+        let m = self
+            .dbc
+            .messages()
+            .get(index)
+            .ok_or_else(|| c.error(key, "message index".to_owned()))?;
+        let Some(s) = m.signal_index(signal) else {
+            return Err(c
+                .error(key, format!("message `{message}` has no signal `{signal}`"))
+                .into());
+        };
+        if m.counter_index() == Some(s) || m.checksum_index() == Some(s) {
+            return Err(c
+                .error(
+                    key,
+                    format!("`{message}.{signal}` is the message's counter or checksum"),
+                )
+                .into());
+        }
+        Ok((index, s))
+    }
+
+    /// The engine of this configuration (the same construction as `fdid analyze`).
+    ///
+    /// # Errors
+    /// [`SetupError`] when the model, gains and alarm levels do not make an engine.
+    pub fn engine(&self) -> Result<Engine, SetupError> {
+        let c = &self.config;
+        let ts = c.engine.sample_time_ms as f64 * 1e-3;
+        let alarms: Vec<AlarmConfig> = c
+            .alarms
+            .sigma
+            .iter()
+            .map(|&s| AlarmConfig::from_noise(s, 1.0 / ts))
+            .collect::<Result<_, _>>()
+            .map_err(|e| c.error("alarms.sigma", e.to_string()))?;
+        let config = EngineConfig {
+            compensation: turbine_compensation(),
+            alarms,
+            residual_bound: Vec::new(),
+            applied: match c.engine.plant_receives {
+                PlantReceives::Compensated => AppliedCommand::Compensated,
+                PlantReceives::Raw => AppliedCommand::Raw,
+            },
+            fault_filter_s: (c.engine.fault_filter_s > 0.0).then_some(c.engine.fault_filter_s),
+            alarm_startup_samples: (c.engine.alarm_startup_s / ts).round() as u64,
+        };
+        Engine::new(&self.model, &self.gains, config).map_err(|e| SetupError::File {
+            path: c.files.gains.clone(),
+            detail: e.to_string(),
+        })
+    }
+}
+
+/// The log folder exists and is writable, or can be created (its nearest existing ancestor
+/// is a writable folder). Nothing is created here.
+fn check_log_dir(config: &Config) -> Result<(), SetupError> {
+    let dir = &config.log.dir;
+    let mut existing = dir.as_path();
+    while !existing.exists() {
+        match existing.parent() {
+            Some(p) if !p.as_os_str().is_empty() => existing = p,
+            _ => break,
+        }
+    }
+    let problem = match std::fs::metadata(existing) {
+        Ok(m) if !m.is_dir() => Some(format!("{} is not a folder", existing.display())),
+        Ok(m) if m.permissions().readonly() => Some(format!("{} is read-only", existing.display())),
+        Ok(_) => None,
+        Err(e) => Some(format!("{}: {e}", existing.display())),
+    };
+    match problem {
+        Some(p) => Err(config
+            .error(
+                "log.dir",
+                format!("{} cannot hold the log: {p}", dir.display()),
+            )
+            .into()),
+        None => Ok(()),
+    }
+}
+
+struct Plan {
+    inputs: Vec<InputMessage>,
+    input_slots: Vec<(&'static str, InputSlot)>,
+    outputs: Vec<OutputMessage>,
+    output_slots: Vec<(&'static str, OutputSlot)>,
+}
+
+/// What one step did, for the log and the tests.
+#[derive(Debug, Clone)]
+pub struct StepReport {
+    /// Sample number.
+    pub sample: u64,
+    /// Monotonic time of the step [ns].
+    pub time_ns: u64,
+    /// The sample as decoded (stale inputs hold their last value).
+    pub input: RecordedSample,
+    /// Whether an input was missing or late.
+    pub stale: bool,
+    /// The engine's result.
+    pub step: EngineStep,
+}
+
+/// The daemon's logic.
+pub struct Core {
+    dbc: Dbc,
+    plan: Plan,
+    engine: Engine,
+    mapping: TurbineMapping,
+    ticks: TickAssembler,
+    counters: Counters,
+    sample: u64,
+    last_step_ns: Option<u64>,
+    last_frame_ns: Option<u64>,
+    sample_time_ns: u64,
+    input_timeout_ns: u64,
+    heartbeat: u64,
+    out: Vec<CanFrame>,
+    state: DaemonState,
+    /// Frames dropped on transmit and log records dropped, counted by the loop.
+    external: (u64, u64),
+    last_report: Option<StepReport>,
+}
+
+/// Copies `src` into `dst` reusing `dst`'s vectors (no allocation once they have the size).
+fn copy_step(dst: &mut EngineStep, src: &EngineStep) {
+    dst.sample = src.sample;
+    dst.observer_ok = src.observer_ok;
+    dst.observer_error.clone_from(&src.observer_error);
+    dst.x_hat.clone_from(&src.x_hat);
+    dst.fault.clone_from(&src.fault);
+    dst.fault_raw.clone_from(&src.fault_raw);
+    dst.output_residual.clone_from(&src.output_residual);
+    dst.u_c.clone_from(&src.u_c);
+    dst.y_c.clone_from(&src.y_c);
+    dst.compensating = src.compensating;
+    dst.pass_through = src.pass_through;
+    dst.episode = src.episode;
+    dst.holdoff_remaining = src.holdoff_remaining;
+    dst.applied.clone_from(&src.applied);
+    dst.limiting.clone_from(&src.limiting);
+    dst.alarms.clone_from(&src.alarms);
+}
+
+/// The value of the input quantity `name` in a sample under assembly.
+fn set_input(sample: &mut RecordedSample, name: &str, v: f64) {
+    let s = &mut sample.sensors;
+    let c = &mut sample.commands;
+    match name {
+        "wind_speed" => s.wind_speed = v,
+        "rotor_speed_m1" => s.rotor_speed_m1 = v,
+        "rotor_speed_m2" => s.rotor_speed_m2 = v,
+        "generator_speed_m1" => s.generator_speed_m1 = v,
+        "generator_speed_m2" => s.generator_speed_m2 = v,
+        "generator_torque" => s.generator_torque = v,
+        "generator_power" => s.generator_power = v,
+        "pitch1_m1" => s.pitch1_m1 = v,
+        "pitch1_m2" => s.pitch1_m2 = v,
+        "pitch2_m1" => s.pitch2_m1 = v,
+        "pitch2_m2" => s.pitch2_m2 = v,
+        "pitch3_m1" => s.pitch3_m1 = v,
+        "pitch3_m2" => s.pitch3_m2 = v,
+        "generator_torque_ref" => c.generator_torque_ref_nm = v,
+        "pitch_ref" => c.pitch_ref_deg = v,
+        _ => {}
+    }
+}
+
+impl Core {
+    /// The core of a loaded setup.
+    ///
+    /// # Errors
+    /// [`SetupError`] (see [`Setup::engine`]).
+    pub fn new(setup: Setup) -> Result<Self, SetupError> {
+        let plan = setup.plan()?;
+        let engine = setup.engine()?;
+        let c = &setup.config;
+        let ms = 1_000_000_u64;
+        Ok(Self {
+            ticks: TickAssembler::new(plan.inputs.len(), c.bus.tick_deadline_ms * ms),
+            mapping: TurbineMapping {
+                rotor_radius_m: c.engine.rotor_radius_m,
+                ..TurbineMapping::default()
+            },
+            sample_time_ns: c.engine.sample_time_ms * ms,
+            input_timeout_ns: c.bus.input_timeout_ms * ms,
+            dbc: setup.dbc,
+            plan,
+            engine,
+            counters: Counters::default(),
+            sample: 0,
+            last_step_ns: None,
+            last_frame_ns: None,
+            heartbeat: 0,
+            out: Vec::with_capacity(8),
+            state: DaemonState::Starting,
+            external: (0, 0),
+            last_report: None,
+        })
+    }
+
+    /// The standard or extended IDs the daemon reads (for the kernel filters).
+    #[must_use]
+    pub fn input_ids(&self) -> Vec<u32> {
+        self.plan.inputs.iter().map(|m| m.id).collect()
+    }
+
+    /// The model's state names.
+    #[must_use]
+    pub fn state_names(&self) -> Vec<String> {
+        self.engine.observer().state_names().to_vec()
+    }
+
+    /// The model's fault channel names.
+    #[must_use]
+    pub fn fault_names(&self) -> Vec<String> {
+        self.engine.observer().fault_names().to_vec()
+    }
+
+    /// The counters.
+    #[must_use]
+    pub fn counters(&self) -> Counters {
+        self.counters
+    }
+
+    /// The state reported in the status frame.
+    #[must_use]
+    pub fn state(&self) -> DaemonState {
+        self.state
+    }
+
+    /// The last step, if any.
+    #[must_use]
+    pub fn last_report(&self) -> Option<&StepReport> {
+        self.last_report.as_ref()
+    }
+
+    /// The frames to send now (after a step or a heartbeat), in order.
+    pub fn take_output(&mut self) -> std::vec::Drain<'_, CanFrame> {
+        self.out.drain(..)
+    }
+
+    /// The next time [`Core::on_clock`] has something to do [ns]: a tick's deadline, or the
+    /// input timeout.
+    #[must_use]
+    pub fn next_deadline(&self) -> Option<u64> {
+        let timeout = self
+            .last_step_ns
+            .or(self.last_frame_ns)
+            .map(|t| t.saturating_add(self.input_timeout_ns));
+        match (self.ticks.deadline(), timeout) {
+            (Some(a), Some(b)) => Some(a.min(b)),
+            (a, b) => a.or(b),
+        }
+    }
+
+    /// A received frame at monotonic time `now_ns`. Returns whether a step ran (its output is
+    /// in [`Core::take_output`]).
+    pub fn on_frame(&mut self, frame: &CanFrame, now_ns: u64) -> bool {
+        if frame.error {
+            self.counters.error_frames += 1;
+            return false;
+        }
+        let Some(index) = self
+            .plan
+            .inputs
+            .iter()
+            .position(|m| m.id == frame.id && m.extended == frame.extended)
+        else {
+            self.counters.unknown_ids += 1;
+            return false;
+        };
+        let (Some(message), dbc) = (self.plan.inputs.get_mut(index), &self.dbc) else {
+            return false;
+        };
+        let Some(dbc_message) = dbc.messages().get(message.dbc_index) else {
+            return false;
+        };
+        // Decoded into the scratch buffer: a malformed frame leaves the last good values, and
+        // a frame that starts the next sample does not change the one being cut.
+        let Ok(decoded) = dbc_message.decode(frame.payload(), &mut message.scratch) else {
+            self.counters.malformed += 1;
+            return false;
+        };
+        if let (Some(last), Some(now)) = (message.last_counter, decoded.counter)
+            && now != (last + 1) % 16
+            && now != last
+        {
+            self.counters.counter_jumps += 1;
+        }
+        message.last_counter = decoded.counter.or(message.last_counter);
+        self.counters.frames_in += 1;
+        self.last_frame_ns = Some(now_ns);
+        let counter = decoded.counter;
+        let mut stepped = false;
+        if let TickEvent::Cut { missing } = self.ticks.arrive(index, counter, now_ns) {
+            // This frame starts the next sample: the previous one runs without the missing
+            // messages, on the values it had.
+            self.step(now_ns, missing);
+            stepped = true;
+            let event = self.ticks.arrive(index, counter, now_ns);
+            self.accept(index);
+            if event == TickEvent::Complete {
+                self.step(now_ns, 0);
+            }
+        } else if self.ticks_complete_after(index) {
+            self.step(now_ns, 0);
+            stepped = true;
+        }
+        stepped
+    }
+
+    /// Moves the decoded values of input message `index` into place.
+    fn accept(&mut self, index: usize) {
+        if let Some(m) = self.plan.inputs.get_mut(index) {
+            std::mem::swap(&mut m.values, &mut m.scratch);
+        }
+    }
+
+    /// Accepts the values of input message `index` (whose arrival the assembler has just
+    /// registered) and says whether that completed the tick.
+    fn ticks_complete_after(&mut self, index: usize) -> bool {
+        self.accept(index);
+        self.ticks.last_event() == TickEvent::Complete
+    }
+
+    /// The clock at `now_ns`: cuts a tick past its deadline, or steps with every input stale
+    /// after the input timeout. Returns whether a step ran.
+    pub fn on_clock(&mut self, now_ns: u64) -> bool {
+        if let TickEvent::Cut { missing } = self.ticks.check_deadline(now_ns) {
+            self.step(now_ns, missing);
+            return true;
+        }
+        let since = self.last_step_ns.or(self.last_frame_ns);
+        if let Some(t) = since
+            && now_ns >= t.saturating_add(self.input_timeout_ns)
+        {
+            self.step(now_ns, u64::MAX);
+            return true;
+        }
+        false
+    }
+
+    /// Runs the engine on the current input values; `missing` has a bit per input message not
+    /// received for this sample.
+    fn step(&mut self, now_ns: u64, missing: u64) {
+        let mut input = RecordedSample {
+            log_time_ns: now_ns,
+            sensors: Sensors::default(),
+            commands: Commands::default(),
+            faults: Vec::new(),
+        };
+        for (name, slot) in &self.plan.input_slots {
+            let v = self
+                .plan
+                .inputs
+                .get(slot.message)
+                .and_then(|m| m.values.get(slot.signal))
+                .copied()
+                .unwrap_or(f64::NAN);
+            set_input(&mut input, name, v);
+        }
+        let stale = missing != 0;
+        if stale {
+            self.counters.stale_ticks += 1;
+        }
+        let dt_s = match self.last_step_ns {
+            Some(t) if now_ns > t => (now_ns - t) as f64 * 1e-9,
+            _ => self.sample_time_ns as f64 * 1e-9,
+        };
+        let (u, y, premises) = self.mapping.vectors(&input);
+        let step = self.engine.step(&u, &y, &premises, stale, dt_s);
+        self.state = if step.compensating {
+            DaemonState::Compensating
+        } else {
+            DaemonState::PassThrough
+        };
+        self.counters.steps += 1;
+        self.last_step_ns = Some(now_ns);
+        // The report is kept in place: after the first step its vectors are reused.
+        match self.last_report.as_mut() {
+            Some(r) => {
+                copy_step(&mut r.step, step);
+                r.sample = self.sample;
+                r.time_ns = now_ns;
+                r.stale = stale;
+                r.input.log_time_ns = input.log_time_ns;
+                r.input.sensors = input.sensors;
+                r.input.commands = input.commands;
+            }
+            None => {
+                self.last_report = Some(StepReport {
+                    sample: self.sample,
+                    time_ns: now_ns,
+                    input,
+                    stale,
+                    step: step.clone(),
+                });
+            }
+        }
+        if let Some(r) = self.last_report.take() {
+            self.encode_outputs(&r.step);
+            self.last_report = Some(r);
+        }
+        self.sample += 1;
+    }
+
+    /// The value of output quantity `name` (of [`crate::config::OUTPUTS`]); counters wrap at
+    /// `wrap` (their signal's maximum + 1).
+    fn output_value(&self, name: &str, step: &EngineStep, wrap: f64) -> f64 {
+        let alarm = |j: usize| step.alarms.get(j);
+        let severity = |j: usize| {
+            alarm(j).map_or(0.0, |a| match a.severity {
+                Severity::Normal => 0.0,
+                Severity::Warning => 1.0,
+                Severity::Critical => 2.0,
+            })
+        };
+        let flag = |b: Option<bool>| if b.unwrap_or(false) { 1.0 } else { 0.0 };
+        let get = |v: &[f64], i: usize| v.get(i).copied().unwrap_or(f64::NAN);
+        let count = |n: u64| (n as f64) % wrap.max(1.0);
+        let reason = |issue: HealthIssue| flag(Some(step.pass_through.contains(issue)));
+        match name {
+            "generator_torque_ref_compensated" => get(&step.u_c, 0),
+            "pitch_ref_compensated" => get(&step.u_c, 1),
+            "rotor_speed_corrected" => get(&step.y_c, 0),
+            "fault_torque_actuator" => get(&step.fault, 0),
+            "fault_rotor_speed_sensor" => get(&step.fault, 1),
+            "alarm_torque_actuator_active" => flag(alarm(0).map(|a| a.active)),
+            "alarm_torque_actuator_latched" => flag(alarm(0).map(|a| a.latched)),
+            "alarm_torque_actuator_severity" => severity(0),
+            "alarm_rotor_speed_sensor_active" => flag(alarm(1).map(|a| a.active)),
+            "alarm_rotor_speed_sensor_latched" => flag(alarm(1).map(|a| a.latched)),
+            "alarm_rotor_speed_sensor_severity" => severity(1),
+            "status_state" => f64::from(self.state as u8),
+            "status_reason_input_stale" => reason(HealthIssue::InputStale),
+            "status_reason_non_finite" => reason(HealthIssue::NonFinite),
+            "status_reason_residual_exceeded" => reason(HealthIssue::ResidualExceeded),
+            "status_reason_estimate_implausible" => reason(HealthIssue::EstimateImplausible),
+            "status_reason_observer_failed" => reason(HealthIssue::ObserverFailed),
+            "status_reason_time_step" => reason(HealthIssue::TimeStep),
+            "status_reason_shape" => reason(HealthIssue::Shape),
+            "status_malformed_frames" => count(self.counters.malformed),
+            "status_stale_ticks" => count(self.counters.stale_ticks),
+            "status_tx_dropped" => count(self.external.0),
+            "status_log_dropped" => count(self.external.1),
+            _ => 0.0,
+        }
+    }
+
+    fn encode_outputs(&mut self, step: &EngineStep) {
+        let mut heartbeat_message = None;
+        for k in 0..self.plan.output_slots.len() {
+            let Some(&(name, slot)) = self.plan.output_slots.get(k) else {
+                continue;
+            };
+            if name.starts_with("heartbeat") {
+                heartbeat_message = Some(slot.message);
+                continue;
+            }
+            let wrap = self
+                .plan
+                .outputs
+                .get(slot.message)
+                .and_then(|o| self.dbc.messages().get(o.dbc_index))
+                .and_then(|m| m.signals().get(slot.signal))
+                .map_or(256.0, |s| s.max + 1.0);
+            let v = self.output_value(name, step, wrap);
+            if let Some(x) = self
+                .plan
+                .outputs
+                .get_mut(slot.message)
+                .and_then(|o| o.values.get_mut(slot.signal))
+            {
+                *x = v;
+            }
+        }
+        for i in 0..self.plan.outputs.len() {
+            if Some(i) != heartbeat_message {
+                self.send_output(i);
+            }
+        }
+    }
+
+    /// Counters kept outside the core (frames dropped by the transmit path, log records
+    /// dropped), for the status frame.
+    pub fn set_external_counters(&mut self, tx_dropped: u64, log_dropped: u64) {
+        self.external = (tx_dropped, log_dropped);
+    }
+
+    /// Encodes output message `i` (values clamped into their signals' ranges) and queues it.
+    fn send_output(&mut self, i: usize) {
+        let Some(o) = self.plan.outputs.get_mut(i) else {
+            return;
+        };
+        let Some(m) = self.dbc.messages().get(o.dbc_index) else {
+            return;
+        };
+        for (v, s) in o.values.iter_mut().zip(m.signals()) {
+            let clamped = if v.is_finite() {
+                v.clamp(s.min.min(s.max), s.max.max(s.min))
+            } else {
+                // Not sendable: the signal's offset (its raw zero) stands for "no value".
+                s.offset.clamp(s.min.min(s.max), s.max.max(s.min))
+            };
+            if clamped != *v {
+                self.counters.saturated += 1;
+                *v = clamped;
+            }
+        }
+        let mut data = [0_u8; 8];
+        if let Ok(dlc) = m.encode(&o.values, o.counter, &mut data) {
+            o.counter = (o.counter + 1) % 16;
+            self.out.push(CanFrame {
+                id: m.id,
+                extended: m.extended,
+                rtr: false,
+                error: false,
+                dlc: u8::try_from(dlc.min(8)).unwrap_or(8),
+                data,
+            });
+        }
+    }
+
+    /// The heartbeat frame at monotonic `now_ns` (queued in [`Core::take_output`]).
+    pub fn on_heartbeat(&mut self, now_ns: u64) {
+        self.heartbeat = self.heartbeat.wrapping_add(1);
+        let mut message = None;
+        for &(name, slot) in &self.plan.output_slots {
+            let value = match name {
+                "heartbeat_uptime" => now_ns as f64 * 1e-9,
+                "heartbeat_sequence" => (self.heartbeat % 65_536) as f64,
+                _ => continue,
+            };
+            message = Some(slot.message);
+            if let Some(x) = self
+                .plan
+                .outputs
+                .get_mut(slot.message)
+                .and_then(|o| o.values.get_mut(slot.signal))
+            {
+                *x = value;
+            }
+        }
+        if let Some(m) = message {
+            self.send_output(m);
+        }
+    }
+}

@@ -1,0 +1,380 @@
+//! The loop's [`Events`](super::Events) for the real daemon: every frame and every step into
+//! the MCAP log, alarm changes and pass-through changes as events (and in the tracing log),
+//! and the systemd watchdog pinged from healthy steps only.
+
+use std::time::Instant;
+
+use estimation::runtime::alarm::Severity as AlarmSeverity;
+use estimation::runtime::compensation::HealthIssue;
+
+use super::Events;
+use super::core::{Core, DaemonState};
+use crate::bus::{BusError, CanFrame};
+use crate::config::INPUTS;
+use crate::mcap_log::{
+    FieldKind, FrameRecord, LogRecord, LogSender, NumbersRecord, Severity, TopicId, TopicSpec,
+};
+use crate::service::Service;
+
+/// The numeric topics of the daemon's log, in the order of [`LoggedEvents::new`]'s ids.
+#[must_use]
+pub fn topics(state_names: &[String], fault_names: &[String]) -> Vec<TopicSpec> {
+    let numbers = |names: &[String], unit: &str| -> Vec<(String, FieldKind, String)> {
+        names
+            .iter()
+            .map(|n| {
+                (
+                    logformat::field_name(n),
+                    FieldKind::Number,
+                    format!("{n} [{unit}]"),
+                )
+            })
+            .collect()
+    };
+    let mut inputs: Vec<(String, FieldKind, String)> = INPUTS
+        .iter()
+        .map(|(n, _)| {
+            (
+                (*n).to_owned(),
+                FieldKind::Number,
+                format!("decoded input {n} [DBC unit]"),
+            )
+        })
+        .collect();
+    inputs.push((
+        "stale".into(),
+        FieldKind::Bool,
+        "an input message was missing or late [1]".into(),
+    ));
+    let mut alarms = Vec::new();
+    for n in fault_names {
+        alarms.push((
+            format!("{n} active"),
+            FieldKind::Bool,
+            "alarm raised [1]".into(),
+        ));
+        alarms.push((
+            format!("{n} latched"),
+            FieldKind::Bool,
+            "raised and not acknowledged [1]".into(),
+        ));
+        alarms.push((
+            format!("{n}_severity"),
+            FieldKind::Integer,
+            "0 normal, 1 warning, 2 critical [1]".into(),
+        ));
+    }
+    let spec = |topic: &str, schema: &str, description: &str, fields| TopicSpec {
+        topic: topic.into(),
+        schema_name: schema.into(),
+        description: description.into(),
+        fields,
+    };
+    vec![
+        spec(
+            "/inputs",
+            "fdid.Inputs",
+            "The sample's decoded inputs",
+            inputs,
+        ),
+        spec(
+            "/estimates/state",
+            "fdid.StateEstimate",
+            "Estimated plant state x̂",
+            numbers(state_names, "model unit"),
+        ),
+        spec(
+            "/estimates/faults",
+            "fdid.FaultEstimate",
+            "Fault estimates f̂ (4-21)",
+            numbers(fault_names, "channel unit"),
+        ),
+        spec(
+            "/estimates/residual",
+            "fdid.OutputResidual",
+            "Output residual y − C̄x̂",
+            vec![
+                ("omega_r".into(), FieldKind::Number, "[rad/s]".into()),
+                ("omega_g".into(), FieldKind::Number, "[rad/s]".into()),
+                ("beta".into(), FieldKind::Number, "[deg]".into()),
+                ("tau_g".into(), FieldKind::Number, "[N*m]".into()),
+            ],
+        ),
+        spec(
+            "/compensation",
+            "fdid.Compensation",
+            "Compensated command u_c (4-26), corrected measurement y_c (4-22)",
+            vec![
+                (
+                    "generator_torque_ref_compensated".into(),
+                    FieldKind::Number,
+                    "[N*m]".into(),
+                ),
+                (
+                    "pitch_ref_compensated".into(),
+                    FieldKind::Number,
+                    "[deg]".into(),
+                ),
+                (
+                    "rotor_speed_corrected".into(),
+                    FieldKind::Number,
+                    "[rad/s]".into(),
+                ),
+                (
+                    "compensating".into(),
+                    FieldKind::Bool,
+                    "the correction is applied [1]".into(),
+                ),
+                (
+                    "pass_through_reasons".into(),
+                    FieldKind::Integer,
+                    "bit k: HealthIssue k (input_stale, non_finite, residual_exceeded, \
+                     estimate_implausible, observer_failed, time_step, shape) [1]"
+                        .into(),
+                ),
+            ],
+        ),
+        spec(
+            "/alarms",
+            "fdid.Alarms",
+            "Alarm state per fault channel",
+            alarms,
+        ),
+        spec(
+            "/status",
+            "fdid.Status",
+            "Daemon status and counters",
+            vec![
+                (
+                    "state".into(),
+                    FieldKind::Integer,
+                    "0 starting, 1 compensating, 2 pass-through [1]".into(),
+                ),
+                ("frames_in".into(), FieldKind::Integer, "[1]".into()),
+                ("unknown_ids".into(), FieldKind::Integer, "[1]".into()),
+                ("malformed".into(), FieldKind::Integer, "[1]".into()),
+                ("counter_jumps".into(), FieldKind::Integer, "[1]".into()),
+                ("error_frames".into(), FieldKind::Integer, "[1]".into()),
+                ("stale_ticks".into(), FieldKind::Integer, "[1]".into()),
+                ("saturated".into(), FieldKind::Integer, "[1]".into()),
+                ("log_dropped".into(), FieldKind::Integer, "[1]".into()),
+            ],
+        ),
+    ]
+}
+
+/// Events into the MCAP log and the service manager.
+pub struct LoggedEvents {
+    log: LogSender,
+    ids: Vec<TopicId>,
+    service: Service,
+    started: Instant,
+    wall_offset_ns: u64,
+    last_alarms: Vec<(bool, AlarmSeverity)>,
+    last_state: DaemonState,
+    values: Vec<f64>,
+    last_status_s: u64,
+    service_error_logged: bool,
+}
+
+impl LoggedEvents {
+    /// Events to `log` (topic ids in the order of [`topics`]) and `service`.
+    #[must_use]
+    pub fn new(log: LogSender, ids: Vec<TopicId>, service: Service) -> Self {
+        let wall_offset_ns = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(0));
+        Self {
+            log,
+            ids,
+            service,
+            started: Instant::now(),
+            wall_offset_ns,
+            last_alarms: Vec::new(),
+            last_state: DaemonState::Starting,
+            values: Vec::with_capacity(64),
+            last_status_s: 0,
+            service_error_logged: false,
+        }
+    }
+
+    fn numbers(&mut self, topic: usize, time_ns: u64, sample: u64) {
+        if let Some(&id) = self.ids.get(topic) {
+            self.log.send(LogRecord::Numbers(NumbersRecord::new(
+                id,
+                time_ns,
+                sample,
+                &self.values,
+            )));
+        }
+        self.values.clear();
+    }
+
+    fn event(&self, time_ns: u64, severity: Severity, name: &'static str, message: String) {
+        match severity {
+            Severity::Error | Severity::Critical => tracing::error!("{message}"),
+            Severity::Warning => tracing::warn!("{message}"),
+            _ => tracing::info!("{message}"),
+        }
+        self.log.send(LogRecord::Event {
+            time_ns,
+            severity,
+            name,
+            message,
+        });
+    }
+
+    /// A failed notification to the service manager, logged once.
+    fn service_error(&mut self, e: &crate::service::ServiceError) {
+        if !self.service_error_logged {
+            self.service_error_logged = true;
+            tracing::warn!("service manager notification failed (logged once): {e}");
+        }
+    }
+
+    /// Records dropped by the log so far.
+    #[must_use]
+    pub fn log_dropped(&self) -> u64 {
+        self.log.dropped()
+    }
+}
+
+impl Events for LoggedEvents {
+    fn frame(&mut self, rx: bool, frame: &CanFrame, time_ns: u64) {
+        self.log.send(LogRecord::Frame(FrameRecord {
+            time_ns,
+            wall_time_ns: self.wall_offset_ns.saturating_add(time_ns),
+            rx,
+            frame: *frame,
+        }));
+    }
+
+    fn step(&mut self, core: &Core) {
+        let Some(r) = core.last_report() else {
+            return;
+        };
+        let (t, k) = (r.time_ns, r.sample);
+        for (name, _) in INPUTS {
+            let v = r.input.sensors.get(name).unwrap_or(match name {
+                "generator_torque_ref" => r.input.commands.generator_torque_ref_nm,
+                "pitch_ref" => r.input.commands.pitch_ref_deg,
+                _ => f64::NAN,
+            });
+            self.values.push(v);
+        }
+        self.values.push(f64::from(u8::from(r.stale)));
+        self.numbers(0, t, k);
+        let s = &r.step;
+        self.values.extend_from_slice(&s.x_hat);
+        self.numbers(1, t, k);
+        self.values.extend_from_slice(&s.fault);
+        self.numbers(2, t, k);
+        self.values.extend_from_slice(&s.output_residual);
+        self.numbers(3, t, k);
+        self.values.extend_from_slice(&s.u_c);
+        self.values.extend_from_slice(&s.y_c);
+        self.values.push(f64::from(u8::from(s.compensating)));
+        self.values.push(f64::from(s.pass_through.bits()));
+        self.numbers(4, t, k);
+        for a in &s.alarms {
+            self.values.push(f64::from(u8::from(a.active)));
+            self.values.push(f64::from(u8::from(a.latched)));
+            self.values.push(match a.severity {
+                AlarmSeverity::Normal => 0.0,
+                AlarmSeverity::Warning => 1.0,
+                AlarmSeverity::Critical => 2.0,
+            });
+        }
+        self.numbers(5, t, k);
+        let c = core.counters();
+        let state = core.state();
+        self.values.extend_from_slice(&[
+            f64::from(state as u8),
+            c.frames_in as f64,
+            c.unknown_ids as f64,
+            c.malformed as f64,
+            c.counter_jumps as f64,
+            c.error_frames as f64,
+            c.stale_ticks as f64,
+            c.saturated as f64,
+            self.log.dropped() as f64,
+        ]);
+        self.numbers(6, t, k);
+
+        // Events: alarm and state changes.
+        if self.last_alarms.len() != s.alarms.len() {
+            self.last_alarms = vec![(false, AlarmSeverity::Normal); s.alarms.len()];
+        }
+        for (j, a) in s.alarms.iter().enumerate() {
+            let before = self
+                .last_alarms
+                .get(j)
+                .copied()
+                .unwrap_or((false, a.severity));
+            if (a.active, a.severity) != before {
+                let (severity, what) = if a.active {
+                    (
+                        if a.severity == AlarmSeverity::Critical {
+                            Severity::Critical
+                        } else {
+                            Severity::Warning
+                        },
+                        format!("raised ({:?})", a.severity),
+                    )
+                } else {
+                    (Severity::Info, "cleared".to_owned())
+                };
+                self.event(
+                    t,
+                    severity,
+                    "alarm",
+                    format!("sample {k}: alarm of fault channel {j} {what}"),
+                );
+            }
+            if let Some(x) = self.last_alarms.get_mut(j) {
+                *x = (a.active, a.severity);
+            }
+        }
+        if state != self.last_state {
+            let reasons: Vec<String> = HealthIssue::ALL
+                .iter()
+                .filter(|i| s.pass_through.contains(**i) || s.episode.contains(**i))
+                .map(|i| format!("{i:?}"))
+                .collect();
+            let (severity, message) = match state {
+                DaemonState::PassThrough => (
+                    Severity::Warning,
+                    format!(
+                        "sample {k}: passing the controller's command through ({})",
+                        reasons.join(", ")
+                    ),
+                ),
+                _ => (Severity::Info, format!("sample {k}: {state:?}")),
+            };
+            self.event(t, severity, "state", message);
+            self.last_state = state;
+        }
+        // The watchdog from the loop's steps: a step runs every sample, and on a silent bus
+        // every input timeout, so a hung loop stops it. Pass-through is a correct state, not a
+        // reason to be restarted (its reasons are on the bus, in STATUS= and in the log).
+        if let Err(e) = self.service.watchdog_if_due(Instant::now()) {
+            self.service_error(&e);
+        }
+        let secs = self.started.elapsed().as_secs();
+        if secs != self.last_status_s {
+            self.last_status_s = secs;
+            let status = format!(
+                "{state:?}; {} steps, {} stale, {} malformed frames",
+                c.steps, c.stale_ticks, c.malformed
+            );
+            if let Err(e) = self.service.status(&status) {
+                self.service_error(&e);
+            }
+        }
+    }
+
+    fn bus_error(&mut self, error: &BusError) {
+        let t = u64::try_from(self.started.elapsed().as_nanos()).unwrap_or(u64::MAX);
+        self.event(t, Severity::Error, "bus", error.to_string());
+    }
+}

@@ -1,0 +1,175 @@
+//! `fdid run`: the daemon on a bus. [`core`] is the logic without I/O; [`serve`] drives it
+//! with tokio: frames from the transport, the tick deadlines and the heartbeat on a monotonic
+//! clock, output frames sent right after each step (a full transmit queue retried a bounded
+//! number of times, then the frame dropped and counted), the interface reopened after it
+//! fails, and a clean end on the shutdown signal.
+
+pub mod core;
+pub mod logged;
+pub mod ticks;
+
+use std::time::{Duration, Instant};
+
+pub use self::core::{Core, Counters, DaemonState, Setup, SetupError, StepReport};
+use crate::bus::{BusError, CanFrame, Transport};
+
+/// Counters of the I/O around the core.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct IoCounters {
+    /// Frames sent.
+    pub sent: u64,
+    /// Sends retried (transmit queue full).
+    pub retries: u64,
+    /// Frames dropped after the last attempt.
+    pub dropped: u64,
+    /// Times the interface was reopened.
+    pub reconnects: u64,
+}
+
+/// Timing of the I/O.
+#[derive(Debug, Clone, Copy)]
+pub struct IoTiming {
+    /// Send attempts per frame.
+    pub tx_attempts: u32,
+    /// Pause between attempts.
+    pub tx_retry_delay: Duration,
+    /// Pause before reopening a failed interface.
+    pub reconnect: Duration,
+    /// Heartbeat period.
+    pub heartbeat: Duration,
+}
+
+/// Something that gives a fresh transport (reopening the interface after it went down).
+pub trait Connect {
+    /// The transport type.
+    type Bus: Transport + Send;
+    /// Opens the bus.
+    ///
+    /// # Errors
+    /// [`BusError`].
+    fn connect(&mut self) -> Result<Self::Bus, BusError>;
+}
+
+/// Callbacks of the loop, for logging and the service manager.
+pub trait Events {
+    /// A frame received (`rx`) or sent, at monotonic `time_ns`.
+    fn frame(&mut self, _rx: bool, _frame: &CanFrame, _time_ns: u64) {}
+    /// A step ran.
+    fn step(&mut self, _core: &Core) {}
+    /// A bus problem (already counted).
+    fn bus_error(&mut self, _error: &BusError) {}
+}
+
+/// No callbacks.
+pub struct NoEvents;
+impl Events for NoEvents {}
+
+/// Sends `frame` with the bounded retry.
+async fn send<T: Transport>(
+    bus: &mut T,
+    frame: &CanFrame,
+    timing: &IoTiming,
+    counters: &mut IoCounters,
+) -> Result<(), BusError> {
+    let mut attempt = 1;
+    loop {
+        match bus.send(frame).await {
+            Ok(()) => {
+                counters.sent += 1;
+                return Ok(());
+            }
+            Err(BusError::Send {
+                retryable: true, ..
+            }) if attempt < timing.tx_attempts => {
+                counters.retries += 1;
+                attempt += 1;
+                tokio::time::sleep(timing.tx_retry_delay).await;
+            }
+            Err(e @ BusError::Send { .. }) => {
+                counters.dropped += 1;
+                tracing::warn!("frame {:#x} dropped: {e}", frame.id);
+                return Ok(());
+            }
+            Err(e) => return Err(e),
+        }
+    }
+}
+
+/// Runs the daemon until `shutdown` completes. Returns the I/O counters.
+///
+/// # Errors
+/// Only when the first connection fails; later bus failures are retried.
+pub async fn serve<C: Connect>(
+    core: &mut Core,
+    connect: &mut C,
+    timing: IoTiming,
+    events: &mut impl Events,
+    shutdown: impl Future<Output = ()>,
+) -> Result<IoCounters, BusError> {
+    let started = Instant::now();
+    let now_ns = || u64::try_from(started.elapsed().as_nanos()).unwrap_or(u64::MAX);
+    let mut counters = IoCounters::default();
+    let mut bus = connect.connect()?;
+    let mut heartbeat = tokio::time::interval(timing.heartbeat);
+    heartbeat.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    tokio::pin!(shutdown);
+    let mut outgoing: Vec<CanFrame> = Vec::with_capacity(8);
+    loop {
+        let deadline = core
+            .next_deadline()
+            .map(|ns| tokio::time::Instant::from_std(started + Duration::from_nanos(ns)));
+        let sleep = async {
+            match deadline {
+                Some(d) => tokio::time::sleep_until(d).await,
+                None => std::future::pending::<()>().await,
+            }
+        };
+        tokio::select! {
+            biased;
+            () = &mut shutdown => break,
+            frame = bus.recv() => match frame {
+                Ok(frame) => {
+                    let t = now_ns();
+                    events.frame(true, &frame, t);
+                    if core.on_frame(&frame, t) {
+                        events.step(core);
+                    }
+                }
+                Err(e) => {
+                    events.bus_error(&e);
+                    tracing::error!("{e}; reopening in {:?}", timing.reconnect);
+                    loop {
+                        tokio::time::sleep(timing.reconnect).await;
+                        match connect.connect() {
+                            Ok(b) => {
+                                bus = b;
+                                counters.reconnects += 1;
+                                tracing::info!("{} reopened", bus.interface());
+                                break;
+                            }
+                            Err(e) => tracing::warn!("{e}"),
+                        }
+                    }
+                }
+            },
+            () = sleep => {
+                if core.on_clock(now_ns()) {
+                    events.step(core);
+                }
+            }
+            _ = heartbeat.tick() => core.on_heartbeat(now_ns()),
+        }
+        outgoing.extend(core.take_output());
+        for frame in outgoing.drain(..) {
+            match send(&mut bus, &frame, &timing, &mut counters).await {
+                Ok(()) => events.frame(false, &frame, now_ns()),
+                Err(e) => {
+                    // The interface failed while sending: the receive side reconnects.
+                    counters.dropped += 1;
+                    events.bus_error(&e);
+                }
+            }
+        }
+    }
+    Ok(counters)
+}

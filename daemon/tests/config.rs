@@ -1,0 +1,258 @@
+//! Configuration errors, one test per class: each message names the file, the key (or line)
+//! and the problem. And `fdid check` on the shipped configuration.
+
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use fdid::config::Config;
+use fdid::run::Setup;
+
+fn root() -> PathBuf {
+    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
+}
+
+/// A valid configuration's text, with `[files]` pointing at the shipped files.
+fn base(dir: &Path) -> String {
+    let r = root();
+    format!(
+        "[files]\ndbc = \"{}\"\nmodel = \"{}\"\ngains = \"{}\"\n\n[alarms]\nsigma = [21.0, 0.012]\n\n[log]\ndir = \"{}\"\n",
+        r.join("dbc/turbine.dbc").display(),
+        r.join("examples/turbine-ts-model.toml").display(),
+        r.join("examples/turbine-gains.toml").display(),
+        dir.join("log").display()
+    )
+}
+
+/// The error of loading `text` (config and files), as a string.
+fn error(dir: &Path, text: &str) -> String {
+    let path = dir.join("fdid.toml");
+    std::fs::write(&path, text).unwrap();
+    match Config::load(&path) {
+        Err(e) => e.to_string(),
+        Ok(c) => match Setup::load(c) {
+            Err(e) => e.to_string(),
+            Ok(_) => panic!("no error for:\n{text}"),
+        },
+    }
+}
+
+fn assert_mentions(err: &str, parts: &[&str]) {
+    for p in parts {
+        assert!(err.contains(p), "`{p}` missing in: {err}");
+    }
+}
+
+#[test]
+fn config_valid_base_loads() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("fdid.toml");
+    std::fs::write(&path, base(dir.path())).unwrap();
+    let setup = Setup::load(Config::load(&path).unwrap()).unwrap();
+    assert_eq!(setup.config.bus.interface, "can0", "default");
+}
+
+#[test]
+fn config_syntax_error_names_the_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = format!(
+        "{}\n[bus]\ninterface = \"vcan0\nheartbeat_ms = 100\n",
+        base(dir.path())
+    );
+    let err = error(dir.path(), &text);
+    assert_mentions(&err, &["fdid.toml", "line 13 (`interface = \"vcan0`)"]);
+}
+
+#[test]
+fn config_unknown_key_is_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let err = error(
+        dir.path(),
+        &format!("{}\n[bus]\ninterfce = \"vcan0\"\n", base(dir.path())),
+    );
+    assert_mentions(
+        &err,
+        &["fdid.toml", "unknown field `interfce`", "interface"],
+    );
+}
+
+#[test]
+fn config_wrong_type_names_the_key_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let err = error(
+        dir.path(),
+        &format!("{}\n[bus]\ntick_deadline_ms = \"5\"\n", base(dir.path())),
+    );
+    assert_mentions(
+        &err,
+        &[
+            "fdid.toml",
+            "line 13 (`tick_deadline_ms = \"5\"`)",
+            "invalid type",
+        ],
+    );
+}
+
+#[test]
+fn config_missing_section_is_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let err = error(dir.path(), "[alarms]\nsigma = [1.0, 1.0]\n");
+    assert_mentions(&err, &["fdid.toml", "missing field `files`"]);
+}
+
+#[test]
+fn config_bad_values_name_the_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let b = base(dir.path());
+    for (extra, key, problem) in [
+        (
+            "[bus]\ninterface = \"a-very-long-interface-name\"\n",
+            "bus.interface",
+            "not an interface name",
+        ),
+        (
+            "[bus]\nheartbeat_ms = 0\n",
+            "bus.heartbeat_ms",
+            "at least 1",
+        ),
+        (
+            "[bus]\ntick_deadline_ms = 10\n",
+            "bus.tick_deadline_ms",
+            "shorter than the sample time",
+        ),
+        (
+            "[engine]\nfault_filter_s = -1.0\n",
+            "engine.fault_filter_s",
+            "≥ 0",
+        ),
+        (
+            "[engine]\nplant_receives = \"both\"\n",
+            "",
+            "unknown variant `both`",
+        ),
+    ] {
+        let err = error(dir.path(), &format!("{b}\n{extra}"));
+        assert_mentions(&err, &["fdid.toml", key, problem]);
+    }
+    let text = b.replace("sigma = [21.0, 0.012]", "sigma = [21.0, -0.5]");
+    assert_mentions(
+        &error(dir.path(), &text),
+        &["alarms.sigma", "entry 2 = -0.5"],
+    );
+    let text = b.replace("sigma = [21.0, 0.012]", "sigma = [21.0]");
+    assert_mentions(
+        &error(dir.path(), &text),
+        &["alarms.sigma", "1 values for the model's 2 fault channels"],
+    );
+}
+
+#[test]
+fn config_signal_mapping_errors_name_the_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let b = base(dir.path());
+    for (extra, key, problem) in [
+        (
+            "[inputs]\nwind = \"X.y\"\n",
+            "inputs.wind",
+            "unknown inputs signal",
+        ),
+        (
+            "[inputs]\nwind_speed = \"wind_speed\"\n",
+            "inputs.wind_speed",
+            "not `Message.Signal`",
+        ),
+        (
+            "[inputs]\nwind_speed = \"Anemometer.wind\"\n",
+            "inputs.wind_speed",
+            "message `Anemometer` is not in",
+        ),
+        (
+            "[inputs]\nwind_speed = \"Sensors_Speed_M1.wind\"\n",
+            "inputs.wind_speed",
+            "has no signal `wind`",
+        ),
+        (
+            "[inputs]\nwind_speed = \"Sensors_Speed_M1.counter\"\n",
+            "inputs.wind_speed",
+            "counter or checksum",
+        ),
+        (
+            "[outputs]\nrotor_speed_corrected = \"Sensors_Speed_M1.rotor_speed_m1\"\n",
+            "outputs.rotor_speed_corrected",
+            "would read its own frames back",
+        ),
+    ] {
+        let err = error(dir.path(), &format!("{b}\n{extra}"));
+        assert_mentions(&err, &["fdid.toml", key, problem]);
+    }
+}
+
+#[test]
+fn config_named_files_that_are_wrong_are_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let b = base(dir.path());
+    let r = root();
+    let missing = b.replace(
+        &r.join("dbc/turbine.dbc").display().to_string(),
+        "/nonexistent/turbine.dbc",
+    );
+    assert_mentions(&error(dir.path(), &missing), &["/nonexistent/turbine.dbc"]);
+    // Gains of another model: the hash check.
+    let other = b.replace(
+        &r.join("examples/turbine-gains.toml").display().to_string(),
+        &r.join("examples/drivetrain-stochastic-gains.toml")
+            .display()
+            .to_string(),
+    );
+    assert_mentions(
+        &error(dir.path(), &other),
+        &["drivetrain-stochastic-gains.toml"],
+    );
+    // A log folder under a file.
+    let file = dir.path().join("a-file");
+    std::fs::write(&file, "x").unwrap();
+    let log = b.replace(
+        &dir.path().join("log").display().to_string(),
+        &file.join("log").display().to_string(),
+    );
+    assert_mentions(&error(dir.path(), &log), &["log.dir", "is not a folder"]);
+}
+
+#[test]
+fn config_check_command_accepts_the_shipped_configuration_and_explains_a_bad_one() {
+    let output = Command::new(env!("CARGO_BIN_EXE_fdid"))
+        .args(["check", "--config"])
+        .arg(root().join("examples/fdid.toml"))
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        output.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    assert!(
+        stdout.contains("ok. Interface can0, 6 input messages"),
+        "{stdout}"
+    );
+
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("fdid.toml");
+    std::fs::write(
+        &path,
+        format!("{}\n[bus]\nheartbeat_ms = 0\n", base(dir.path())),
+    )
+    .unwrap();
+    let output = Command::new(env!("CARGO_BIN_EXE_fdid"))
+        .args(["check", "--config"])
+        .arg(&path)
+        .output()
+        .unwrap();
+    assert!(!output.status.success());
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        stderr.contains("key `bus.heartbeat_ms`: must be at least 1"),
+        "{stderr}"
+    );
+}

@@ -1,0 +1,469 @@
+//! The daemon's logic against an in-process bus: a whole `thesis` recording sent as frames
+//! reproduces `fdid analyze` exactly; stale and missing inputs give the pass-through with the
+//! reason on the bus; malformed frames are counted and change nothing; a flood of unrelated
+//! frames does not delay the outputs by a sample.
+
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use std::collections::BTreeMap;
+use std::io::Cursor;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use fdid::analyze::recording::{RecordedSample, Recording};
+use fdid::analyze::run::{AnalyzeOptions, analyze_recording};
+use fdid::bus::memory::{MemoryBus, MemoryEndpoint};
+use fdid::bus::{BusError, CanFrame};
+use fdid::config::Config;
+use fdid::run::{Connect, Core, IoTiming, NoEvents, Setup, serve};
+use fdid_dbc::Dbc;
+use logformat::{CdrReader, FieldType, MessageDef};
+
+const SIGMA: [f64; 2] = [21.094, 0.012211];
+const STEP_NS: u64 = 10_000_000;
+
+fn root() -> PathBuf {
+    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
+}
+
+/// A configuration in `dir` on the shipped DBC, model and gains, with `extra` appended.
+fn config(dir: &Path, extra: &str) -> Config {
+    let r = root();
+    let text = format!(
+        "[files]\ndbc = \"{}\"\nmodel = \"{}\"\ngains = \"{}\"\n\n[alarms]\nsigma = [{}, {}]\n\
+         \n[log]\ndir = \"{}\"\n{extra}",
+        r.join("dbc/turbine.dbc").display(),
+        r.join("examples/turbine-ts-model.toml").display(),
+        r.join("examples/turbine-gains.toml").display(),
+        SIGMA[0],
+        SIGMA[1],
+        dir.join("log").display(),
+    );
+    let path = dir.join("fdid.toml");
+    std::fs::write(&path, &text).unwrap();
+    Config::load(&path).unwrap()
+}
+
+fn core(dir: &Path, extra: &str) -> Core {
+    Core::new(Setup::load(config(dir, extra)).unwrap()).unwrap()
+}
+
+/// The value of input `name` in a sample.
+fn input_value(s: &RecordedSample, name: &str) -> f64 {
+    match name {
+        "generator_torque_ref" => s.commands.generator_torque_ref_nm,
+        "pitch_ref" => s.commands.pitch_ref_deg,
+        other => s.sensors.get(other).unwrap(),
+    }
+}
+
+/// The input frames of one sample, encoded with the DBC as the turbine would send them.
+fn input_frames(dbc: &Dbc, config: &Config, s: &RecordedSample, counter: u8) -> Vec<CanFrame> {
+    let mut by_message: BTreeMap<&str, Vec<(&str, &str)>> = BTreeMap::new();
+    for (name, r) in &config.inputs {
+        by_message
+            .entry(r.message.as_str())
+            .or_default()
+            .push((name, r.signal.as_str()));
+    }
+    by_message
+        .into_iter()
+        .map(|(message, signals)| {
+            let m = dbc.message(message).unwrap();
+            let mut values = vec![0.0; m.signals().len()];
+            for (name, signal) in signals {
+                let v = input_value(s, name);
+                let sig = &m.signals()[m.signal_index(signal).unwrap()];
+                values[m.signal_index(signal).unwrap()] = v.clamp(sig.min, sig.max);
+            }
+            let mut data = [0_u8; 8];
+            let dlc = m.encode(&values, counter, &mut data).unwrap();
+            CanFrame::data(m.id, &data[..dlc])
+        })
+        .collect()
+}
+
+/// The sample as the daemon decodes it from `frames`.
+fn decoded(
+    dbc: &Dbc,
+    config: &Config,
+    frames: &[CanFrame],
+    like: &RecordedSample,
+) -> RecordedSample {
+    let mut s = like.clone();
+    for f in frames {
+        let m = dbc.message_by_id(f.id, false).unwrap();
+        let mut values = vec![0.0; m.signals().len()];
+        m.decode(f.payload(), &mut values).unwrap();
+        for (name, r) in &config.inputs {
+            if r.message == m.name {
+                let v = values[m.signal_index(&r.signal).unwrap()];
+                match *name {
+                    "generator_torque_ref" => s.commands.generator_torque_ref_nm = v,
+                    "pitch_ref" => s.commands.pitch_ref_deg = v,
+                    "wind_speed" => s.sensors.wind_speed = v,
+                    "rotor_speed_m1" => s.sensors.rotor_speed_m1 = v,
+                    "rotor_speed_m2" => s.sensors.rotor_speed_m2 = v,
+                    "generator_speed_m1" => s.sensors.generator_speed_m1 = v,
+                    "generator_speed_m2" => s.sensors.generator_speed_m2 = v,
+                    "generator_torque" => s.sensors.generator_torque = v,
+                    "generator_power" => s.sensors.generator_power = v,
+                    "pitch1_m1" => s.sensors.pitch1_m1 = v,
+                    "pitch1_m2" => s.sensors.pitch1_m2 = v,
+                    "pitch2_m1" => s.sensors.pitch2_m1 = v,
+                    "pitch2_m2" => s.sensors.pitch2_m2 = v,
+                    "pitch3_m1" => s.sensors.pitch3_m1 = v,
+                    "pitch3_m2" => s.sensors.pitch3_m2 = v,
+                    other => panic!("unmapped input {other}"),
+                }
+            }
+        }
+    }
+    s
+}
+
+fn thesis_recording(duration_s: Option<f64>) -> Recording {
+    let mut scenario = synth::scenario::builtin::resolve("thesis").unwrap();
+    if let Some(d) = duration_s {
+        scenario.duration_s = d;
+    }
+    let mut w = synth::output::McapRunWriter::new(Cursor::new(Vec::new()), &scenario).unwrap();
+    let mut sim = synth::sim::Simulation::new(&scenario).unwrap();
+    while let Some(s) = sim.next_sample() {
+        w.write_sample(s).unwrap();
+    }
+    Recording::from_bytes(&w.finish().unwrap().into_inner(), "thesis").unwrap()
+}
+
+/// Every message of `topic` in an estimates file, as (field name → value) with bools as 0/1.
+fn topic_values(bytes: &[u8], topic: &str) -> Vec<BTreeMap<String, f64>> {
+    let mut out = Vec::new();
+    for m in mcap::MessageStream::new(bytes).unwrap() {
+        let m = m.unwrap();
+        if m.channel.topic != topic {
+            continue;
+        }
+        let schema = m.channel.schema.as_ref().unwrap();
+        let def =
+            MessageDef::parse(&schema.name, std::str::from_utf8(&schema.data).unwrap()).unwrap();
+        let mut r = CdrReader::new(&m.data).unwrap();
+        let mut values = BTreeMap::new();
+        for f in &def.fields {
+            let v = match f.ty {
+                FieldType::Float64 => r.f64(&f.name).unwrap(),
+                FieldType::Bool => f64::from(u8::from(r.bool(&f.name).unwrap())),
+                FieldType::Uint8 => f64::from(r.u8(&f.name).unwrap()),
+                other => panic!("{other:?}"),
+            };
+            values.insert(f.name.clone(), v);
+        }
+        out.push(values);
+    }
+    out
+}
+
+#[test]
+fn daemon_reproduces_fdid_analyze_on_the_whole_thesis_recording() {
+    let dir = tempfile::tempdir().unwrap();
+    // As the analysis: the plant received the controller's own command.
+    let cfg = config(dir.path(), "\n[engine]\nplant_receives = \"raw\"\n");
+    let dbc = Dbc::load(&cfg.files.dbc).unwrap();
+    let mut core = Core::new(Setup::load(cfg.clone()).unwrap()).unwrap();
+    let recording = thesis_recording(None);
+
+    // The daemon sees the inputs through the DBC (quantised); the analysis gets the same values.
+    let mut quantised = recording.clone();
+    let mut daemon_steps = Vec::with_capacity(recording.samples.len());
+    for (k, s) in recording.samples.iter().enumerate() {
+        let frames = input_frames(&dbc, &cfg, s, (k % 16) as u8);
+        quantised.samples[k] = decoded(&dbc, &cfg, &frames, s);
+        let t0 = k as u64 * STEP_NS;
+        let mut stepped = 0;
+        for (i, f) in frames.iter().enumerate() {
+            if core.on_frame(f, t0 + i as u64 * 10_000) {
+                stepped += 1;
+            }
+        }
+        assert_eq!(
+            stepped, 1,
+            "sample {k}: one step when its last frame arrives"
+        );
+        let out: Vec<CanFrame> = core.take_output().collect();
+        assert_eq!(
+            out.len(),
+            5,
+            "sample {k}: five output frames right after the step"
+        );
+        let r = core.last_report().unwrap();
+        assert!(!r.stale, "sample {k}");
+        daemon_steps.push(r.step.clone());
+    }
+    let c = core.counters();
+    assert_eq!(c.steps, recording.samples.len() as u64);
+    assert_eq!(
+        (c.malformed, c.counter_jumps, c.unknown_ids, c.stale_ticks),
+        (0, 0, 0, 0)
+    );
+
+    let out = dir.path().join("estimates.mcap");
+    let r = root();
+    let options = AnalyzeOptions {
+        input: PathBuf::from("in-memory"),
+        model: r.join("examples/turbine-ts-model.toml"),
+        gains: r.join("examples/turbine-gains.toml"),
+        out: Some(out.clone()),
+        calibration: None,
+        alarm_sigma: Some(SIGMA.to_vec()),
+        settling_s: 10.0,
+        fault_filter_s: Some(1.0),
+    };
+    let model = estimation::Model::load(&options.model).unwrap();
+    let text = std::fs::read_to_string(&options.gains).unwrap();
+    let gains = estimation::gains_file::GainsFile::load_for(&text, "gains", &model).unwrap();
+    let report = analyze_recording(&model, &gains, &quantised, SIGMA.to_vec(), &options).unwrap();
+    assert!(report.scores.is_some());
+    let bytes = std::fs::read(&out).unwrap();
+    let faults = topic_values(&bytes, "/estimates/faults");
+    let compensation = topic_values(&bytes, "/compensation");
+    let alarms = topic_values(&bytes, "/alarms");
+    assert_eq!(faults.len(), daemon_steps.len());
+    let mut raised = 0;
+    for (k, step) in daemon_steps.iter().enumerate() {
+        let f: Vec<f64> = faults[k]
+            .iter()
+            .filter(|(n, _)| *n != "time_s")
+            .map(|(_, v)| *v)
+            .collect();
+        // BTreeMap order: the field names sort as generator… < rotor…, the model order.
+        assert_eq!(f, step.fault, "sample {k}: f̂ bit for bit");
+        assert_eq!(
+            compensation[k]["tau_g_ref_compensated_nm"].to_bits(),
+            step.u_c[0].to_bits(),
+            "sample {k}"
+        );
+        assert_eq!(compensation[k]["compensating"] == 1.0, step.compensating);
+        let active: Vec<bool> = alarms[k]
+            .iter()
+            .filter(|(n, _)| n.ends_with("_active"))
+            .map(|(_, v)| *v == 1.0)
+            .collect();
+        let daemon: Vec<bool> = step.alarms.iter().map(|a| a.active).collect();
+        assert_eq!(active, daemon, "sample {k}: alarms");
+        raised += usize::from(daemon.iter().any(|a| *a));
+    }
+    assert!(raised > 1000, "the faults raise alarms ({raised} samples)");
+}
+
+/// Decodes the output frame of `message` among `frames`.
+fn output(dbc: &Dbc, frames: &[CanFrame], message: &str) -> BTreeMap<String, f64> {
+    let m = dbc.message(message).unwrap();
+    let f = frames
+        .iter()
+        .find(|f| f.id == m.id)
+        .unwrap_or_else(|| panic!("no {message} frame in {frames:?}"));
+    let mut values = vec![0.0; m.signals().len()];
+    m.decode(f.payload(), &mut values).unwrap();
+    m.signals()
+        .iter()
+        .map(|s| s.name.clone())
+        .zip(values)
+        .collect()
+}
+
+#[test]
+fn daemon_stale_and_missing_inputs_pass_the_command_through_and_say_why() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = config(dir.path(), "");
+    let dbc = Dbc::load(&cfg.files.dbc).unwrap();
+    let mut core = core(dir.path(), "");
+    let recording = thesis_recording(Some(60.0));
+    let mut k = 0_usize;
+    // Settle for 30 s so that the engine compensates.
+    while k < 3000 {
+        let s = &recording.samples[k];
+        for (i, f) in input_frames(&dbc, &cfg, s, (k % 16) as u8)
+            .iter()
+            .enumerate()
+        {
+            core.on_frame(f, k as u64 * STEP_NS + i as u64 * 10_000);
+        }
+        core.take_output().for_each(drop);
+        k += 1;
+    }
+    assert_eq!(core.state(), fdid::run::DaemonState::Compensating);
+
+    // Sample k loses its pitch frame: the deadline cuts the tick, the step is stale.
+    let s = &recording.samples[k];
+    let frames = input_frames(&dbc, &cfg, s, (k % 16) as u8);
+    let pitch_id = dbc.message("Sensors_Pitch_M2").unwrap().id;
+    let t0 = k as u64 * STEP_NS;
+    for f in frames.iter().filter(|f| f.id != pitch_id) {
+        assert!(!core.on_frame(f, t0));
+    }
+    assert!(!core.on_clock(t0 + 4_000_000), "before the 5 ms deadline");
+    assert!(core.on_clock(t0 + 5_000_000), "at the deadline");
+    let out: Vec<CanFrame> = core.take_output().collect();
+    let status = output(&dbc, &out, "Fdid_Status");
+    assert_eq!(status["reason_input_stale"], 1.0, "{status:?}");
+    assert_eq!(status["state"], 2.0, "pass-through: {status:?}");
+    let commands = output(&dbc, &out, "Fdid_Commands");
+    let raw = input_frames(&dbc, &cfg, s, 0);
+    let sent = decoded(&dbc, &cfg, &raw, s).commands;
+    assert!(
+        (commands["generator_torque_ref_compensated"] - sent.generator_torque_ref_nm).abs()
+            <= 0.005 + 1e-9,
+        "the controller's command passes through: {commands:?} vs {sent:?}"
+    );
+    assert_eq!(core.counters().stale_ticks, 1);
+
+    // Then the bus goes silent: after the input timeout, stale steps keep saying so.
+    let silent_from = t0 + 5_000_000;
+    assert!(!core.on_clock(silent_from + 49_000_000));
+    assert!(core.on_clock(silent_from + 50_000_000));
+    let out: Vec<CanFrame> = core.take_output().collect();
+    let status = output(&dbc, &out, "Fdid_Status");
+    assert_eq!((status["reason_input_stale"], status["state"]), (1.0, 2.0));
+    assert_eq!(core.counters().stale_ticks, 2);
+    // The deadline the loop sleeps to is the next timeout.
+    assert_eq!(core.next_deadline(), Some(silent_from + 100_000_000));
+}
+
+#[test]
+fn daemon_counts_malformed_frames_and_keeps_going() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = config(dir.path(), "");
+    let dbc = Dbc::load(&cfg.files.dbc).unwrap();
+    let mut core = core(dir.path(), "");
+    let recording = thesis_recording(Some(2.0));
+    let s = &recording.samples[100];
+    let frames = input_frames(&dbc, &cfg, s, 3);
+    let good = frames[0];
+
+    let mut short = good;
+    short.dlc = 5;
+    let mut bad_checksum = good;
+    bad_checksum.data[7] ^= 0x55;
+    let unknown = CanFrame::data(0x7ff, &[1, 2, 3]);
+    let error = CanFrame {
+        error: true,
+        id: 0x40,
+        ..CanFrame::default()
+    };
+    for f in [short, bad_checksum, unknown, error] {
+        assert!(!core.on_frame(&f, 0));
+    }
+    let c = core.counters();
+    assert_eq!(
+        (c.malformed, c.unknown_ids, c.error_frames, c.frames_in),
+        (2, 1, 1, 0)
+    );
+    // A counter jump is counted but the frame is used.
+    for f in &frames {
+        core.on_frame(f, 1_000);
+    }
+    let later = input_frames(&dbc, &cfg, s, 9);
+    for f in &later {
+        core.on_frame(f, STEP_NS);
+    }
+    let c = core.counters();
+    assert_eq!(c.counter_jumps, frames.len() as u64, "{c:?}");
+    assert_eq!(c.steps, 2);
+    // Random junk on an input ID: counted, never a panic.
+    let mut seed = 0x1234_5678_u64;
+    for _ in 0..10_000 {
+        seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
+        let bytes = seed.to_le_bytes();
+        let mut f = CanFrame::data(good.id, &bytes[..(seed >> 60) as usize % 9]);
+        f.dlc = (seed >> 56) as u8 % 9;
+        core.on_frame(&f, 2 * STEP_NS);
+    }
+    assert!(core.counters().malformed > 9_000);
+}
+
+struct MemoryConnector(Option<MemoryEndpoint>);
+
+impl Connect for MemoryConnector {
+    type Bus = MemoryEndpoint;
+    fn connect(&mut self) -> Result<MemoryEndpoint, BusError> {
+        self.0.take().ok_or(BusError::Closed {
+            interface: "memory".into(),
+        })
+    }
+}
+
+#[test]
+fn daemon_output_is_not_delayed_by_a_flood_of_unrelated_frames() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = config(dir.path(), "");
+    let dbc = Dbc::load(&cfg.files.dbc).unwrap();
+    let mut core = core(dir.path(), "");
+    let recording = thesis_recording(Some(4.0));
+    let bus = MemoryBus::new("memory");
+    let mut connector = MemoryConnector(Some(bus.endpoint()));
+    let mut turbine = bus.endpoint();
+    let flooder = bus.endpoint();
+    let commands_id = dbc.message("Fdid_Commands").unwrap().id;
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .unwrap();
+    let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
+    let samples = 300;
+    let (late, flooded) = runtime.block_on(async {
+        let daemon = async {
+            serve(
+                &mut core,
+                &mut connector,
+                IoTiming {
+                    tx_attempts: 2,
+                    tx_retry_delay: Duration::from_micros(100),
+                    reconnect: Duration::from_millis(10),
+                    heartbeat: Duration::from_millis(100),
+                },
+                &mut NoEvents,
+                async {
+                    stop_rx.await.ok();
+                },
+            )
+            .await
+            .unwrap()
+        };
+        let drive = async {
+            let mut late = 0;
+            let mut flooded = 0_u64;
+            for k in 0..samples {
+                // 80 unrelated frames per 10 ms sample: 8 k frames/s, the bus limit.
+                for j in 0..80_u32 {
+                    flooder.send_now(&CanFrame::data(0x600 + (j % 64), &[j as u8; 8]));
+                    flooded += 1;
+                }
+                for f in input_frames(&dbc, &cfg, &recording.samples[k], (k % 16) as u8) {
+                    turbine.send_now(&f);
+                }
+                // The compensated command of this sample must come before the next sample.
+                let got = tokio::time::timeout(Duration::from_millis(10), async {
+                    loop {
+                        let f = fdid::bus::Transport::recv(&mut turbine).await.unwrap();
+                        if f.id == commands_id {
+                            break;
+                        }
+                    }
+                })
+                .await;
+                if got.is_err() {
+                    late += 1;
+                }
+            }
+            stop_tx.send(()).ok();
+            (late, flooded)
+        };
+        let (_, result) = tokio::join!(daemon, drive);
+        result
+    });
+    assert_eq!(
+        late, 0,
+        "samples whose output came after the next sample's inputs"
+    );
+    assert_eq!(core.counters().unknown_ids, flooded);
+    assert_eq!(core.counters().steps, samples as u64);
+}

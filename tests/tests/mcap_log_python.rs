@@ -1,0 +1,368 @@
+//! The daemon's MCAP log read by the reference Python reader (`mcap` from PyPI, in the test's own
+//! venv) with every JSON message validated against its channel's schema (`jsonschema`):
+//! a finished log with every topic, and a file whose writer process was killed with SIGKILL.
+
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use std::collections::BTreeMap;
+use std::io::{BufRead as _, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use fdid::mcap_log::{
+    FieldKind, FrameRecord, LogConfig, LogRecord, LogSender, McapLog, NumbersRecord, Severity,
+    TopicSpec,
+};
+use serde_json::Value;
+
+const PACKAGES: &[&str] = &["mcap==1.6.0", "jsonschema==4.26.0"];
+
+/// Reads an MCAP file with the Python reader: `seek` (make_reader, summary and indexes) or
+/// `stream` (StreamReader, which tolerates a missing end); prints one JSON object.
+const READER: &str = r#"
+import json, sys
+import jsonschema
+from mcap.reader import make_reader
+from mcap.stream_reader import StreamReader
+from mcap.records import Schema, Channel, Message, Footer
+
+path, mode = sys.argv[1], sys.argv[2]
+out = {"topics": {}, "truncated": False, "error": None, "footer": False,
+       "validators": [], "statistics": None, "metadata": []}
+validators = {}
+
+def add_schema(schema):
+    doc = json.loads(schema.data)
+    cls = jsonschema.validators.validator_for(doc)
+    cls.check_schema(doc)
+    validators[schema.id] = cls(doc)
+    out["validators"].append([schema.name, cls.__name__])
+
+def on_message(schema, channel, message):
+    t = out["topics"].setdefault(channel.topic, {
+        "schema": schema.name, "schema_encoding": schema.encoding,
+        "message_encoding": channel.message_encoding, "count": 0, "invalid": 0,
+        "first_error": None, "keys": []})
+    t["count"] += 1
+    doc = json.loads(message.data)
+    errors = list(validators[schema.id].iter_errors(doc))
+    if errors:
+        t["invalid"] += 1
+        t["first_error"] = t["first_error"] or errors[0].message
+    t["keys"].append(doc.get("sample", doc.get("id", doc.get("name"))))
+
+with open(path, "rb") as f:
+    if mode == "seek":
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        for schema in summary.schemas.values():
+            add_schema(schema)
+        counts = summary.statistics.channel_message_counts
+        out["statistics"] = {summary.channels[c].topic: n for c, n in counts.items()}
+        out["metadata"] = [m.name for m in reader.iter_metadata()]
+        for schema, channel, message in reader.iter_messages(log_time_order=False):
+            on_message(schema, channel, message)
+        out["footer"] = True
+    else:
+        schemas, channels = {}, {}
+        try:
+            for record in StreamReader(f, skip_magic=False).records:
+                if isinstance(record, Schema):
+                    schemas[record.id] = record
+                    add_schema(record)
+                elif isinstance(record, Channel):
+                    channels[record.id] = record
+                elif isinstance(record, Message):
+                    channel = channels[record.channel_id]
+                    on_message(schemas[channel.schema_id], channel, record)
+                elif isinstance(record, Footer):
+                    out["footer"] = True
+        except Exception as e:
+            out["truncated"] = True
+            out["error"] = type(e).__name__ + ": " + str(e)
+print(json.dumps(out))
+"#;
+
+fn read_with_python(path: &Path, mode: &str) -> Value {
+    let python = fdid_e2e::python::venv("mcap", PACKAGES).unwrap();
+    let output = Command::new(python)
+        .args(["-c", READER])
+        .arg(path)
+        .arg(mode)
+        .output()
+        .unwrap();
+    assert!(
+        output.status.success(),
+        "python reader failed:\n{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    serde_json::from_slice(&output.stdout).unwrap()
+}
+
+const NUMERIC: &[(&str, &str)] = &[
+    ("/inputs", "fdid.Inputs"),
+    ("/estimates/state", "fdid.EstimatedState"),
+    ("/estimates/faults", "fdid.EstimatedFaults"),
+    ("/compensation", "fdid.Compensation"),
+    ("/alarms", "fdid.Alarms"),
+    ("/status", "fdid.Status"),
+];
+
+fn specs() -> Vec<TopicSpec> {
+    NUMERIC
+        .iter()
+        .map(|(topic, schema)| TopicSpec {
+            topic: topic.to_string(),
+            schema_name: schema.to_string(),
+            description: format!("test topic {topic}"),
+            fields: vec![
+                (
+                    "x".to_string(),
+                    FieldKind::Number,
+                    "A value [rad/s]".to_string(),
+                ),
+                (
+                    "n".to_string(),
+                    FieldKind::Integer,
+                    "A count [-]".to_string(),
+                ),
+                (
+                    "flag".to_string(),
+                    FieldKind::Bool,
+                    "A flag [-]".to_string(),
+                ),
+            ],
+        })
+        .collect()
+}
+
+/// Sends samples `range` on every numeric topic (with non-finite values now and then), one
+/// received and one sent frame each, and an event every 50 samples.
+fn send_samples(log: &McapLog, sender: &LogSender, range: std::ops::Range<u64>) {
+    for k in range {
+        let t = k * 10_000_000;
+        for topic in log.topic_ids() {
+            let x = if k % 7 == 0 { f64::NAN } else { k as f64 * 0.1 };
+            sender.send(LogRecord::Numbers(NumbersRecord::new(
+                *topic,
+                t,
+                k,
+                &[x, (k % 5) as f64, (k % 2) as f64],
+            )));
+        }
+        for rx in [true, false] {
+            sender.send(LogRecord::Frame(FrameRecord {
+                time_ns: t,
+                wall_time_ns: 1_800_000_000_000_000_000 + t,
+                rx,
+                frame: fdid::bus::CanFrame {
+                    id: if rx { 0x100 } else { 0x1abc_def0 },
+                    extended: !rx,
+                    rtr: false,
+                    error: false,
+                    dlc: 8,
+                    data: [k as u8, 1, 2, 3, 4, 5, 6, 255],
+                },
+            }));
+        }
+        if k % 50 == 0 {
+            let severity = [
+                Severity::Debug,
+                Severity::Info,
+                Severity::Warning,
+                Severity::Error,
+                Severity::Critical,
+            ][(k / 50 % 5) as usize];
+            sender.send(LogRecord::Event {
+                time_ns: t,
+                severity,
+                name: "alarm.test",
+                message: format!("sample {k} \"quoted\""),
+            });
+        }
+    }
+}
+
+fn config(dir: &Path, flush_interval: Duration) -> LogConfig {
+    LogConfig {
+        dir: dir.to_path_buf(),
+        file_prefix: "fdid".to_string(),
+        flush_interval,
+        queue_capacity: 100_000,
+        ..LogConfig::default()
+    }
+}
+
+fn check_schemas(out: &Value) {
+    let validators = out["validators"].as_array().unwrap();
+    assert_eq!(validators.len(), NUMERIC.len() + 2, "{validators:?}");
+    for v in validators {
+        assert_eq!(v[1], "Draft202012Validator", "{v}");
+    }
+    let topics = out["topics"].as_object().unwrap();
+    for (topic, t) in topics {
+        assert_eq!(t["invalid"], 0, "{topic}: {}", t["first_error"]);
+        assert_eq!(t["schema_encoding"], "jsonschema", "{topic}");
+        assert_eq!(t["message_encoding"], "json", "{topic}");
+        let expected = match topic.as_str() {
+            "/can/rx" | "/can/tx" => "fdid.CanFrame",
+            "/events" => "foxglove.Log",
+            other => NUMERIC.iter().find(|(n, _)| *n == other).unwrap().1,
+        };
+        assert_eq!(t["schema"], expected, "{topic}");
+    }
+}
+
+fn keys(out: &Value, topic: &str) -> Vec<u64> {
+    out["topics"][topic]["keys"]
+        .as_array()
+        .unwrap_or_else(|| panic!("no topic {topic}"))
+        .iter()
+        .map(|k| k.as_u64().unwrap())
+        .collect()
+}
+
+#[test]
+fn python_reader_sees_every_topic_schema_and_message() {
+    let dir = tempfile::tempdir().unwrap();
+    let metadata = BTreeMap::from([("config".to_string(), "test".to_string())]);
+    let (log, sender) = McapLog::start(
+        config(dir.path(), Duration::from_secs(2)),
+        "vcan0",
+        &specs(),
+        metadata,
+    )
+    .unwrap();
+    const N: u64 = 500;
+    send_samples(&log, &sender, 0..N);
+    let summary = log.finish().unwrap();
+    assert!(summary.is_complete(), "{summary:?}");
+    assert_eq!(summary.files.len(), 1);
+
+    let out = read_with_python(&summary.files[0], "seek");
+    check_schemas(&out);
+    let mut expected: BTreeMap<String, u64> = NUMERIC
+        .iter()
+        .map(|(topic, _)| (topic.to_string(), N))
+        .collect();
+    expected.insert("/can/rx".to_string(), N);
+    expected.insert("/can/tx".to_string(), N);
+    expected.insert("/events".to_string(), N / 50);
+    let counted: BTreeMap<String, u64> = out["topics"]
+        .as_object()
+        .unwrap()
+        .iter()
+        .map(|(k, t)| (k.clone(), t["count"].as_u64().unwrap()))
+        .collect();
+    assert_eq!(counted, expected);
+    let statistics: BTreeMap<String, u64> =
+        serde_json::from_value(out["statistics"].clone()).unwrap();
+    assert_eq!(statistics, expected);
+    assert_eq!(summary.messages, expected);
+    for (topic, _) in NUMERIC {
+        assert_eq!(keys(&out, topic), (0..N).collect::<Vec<_>>(), "{topic}");
+    }
+    assert_eq!(out["metadata"], serde_json::json!(["fdid.log", "fdid"]));
+}
+
+/// Set in the child process of the kill test: the folder to log into.
+const CHILD_ENV: &str = "FDID_MCAP_LOG_KILL_CHILD";
+const PHASE: u64 = 300;
+
+/// The child: logs `PHASE` samples, waits until its own file shows them (a chunk was closed),
+/// says so, logs `PHASE` more (the writer holds them in an open chunk for 5 s) and waits to be
+/// killed.
+fn child(dir: &Path) -> ! {
+    let (log, sender) = McapLog::start(
+        config(dir, Duration::from_secs(5)),
+        "vcan0",
+        &specs(),
+        BTreeMap::new(),
+    )
+    .unwrap();
+    send_samples(&log, &sender, 0..PHASE);
+    let path = log.first_file().to_path_buf();
+    let started = Instant::now();
+    loop {
+        let bytes = std::fs::read(&path).unwrap();
+        let count = mcap::MessageStream::new(&bytes)
+            .map(|s| s.take_while(Result::is_ok).count())
+            .unwrap_or(0);
+        if count as u64 == PHASE * (NUMERIC.len() as u64 + 2) + PHASE / 50 {
+            break;
+        }
+        assert!(started.elapsed() < Duration::from_secs(30), "never flushed");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    println!("FLUSHED");
+    send_samples(&log, &sender, PHASE..2 * PHASE);
+    std::thread::sleep(Duration::from_millis(100));
+    println!("SENT");
+    loop {
+        std::thread::sleep(Duration::from_secs(1));
+    }
+}
+
+#[test]
+fn python_reader_reads_a_killed_writers_file_up_to_its_last_flush() {
+    if let Some(dir) = std::env::var_os(CHILD_ENV) {
+        child(Path::new(&dir));
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let mut process = Command::new(std::env::current_exe().unwrap())
+        .args([
+            "--exact",
+            "python_reader_reads_a_killed_writers_file_up_to_its_last_flush",
+            "--nocapture",
+            "--test-threads=1",
+        ])
+        .env(CHILD_ENV, dir.path())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .unwrap();
+    let stdout = process.stdout.take().unwrap();
+    let mut lines = BufReader::new(stdout).lines();
+    let mut flushed = false;
+    for line in lines.by_ref() {
+        let line = line.unwrap();
+        // libtest prints `test … ... ` before the child's first line.
+        flushed |= line.ends_with("FLUSHED");
+        if line.ends_with("SENT") {
+            break;
+        }
+    }
+    process.kill().unwrap(); // SIGKILL
+    let status = process.wait().unwrap();
+    assert!(flushed && !status.success(), "child: {status}");
+
+    let files: Vec<PathBuf> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert_eq!(files.len(), 1, "{files:?}");
+    let file = &files[0];
+    assert!(
+        file.to_str().unwrap().ends_with(".mcap.partial"),
+        "{file:?}"
+    );
+
+    let out = read_with_python(file, "stream");
+    assert!(
+        !out["footer"].as_bool().unwrap(),
+        "a killed writer leaves no footer"
+    );
+    check_schemas(&out);
+    // The stream reader stops at the open chunk (its header still has the placeholder length).
+    assert!(out["truncated"].as_bool().unwrap(), "{}", out["error"]);
+    // Everything before the flush is there, in order; what followed was in the open chunk (the
+    // next flush was 5 s away): none of it.
+    for topic in NUMERIC.iter().map(|(t, _)| *t) {
+        assert_eq!(keys(&out, topic), (0..PHASE).collect::<Vec<_>>(), "{topic}");
+    }
+    for topic in ["/can/rx", "/can/tx"] {
+        assert_eq!(out["topics"][topic]["count"], PHASE, "{topic}");
+    }
+    assert_eq!(out["topics"]["/events"]["count"], PHASE / 50);
+}
