@@ -146,6 +146,30 @@ pub struct AlarmsConfig {
     pub sigma: Vec<f64>,
 }
 
+/// `[compensation]`: limits on the corrections, one entry per fault channel in the model's
+/// order (torque actuator [N*m], rotor-speed sensor [rad/s] for the shipped model).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CompensationSection {
+    /// Largest correction applied [channel unit].
+    pub max_correction: Vec<f64>,
+    /// Largest change of the correction per second [channel unit/s].
+    pub max_rate_per_s: Vec<f64>,
+    /// A fault estimate beyond this is implausible: pass-through [channel unit].
+    pub plausible_max: Vec<f64>,
+}
+
+impl Default for CompensationSection {
+    fn default() -> Self {
+        let c = crate::analyze::run::turbine_compensation();
+        Self {
+            max_correction: c.channels.iter().map(|l| l.max_correction).collect(),
+            max_rate_per_s: c.channels.iter().map(|l| l.max_rate_per_s).collect(),
+            plausible_max: c.channels.iter().map(|l| l.plausible_max).collect(),
+        }
+    }
+}
+
 /// `[log]`: the MCAP log.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -184,6 +208,8 @@ struct FileConfig {
     engine: EngineSection,
     alarms: AlarmsConfig,
     #[serde(default)]
+    compensation: CompensationSection,
+    #[serde(default)]
     log: LogSection,
     /// Model signal → `Message.Signal` of the DBC (defaults: the shipped `turbine.dbc`).
     #[serde(default)]
@@ -215,6 +241,8 @@ pub struct Config {
     pub engine: EngineSection,
     /// `[alarms]`.
     pub alarms: AlarmsConfig,
+    /// `[compensation]`.
+    pub compensation: CompensationSection,
     /// `[log]`, the folder resolved against the file's folder.
     pub log: LogSection,
     /// Every input of [`INPUTS`] with its DBC signal.
@@ -473,6 +501,33 @@ impl Config {
                 format!("entry {} = {s} must be a positive number", i + 1),
             ));
         }
+        let comp = &raw.compensation;
+        for (name, values) in [
+            ("compensation.max_correction", &comp.max_correction),
+            ("compensation.max_rate_per_s", &comp.max_rate_per_s),
+            ("compensation.plausible_max", &comp.plausible_max),
+        ] {
+            if values.len() != comp.max_correction.len() {
+                return Err(key(
+                    name,
+                    format!(
+                        "{} entries, but compensation.max_correction has {}",
+                        values.len(),
+                        comp.max_correction.len()
+                    ),
+                ));
+            }
+            if let Some((i, v)) = values
+                .iter()
+                .enumerate()
+                .find(|(_, v)| !(v.is_finite() && **v > 0.0))
+            {
+                return Err(key(
+                    name,
+                    format!("entry {} = {v} must be a positive number", i + 1),
+                ));
+            }
+        }
         let l = &raw.log;
         if l.max_file_mib == 0 || l.max_file_minutes == 0 || l.queue_capacity == 0 {
             return Err(key(
@@ -504,6 +559,7 @@ impl Config {
             files,
             engine: raw.engine,
             alarms: raw.alarms,
+            compensation: raw.compensation,
             log,
             inputs,
             outputs,

@@ -184,7 +184,12 @@ fn run_daemon(path: &Path) -> anyhow::Result<()> {
         &topics,
         metadata,
     )?;
-    let mut events = LoggedEvents::new(sender, log.topic_ids().to_vec(), service.clone());
+    let mut events = LoggedEvents::new(
+        sender,
+        log.topic_ids().to_vec(),
+        service.clone(),
+        state_names.len(),
+    );
     let mut connector = SocketConnector {
         interface: c.bus.interface.clone(),
         ids: core.input_ids(),

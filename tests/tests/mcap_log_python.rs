@@ -366,3 +366,153 @@ fn python_reader_reads_a_killed_writers_file_up_to_its_last_flush() {
     }
     assert_eq!(out["topics"]["/events"]["count"], PHASE / 50);
 }
+
+/// The daemon's loop (tokio, in-process bus, the real topics of `fdid::run::logged`) writes
+/// a log; the Python reader finds every topic with the daemon's counts, and every message
+/// valid against its schema.
+#[test]
+fn python_reader_checks_a_log_the_daemon_wrote() {
+    use fdid::bus::memory::{MemoryBus, MemoryEndpoint};
+    use fdid::bus::{BusError, CanFrame};
+    use fdid::run::logged::{LoggedEvents, topics};
+    use fdid::run::{Connect, Core, IoTiming, Setup, serve};
+
+    struct Once(Option<MemoryEndpoint>);
+    impl Connect for Once {
+        type Bus = MemoryEndpoint;
+        fn connect(&mut self) -> Result<MemoryEndpoint, BusError> {
+            self.0.take().ok_or(BusError::Closed {
+                interface: "memory".into(),
+            })
+        }
+    }
+
+    let root = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/.."));
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("fdid.toml");
+    std::fs::write(
+        &path,
+        format!(
+            "[files]\ndbc = \"{}\"\nmodel = \"{}\"\ngains = \"{}\"\n[alarms]\nsigma = [21.0, 0.012]\n[log]\ndir = \"{}\"\n",
+            root.join("dbc/turbine.dbc").display(),
+            root.join("examples/turbine-ts-model.toml").display(),
+            root.join("examples/turbine-gains.toml").display(),
+            dir.path().join("log").display()
+        ),
+    )
+    .unwrap();
+    let daemon_config = fdid::config::Config::load(&path).unwrap();
+    let dbc = fdid_dbc::Dbc::load(&daemon_config.files.dbc).unwrap();
+    let mut core = Core::new(Setup::load(daemon_config.clone()).unwrap()).unwrap();
+    let specs = topics(&core.state_names(), &core.fault_names());
+    let (log, sender) = McapLog::start(
+        config(dir.path().join("log").as_path(), Duration::from_secs(1)),
+        "memory",
+        &specs,
+        BTreeMap::new(),
+    )
+    .unwrap();
+    let mut events = LoggedEvents::new(
+        sender,
+        log.topic_ids().to_vec(),
+        fdid::service::Service::from_env(),
+        core.state_names().len(),
+    );
+    let bus = MemoryBus::new("memory");
+    let mut connector = Once(Some(bus.endpoint()));
+    let turbine = bus.endpoint();
+    let mut messages: Vec<&str> = daemon_config
+        .inputs
+        .values()
+        .map(|r| r.message.as_str())
+        .collect();
+    messages.sort_unstable();
+    messages.dedup();
+    const SAMPLES: u64 = 200;
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .unwrap();
+    let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
+    let counters = runtime.block_on(async {
+        let daemon = serve(
+            &mut core,
+            &mut connector,
+            IoTiming {
+                tx_attempts: 2,
+                tx_retry_delay: Duration::from_micros(100),
+                reconnect: Duration::from_millis(10),
+                heartbeat: Duration::from_millis(100),
+            },
+            &mut events,
+            async {
+                stop_rx.await.ok();
+            },
+        );
+        let drive = async {
+            for k in 0..SAMPLES {
+                for name in &messages {
+                    let m = dbc.message(name).unwrap();
+                    let values: Vec<f64> = m
+                        .signals()
+                        .iter()
+                        .map(|s| match s.name.as_str() {
+                            "wind_speed" => 12.0,
+                            n if n.starts_with("rotor_speed") => 1.6,
+                            n if n.starts_with("generator_speed") => 153.0,
+                            "generator_torque" | "generator_torque_ref" => 30_000.0,
+                            "generator_power" => 4.6e6,
+                            _ => 2.0,
+                        })
+                        .collect();
+                    let mut data = [0_u8; 8];
+                    let dlc = m.encode(&values, (k % 16) as u8, &mut data).unwrap();
+                    turbine.send_now(&CanFrame::data(m.id, &data[..dlc]));
+                }
+                tokio::time::sleep(Duration::from_millis(1)).await;
+            }
+            tokio::time::sleep(Duration::from_millis(20)).await;
+            stop_tx.send(()).ok();
+        };
+        let (counters, ()) = tokio::join!(daemon, drive);
+        counters.unwrap()
+    });
+    drop(events);
+    let summary = log.finish().unwrap();
+    assert!(summary.is_complete(), "{summary:?}");
+    assert_eq!(
+        summary.rejected, 0,
+        "records that do not fit their topic: {summary:?}"
+    );
+    let steps = core.counters().steps;
+    assert_eq!(steps, SAMPLES);
+
+    let out = read_with_python(&summary.files[0], "seek");
+    let topic = |t: &str| &out["topics"][t];
+    for t in [
+        "/inputs",
+        "/estimates/state",
+        "/estimates/faults",
+        "/estimates/residual",
+        "/compensation",
+        "/alarms",
+        "/status",
+    ] {
+        assert_eq!(topic(t)["count"].as_u64(), Some(steps), "{t}: {out}");
+        assert_eq!(topic(t)["invalid"].as_u64(), Some(0), "{t}: {out}");
+        assert_eq!(topic(t)["schema_encoding"], "jsonschema", "{t}");
+        assert_eq!(topic(t)["message_encoding"], "json", "{t}");
+    }
+    assert_eq!(
+        topic("/can/rx")["count"].as_u64(),
+        Some(SAMPLES * messages.len() as u64)
+    );
+    assert_eq!(topic("/can/tx")["count"].as_u64(), Some(counters.sent));
+    assert_eq!(topic("/can/rx")["schema"], "fdid.CanFrame");
+    // The start (Starting → pass-through during the hold-off) is an event.
+    assert!(
+        topic("/events")["count"].as_u64().unwrap_or(0) >= 1,
+        "{out}"
+    );
+    assert_eq!(topic("/events")["invalid"].as_u64(), Some(0));
+}

@@ -15,7 +15,7 @@ use std::path::PathBuf;
 use estimation::Model;
 use estimation::gains_file::GainsFile;
 use estimation::runtime::alarm::{AlarmConfig, Severity};
-use estimation::runtime::compensation::HealthIssue;
+use estimation::runtime::compensation::{ChannelLimits, HealthIssue};
 use estimation::runtime::engine::{AppliedCommand, Engine, EngineConfig, EngineStep};
 use fdid_dbc::Dbc;
 
@@ -134,6 +134,18 @@ impl Setup {
         let text = std::fs::read_to_string(&f.gains).map_err(|e| file(&f.gains, e.to_string()))?;
         let gains = GainsFile::load_for(&text, &f.gains.display().to_string(), &model)
             .map_err(|e| file(&f.gains, e.to_string()))?;
+        if config.compensation.max_correction.len() != model.faults.len() {
+            return Err(config
+                .error(
+                    "compensation.max_correction",
+                    format!(
+                        "{} entries for the model's {} fault channels",
+                        config.compensation.max_correction.len(),
+                        model.faults.len()
+                    ),
+                )
+                .into());
+        }
         if config.alarms.sigma.len() != model.faults.len() {
             return Err(config
                 .error(
@@ -277,8 +289,23 @@ impl Setup {
             .map(|&s| AlarmConfig::from_noise(s, 1.0 / ts))
             .collect::<Result<_, _>>()
             .map_err(|e| c.error("alarms.sigma", e.to_string()))?;
+        let mut compensation = turbine_compensation();
+        let limits = &c.compensation;
+        compensation.channels = limits
+            .max_correction
+            .iter()
+            .zip(&limits.max_rate_per_s)
+            .zip(&limits.plausible_max)
+            .map(
+                |((&max_correction, &max_rate_per_s), &plausible_max)| ChannelLimits {
+                    max_correction,
+                    max_rate_per_s,
+                    plausible_max,
+                },
+            )
+            .collect();
         let config = EngineConfig {
-            compensation: turbine_compensation(),
+            compensation,
             alarms,
             residual_bound: Vec::new(),
             applied: match c.engine.plant_receives {

@@ -173,14 +173,16 @@ pub struct LoggedEvents {
     last_alarms: Vec<(bool, AlarmSeverity)>,
     last_state: DaemonState,
     values: Vec<f64>,
+    n_states: usize,
     last_status_s: u64,
     service_error_logged: bool,
 }
 
 impl LoggedEvents {
-    /// Events to `log` (topic ids in the order of [`topics`]) and `service`.
+    /// Events to `log` (topic ids in the order of [`topics`], made for `n_states` plant
+    /// states) and `service`.
     #[must_use]
-    pub fn new(log: LogSender, ids: Vec<TopicId>, service: Service) -> Self {
+    pub fn new(log: LogSender, ids: Vec<TopicId>, service: Service, n_states: usize) -> Self {
         let wall_offset_ns = std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
             .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(0));
@@ -193,6 +195,7 @@ impl LoggedEvents {
             last_alarms: Vec::new(),
             last_state: DaemonState::Starting,
             values: Vec::with_capacity(64),
+            n_states,
             last_status_s: 0,
             service_error_logged: false,
         }
@@ -265,14 +268,18 @@ impl Events for LoggedEvents {
         self.values.push(f64::from(u8::from(r.stale)));
         self.numbers(0, t, k);
         let s = &r.step;
-        self.values.extend_from_slice(&s.x_hat);
+        // x̂ of the plant states (the augmented state's fault parts are /estimates/faults).
+        let n = self.n_states.min(s.x_hat.len());
+        self.values
+            .extend_from_slice(s.x_hat.get(..n).unwrap_or_default());
         self.numbers(1, t, k);
         self.values.extend_from_slice(&s.fault);
         self.numbers(2, t, k);
         self.values.extend_from_slice(&s.output_residual);
         self.numbers(3, t, k);
-        self.values.extend_from_slice(&s.u_c);
-        self.values.extend_from_slice(&s.y_c);
+        let first = |v: &[f64], i: usize| v.get(i).copied().unwrap_or(f64::NAN);
+        self.values
+            .extend_from_slice(&[first(&s.u_c, 0), first(&s.u_c, 1), first(&s.y_c, 0)]);
         self.values.push(f64::from(u8::from(s.compensating)));
         self.values.push(f64::from(s.pass_through.bits()));
         self.numbers(4, t, k);

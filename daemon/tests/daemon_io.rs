@@ -1,0 +1,235 @@
+//! The daemon's I/O loop against a bus that misbehaves: a full transmit queue (ENOBUFS) is
+//! retried a bounded number of times and then the frame is dropped and counted; an interface
+//! that fails is reopened and the outputs resume.
+
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Duration;
+
+use fdid::bus::memory::{MemoryBus, MemoryEndpoint};
+use fdid::bus::{BusError, CanFrame, Transport};
+use fdid::config::Config;
+use fdid::run::{Connect, Core, IoCounters, IoTiming, NoEvents, Setup, serve};
+use fdid_dbc::Dbc;
+
+/// An endpoint whose sends fail with ENOBUFS by a rule, and whose receive fails once after
+/// `fail_after` frames (the interface went down).
+struct Faulty {
+    inner: MemoryEndpoint,
+    sends: u64,
+    /// Every `n`-th send attempt fails with ENOBUFS (0: never).
+    enobufs_every: u64,
+    /// Frames with this ID always fail (to be dropped after the last attempt).
+    always_failing_id: Option<u32>,
+    received: u64,
+    fail_after: Option<u64>,
+}
+
+impl Transport for Faulty {
+    fn interface(&self) -> &str {
+        "faulty"
+    }
+
+    async fn recv(&mut self) -> Result<CanFrame, BusError> {
+        if self.fail_after == Some(self.received) {
+            self.fail_after = None;
+            return Err(BusError::Receive {
+                interface: "faulty".into(),
+                error: std::io::Error::from_raw_os_error(100), // ENETDOWN
+            });
+        }
+        let f = self.inner.recv().await?;
+        self.received += 1;
+        Ok(f)
+    }
+
+    async fn send(&mut self, frame: &CanFrame) -> Result<(), BusError> {
+        self.sends += 1;
+        let enobufs = (self.enobufs_every > 0 && self.sends % self.enobufs_every == 0)
+            || self.always_failing_id == Some(frame.id);
+        if enobufs {
+            return Err(BusError::Send {
+                interface: "faulty".into(),
+                error: std::io::Error::from_raw_os_error(105),
+                retryable: true,
+            });
+        }
+        self.inner.send(frame).await
+    }
+}
+
+struct Connector {
+    bus: MemoryBus,
+    connects: Arc<AtomicU64>,
+    enobufs_every: u64,
+    always_failing_id: Option<u32>,
+    fail_after: Option<u64>,
+}
+
+impl Connect for Connector {
+    type Bus = Faulty;
+    fn connect(&mut self) -> Result<Faulty, BusError> {
+        self.connects.fetch_add(1, Ordering::Relaxed);
+        Ok(Faulty {
+            inner: self.bus.endpoint(),
+            sends: 0,
+            enobufs_every: self.enobufs_every,
+            always_failing_id: self.always_failing_id,
+            received: 0,
+            // Only the first connection fails.
+            fail_after: self.fail_after.take(),
+        })
+    }
+}
+
+fn setup() -> (Core, Dbc, Config, tempfile::TempDir) {
+    let root = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/.."));
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("fdid.toml");
+    std::fs::write(
+        &path,
+        format!(
+            "[files]\ndbc = \"{}\"\nmodel = \"{}\"\ngains = \"{}\"\n[alarms]\nsigma = [21.0, 0.012]\n[log]\ndir = \"{}\"\n",
+            root.join("dbc/turbine.dbc").display(),
+            root.join("examples/turbine-ts-model.toml").display(),
+            root.join("examples/turbine-gains.toml").display(),
+            dir.path().display()
+        ),
+    )
+    .unwrap();
+    let config = Config::load(&path).unwrap();
+    let dbc = Dbc::load(&config.files.dbc).unwrap();
+    let core = Core::new(Setup::load(config.clone()).unwrap()).unwrap();
+    (core, dbc, config, dir)
+}
+
+/// The input frames of sample `k` at a steady operating point.
+fn inputs(dbc: &Dbc, config: &Config, k: u64) -> Vec<CanFrame> {
+    let mut ids: Vec<&str> = config.inputs.values().map(|r| r.message.as_str()).collect();
+    ids.sort_unstable();
+    ids.dedup();
+    ids.iter()
+        .map(|name| {
+            let m = dbc.message(name).unwrap();
+            let values: Vec<f64> = m
+                .signals()
+                .iter()
+                .map(|s| match s.name.as_str() {
+                    "wind_speed" => 12.0,
+                    n if n.starts_with("rotor_speed") => 1.6,
+                    n if n.starts_with("generator_speed") => 153.0,
+                    "generator_torque" | "generator_torque_ref" => 30_000.0,
+                    "generator_power" => 4.6e6,
+                    _ => 2.0,
+                })
+                .collect();
+            let mut data = [0_u8; 8];
+            let dlc = m.encode(&values, (k % 16) as u8, &mut data).unwrap();
+            CanFrame::data(m.id, &data[..dlc])
+        })
+        .collect()
+}
+
+/// Runs `samples` samples through the loop with `connector`; returns the loop's counters, the
+/// number of `Fdid_Commands` frames the turbine received, and the daemon's steps.
+fn run(mut connector: Connector, samples: u64) -> (IoCounters, u64, u64) {
+    let (mut core, dbc, config, _dir) = setup();
+    let bus = connector.bus.clone();
+    let turbine = bus.endpoint();
+    let mut listener = bus.endpoint();
+    let commands_id = dbc.message("Fdid_Commands").unwrap().id;
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .unwrap();
+    let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
+    let mut events = NoEvents;
+    let (counters, received) = runtime.block_on(async {
+        let daemon = serve(
+            &mut core,
+            &mut connector,
+            IoTiming {
+                tx_attempts: 3,
+                tx_retry_delay: Duration::from_micros(50),
+                reconnect: Duration::from_millis(20),
+                heartbeat: Duration::from_millis(100),
+            },
+            &mut events,
+            async {
+                stop_rx.await.ok();
+            },
+        );
+        let drive = async {
+            for k in 0..samples {
+                for f in inputs(&dbc, &config, k) {
+                    turbine.send_now(&f);
+                }
+                tokio::time::sleep(Duration::from_millis(2)).await;
+            }
+            tokio::time::sleep(Duration::from_millis(20)).await;
+            let mut received = 0;
+            while let Some(f) = listener.try_recv() {
+                if f.id == commands_id {
+                    received += 1;
+                }
+            }
+            stop_tx.send(()).ok();
+            received
+        };
+        let (counters, received) = tokio::join!(daemon, drive);
+        (counters.unwrap(), received)
+    });
+    (counters, received, core.counters().steps)
+}
+
+#[test]
+fn full_transmit_queue_is_retried_then_dropped_and_counted() {
+    let bus = MemoryBus::new("memory");
+    let (_, dbc, _, _dir) = setup();
+    let alarms_id = dbc.message("Fdid_Alarms").unwrap().id;
+    let connects = Arc::new(AtomicU64::new(0));
+    let (counters, commands, steps) = run(
+        Connector {
+            bus,
+            connects: Arc::clone(&connects),
+            enobufs_every: 7,
+            always_failing_id: Some(alarms_id),
+            fail_after: None,
+        },
+        200,
+    );
+    assert_eq!(steps, 200);
+    // Fdid_Alarms always fails: dropped after 3 attempts, once per step.
+    assert_eq!(counters.dropped, 200, "{counters:?}");
+    // Two retries for each of those, and the others' occasional ENOBUFS retried with success.
+    assert!(counters.retries > 200 * 2, "{counters:?}");
+    // The four other output frames of every step went out.
+    assert!(counters.sent >= 200 * 4, "{counters:?}");
+    assert_eq!(commands, 200, "every compensated command reached the bus");
+    assert_eq!(connects.load(Ordering::Relaxed), 1);
+}
+
+#[test]
+fn failed_interface_is_reopened_and_outputs_resume() {
+    let bus = MemoryBus::new("memory");
+    let connects = Arc::new(AtomicU64::new(0));
+    let (counters, commands, steps) = run(
+        Connector {
+            bus,
+            connects: Arc::clone(&connects),
+            enobufs_every: 0,
+            always_failing_id: None,
+            // Down after 6 × 100 frames (100 samples).
+            fail_after: Some(600),
+        },
+        300,
+    );
+    assert_eq!(counters.reconnects, 1, "{counters:?}");
+    assert_eq!(connects.load(Ordering::Relaxed), 2);
+    // Frames sent while the interface was down (20 ms ≈ 10 samples) are lost; the rest run.
+    assert!(steps >= 280, "{steps} steps");
+    assert!(commands >= 280, "{commands} commands received");
+}
