@@ -3,26 +3,19 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
 use fdid::config::Config;
 use fdid::run::Setup;
 
-fn root() -> PathBuf {
-    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
-}
+mod common;
+
+use common::root;
 
 /// A valid configuration's text, with `[files]` pointing at the shipped files.
 fn base(dir: &Path) -> String {
-    let r = root();
-    format!(
-        "[files]\ndbc = \"{}\"\nmodel = \"{}\"\ngains = \"{}\"\n\n[alarms]\nsigma = [21.0, 0.012]\n\n[log]\ndir = \"{}\"\n",
-        r.join("dbc/turbine.dbc").display(),
-        r.join("examples/turbine-ts-model.toml").display(),
-        r.join("examples/turbine-gains.toml").display(),
-        dir.join("log").display()
-    )
+    common::config_text(dir).replace("[21.094, 0.012211]", "[21.0, 0.012]")
 }
 
 /// The error of loading `text` (config and files), as a string.

@@ -12,37 +12,18 @@ use std::time::Duration;
 
 use fdid::analyze::recording::{RecordedSample, Recording};
 use fdid::analyze::run::{AnalyzeOptions, analyze_recording};
-use fdid::bus::memory::{MemoryBus, MemoryEndpoint};
-use fdid::bus::{BusError, CanFrame};
+use fdid::bus::CanFrame;
+use fdid::bus::memory::MemoryBus;
 use fdid::config::Config;
-use fdid::run::{Connect, Core, IoTiming, NoEvents, Setup, serve};
+use fdid::run::{Core, IoTiming, NoEvents, Setup, serve};
 use fdid_dbc::Dbc;
 use logformat::{CdrReader, FieldType, MessageDef};
 
-const SIGMA: [f64; 2] = [21.094, 0.012211];
+mod common;
+
+use common::{MemoryConnector, SIGMA, config, root};
+
 const STEP_NS: u64 = 10_000_000;
-
-fn root() -> PathBuf {
-    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
-}
-
-/// A configuration in `dir` on the shipped DBC, model and gains, with `extra` appended.
-fn config(dir: &Path, extra: &str) -> Config {
-    let r = root();
-    let text = format!(
-        "[files]\ndbc = \"{}\"\nmodel = \"{}\"\ngains = \"{}\"\n\n[alarms]\nsigma = [{}, {}]\n\
-         \n[log]\ndir = \"{}\"\n{extra}",
-        r.join("dbc/turbine.dbc").display(),
-        r.join("examples/turbine-ts-model.toml").display(),
-        r.join("examples/turbine-gains.toml").display(),
-        SIGMA[0],
-        SIGMA[1],
-        dir.join("log").display(),
-    );
-    let path = dir.join("fdid.toml");
-    std::fs::write(&path, &text).unwrap();
-    Config::load(&path).unwrap()
-}
 
 fn core(dir: &Path, extra: &str) -> Core {
     Core::new(Setup::load(config(dir, extra)).unwrap()).unwrap()
@@ -378,17 +359,6 @@ fn daemon_counts_malformed_frames_and_keeps_going() {
         core.on_frame(&f, 2 * STEP_NS);
     }
     assert!(core.counters().malformed > 9_000);
-}
-
-struct MemoryConnector(Option<MemoryEndpoint>);
-
-impl Connect for MemoryConnector {
-    type Bus = MemoryEndpoint;
-    fn connect(&mut self) -> Result<MemoryEndpoint, BusError> {
-        self.0.take().ok_or(BusError::Closed {
-            interface: "memory".into(),
-        })
-    }
 }
 
 #[test]

@@ -4,10 +4,11 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
+
+mod common;
 
 use fdid::bus::memory::{MemoryBus, MemoryEndpoint};
 use fdid::bus::{BusError, CanFrame, Transport};
@@ -86,51 +87,11 @@ impl Connect for Connector {
 }
 
 fn setup() -> (Core, Dbc, Config, tempfile::TempDir) {
-    let root = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/.."));
     let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("fdid.toml");
-    std::fs::write(
-        &path,
-        format!(
-            "[files]\ndbc = \"{}\"\nmodel = \"{}\"\ngains = \"{}\"\n[alarms]\nsigma = [21.0, 0.012]\n[log]\ndir = \"{}\"\n",
-            root.join("dbc/turbine.dbc").display(),
-            root.join("examples/turbine-ts-model.toml").display(),
-            root.join("examples/turbine-gains.toml").display(),
-            dir.path().display()
-        ),
-    )
-    .unwrap();
-    let config = Config::load(&path).unwrap();
+    let config = common::config(dir.path(), "");
     let dbc = Dbc::load(&config.files.dbc).unwrap();
     let core = Core::new(Setup::load(config.clone()).unwrap()).unwrap();
     (core, dbc, config, dir)
-}
-
-/// The input frames of sample `k` at a steady operating point.
-fn inputs(dbc: &Dbc, config: &Config, k: u64) -> Vec<CanFrame> {
-    let mut ids: Vec<&str> = config.inputs.values().map(|r| r.message.as_str()).collect();
-    ids.sort_unstable();
-    ids.dedup();
-    ids.iter()
-        .map(|name| {
-            let m = dbc.message(name).unwrap();
-            let values: Vec<f64> = m
-                .signals()
-                .iter()
-                .map(|s| match s.name.as_str() {
-                    "wind_speed" => 12.0,
-                    n if n.starts_with("rotor_speed") => 1.6,
-                    n if n.starts_with("generator_speed") => 153.0,
-                    "generator_torque" | "generator_torque_ref" => 30_000.0,
-                    "generator_power" => 4.6e6,
-                    _ => 2.0,
-                })
-                .collect();
-            let mut data = [0_u8; 8];
-            let dlc = m.encode(&values, (k % 16) as u8, &mut data).unwrap();
-            CanFrame::data(m.id, &data[..dlc])
-        })
-        .collect()
 }
 
 /// Runs `samples` samples through the loop with `connector`; returns the loop's counters, the
@@ -164,7 +125,7 @@ fn run(mut connector: Connector, samples: u64) -> (IoCounters, u64, u64) {
         );
         let drive = async {
             for k in 0..samples {
-                for f in inputs(&dbc, &config, k) {
+                for f in common::steady_inputs(&dbc, &config, k) {
                     turbine.send_now(&f);
                 }
                 tokio::time::sleep(Duration::from_millis(2)).await;

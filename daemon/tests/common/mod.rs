@@ -1,0 +1,82 @@
+//! Helpers shared by the daemon's integration tests: a configuration on the shipped files,
+//! the input frames of a steady operating point, and a one-shot in-process connector.
+
+#![allow(dead_code, clippy::unwrap_used)]
+
+use std::path::{Path, PathBuf};
+
+use fdid::bus::memory::MemoryEndpoint;
+use fdid::bus::{BusError, CanFrame};
+use fdid::config::Config;
+use fdid_dbc::Dbc;
+
+/// The fault-free σ of the two fault estimates used by the tests' alarms.
+pub const SIGMA: [f64; 2] = [21.094, 0.012211];
+
+/// The workspace root.
+pub fn root() -> PathBuf {
+    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
+}
+
+/// The text of a configuration on the shipped DBC, model and gains, logging under `dir/log`.
+pub fn config_text(dir: &Path) -> String {
+    let r = root();
+    format!(
+        "[files]\ndbc = \"{}\"\nmodel = \"{}\"\ngains = \"{}\"\n\n[alarms]\nsigma = [{}, {}]\n\
+         \n[log]\ndir = \"{}\"\n",
+        r.join("dbc/turbine.dbc").display(),
+        r.join("examples/turbine-ts-model.toml").display(),
+        r.join("examples/turbine-gains.toml").display(),
+        SIGMA[0],
+        SIGMA[1],
+        dir.join("log").display(),
+    )
+}
+
+/// That configuration with `extra` appended, written to `dir/fdid.toml` and loaded.
+pub fn config(dir: &Path, extra: &str) -> Config {
+    let path = dir.join("fdid.toml");
+    std::fs::write(&path, format!("{}{extra}", config_text(dir))).unwrap();
+    Config::load(&path).unwrap()
+}
+
+/// The input frames of sample `k` at a steady full-load operating point, one per input
+/// message, with rolling counter `k mod 16`.
+pub fn steady_inputs(dbc: &Dbc, config: &Config, k: u64) -> Vec<CanFrame> {
+    let mut names: Vec<&str> = config.inputs.values().map(|r| r.message.as_str()).collect();
+    names.sort_unstable();
+    names.dedup();
+    names
+        .iter()
+        .map(|name| {
+            let m = dbc.message(name).unwrap();
+            let values: Vec<f64> = m
+                .signals()
+                .iter()
+                .map(|s| match s.name.as_str() {
+                    "wind_speed" => 12.0 + (k as f64 * 0.01).sin(),
+                    n if n.starts_with("rotor_speed") => 1.6,
+                    n if n.starts_with("generator_speed") => 153.0,
+                    "generator_torque" | "generator_torque_ref" => 30_000.0,
+                    "generator_power" => 4.6e6,
+                    _ => 2.0,
+                })
+                .collect();
+            let mut data = [0_u8; 8];
+            let dlc = m.encode(&values, (k % 16) as u8, &mut data).unwrap();
+            CanFrame::data(m.id, &data[..dlc])
+        })
+        .collect()
+}
+
+/// Hands out one in-process endpoint, then reports the bus closed.
+pub struct MemoryConnector(pub Option<MemoryEndpoint>);
+
+impl fdid::run::Connect for MemoryConnector {
+    type Bus = MemoryEndpoint;
+    fn connect(&mut self) -> Result<MemoryEndpoint, BusError> {
+        self.0.take().ok_or(BusError::Closed {
+            interface: "memory".into(),
+        })
+    }
+}
