@@ -353,7 +353,11 @@ impl Events for LoggedEvents {
                     Severity::Warning,
                     format!(
                         "sample {k}: passing the controller's command through ({})",
-                        reasons.join(", ")
+                        if reasons.is_empty() {
+                            format!("re-engage hold-off, {} samples left", s.holdoff_remaining)
+                        } else {
+                            reasons.join(", ")
+                        }
                     ),
                 ),
                 _ => (Severity::Info, format!("sample {k}: {state:?}")),
