@@ -8,7 +8,10 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context as _, Result, bail};
 use clap::{Parser, Subcommand};
-use synth::output::{CsvRunWriter, McapRunWriter, PendingFile, RunWriter};
+use synth::output::{CandumpRunWriter, CsvRunWriter, McapRunWriter, PendingFile, RunWriter};
+
+/// The shipped DBC, the default of `--dbc`.
+const SHIPPED_DBC: &str = include_str!("../../dbc/turbine.dbc");
 use synth::run::{RunError, run_scenario};
 use synth::scenario::{Scenario, builtin};
 use synth::summary::RunSummary;
@@ -53,6 +56,21 @@ struct GenerateArgs {
     /// Also write the run as CSV to this file.
     #[arg(long, value_name = "FILE")]
     csv: Option<PathBuf>,
+    /// Also write the turbine's and controller's input frames as a candump log (for
+    /// canplayer and `synth replay`), encoded with --dbc.
+    #[arg(long, value_name = "FILE")]
+    candump: Option<PathBuf>,
+    /// The DBC of the candump frames [default: the shipped turbine.dbc].
+    #[arg(long, value_name = "FILE", requires = "candump")]
+    dbc: Option<PathBuf>,
+    /// The interface name written in the candump log.
+    #[arg(
+        long,
+        value_name = "IFACE",
+        default_value = "vcan0",
+        requires = "candump"
+    )]
+    candump_interface: String,
     /// Print nothing but errors.
     #[arg(long, short)]
     quiet: bool,
@@ -115,6 +133,25 @@ fn generate(args: GenerateArgs) -> Result<()> {
         None => None,
     };
 
+    let mut candump = match &args.candump {
+        Some(path) => {
+            let (dbc, name) = match &args.dbc {
+                Some(file) => (fdid_dbc::Dbc::load(file)?, file.display().to_string()),
+                None => (
+                    fdid_dbc::Dbc::parse(SHIPPED_DBC, "dbc/turbine.dbc")?,
+                    "dbc/turbine.dbc".to_owned(),
+                ),
+            };
+            Some(CandumpRunWriter::new(
+                BufWriter::new(PendingFile::create(path)?),
+                dbc,
+                &name,
+                &args.candump_interface,
+            )?)
+        }
+        None => None,
+    };
+
     let show_progress = !args.quiet && std::io::stderr().is_terminal();
     let mut progress = Progress::new(show_progress, scenario.sample_time_s);
     let started = Instant::now();
@@ -122,6 +159,9 @@ fn generate(args: GenerateArgs) -> Result<()> {
         let mut writers: Vec<&mut (dyn RunWriter + Send)> = vec![&mut mcap];
         if let Some(csv) = csv.as_mut() {
             writers.push(csv);
+        }
+        if let Some(candump) = candump.as_mut() {
+            writers.push(candump);
         }
         run_scenario(&scenario, &mut writers, &cancel, |done, total| {
             progress.update(done, total)
@@ -141,6 +181,16 @@ fn generate(args: GenerateArgs) -> Result<()> {
     if let Some(csv) = csv {
         let path = args.csv.as_deref().unwrap_or(Path::new(""));
         commit(csv.finish()?, path)?;
+    }
+    if let Some(candump) = candump {
+        let path = args.candump.as_deref().unwrap_or(Path::new(""));
+        if candump.clamped() > 0 {
+            eprintln!(
+                "warning: {} values were outside their DBC signal's range and sent clamped",
+                candump.clamped()
+            );
+        }
+        commit(candump.finish()?, path)?;
     }
     if !args.quiet {
         print_summary(

@@ -46,6 +46,7 @@
 //! See [`csv`]: one header row, then one row per sample; units in brackets in the header names
 //! (`measured.rotor_speed_m1[rad/s]`).
 
+pub mod candump;
 pub mod csv;
 pub mod mcap;
 pub mod pending;
@@ -53,6 +54,7 @@ pub mod pending;
 use std::io;
 use std::path::PathBuf;
 
+pub use candump::CandumpRunWriter;
 pub use csv::CsvRunWriter;
 pub use mcap::McapRunWriter;
 pub use pending::PendingFile;
