@@ -13,7 +13,7 @@ use std::time::Duration;
 use fdid::analyze::recording::{RecordedSample, Recording};
 use fdid::analyze::run::{AnalyzeOptions, analyze_recording};
 use fdid::bus::CanFrame;
-use fdid::bus::memory::MemoryBus;
+use fdid::bus::memory::{MemoryBus, MemoryConnector};
 use fdid::config::Config;
 use fdid::run::{Core, IoTiming, NoEvents, Setup, serve};
 use fdid_dbc::Dbc;
@@ -21,7 +21,7 @@ use logformat::{CdrReader, FieldType, MessageDef};
 
 mod common;
 
-use common::{MemoryConnector, SIGMA, config, root};
+use common::{SIGMA, config, root};
 
 const STEP_NS: u64 = 10_000_000;
 

@@ -372,20 +372,10 @@ fn python_reader_reads_a_killed_writers_file_up_to_its_last_flush() {
 /// valid against its schema.
 #[test]
 fn python_reader_checks_a_log_the_daemon_wrote() {
-    use fdid::bus::memory::{MemoryBus, MemoryEndpoint};
-    use fdid::bus::{BusError, CanFrame};
+    use fdid::bus::CanFrame;
+    use fdid::bus::memory::{MemoryBus, MemoryConnector};
     use fdid::run::logged::{LoggedEvents, topics};
-    use fdid::run::{Connect, Core, IoTiming, Setup, serve};
-
-    struct Once(Option<MemoryEndpoint>);
-    impl Connect for Once {
-        type Bus = MemoryEndpoint;
-        fn connect(&mut self) -> Result<MemoryEndpoint, BusError> {
-            self.0.take().ok_or(BusError::Closed {
-                interface: "memory".into(),
-            })
-        }
-    }
+    use fdid::run::{Core, IoTiming, Setup, serve};
 
     let root = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/.."));
     let dir = tempfile::tempdir().unwrap();
@@ -419,7 +409,7 @@ fn python_reader_checks_a_log_the_daemon_wrote() {
         core.state_names().len(),
     );
     let bus = MemoryBus::new("memory");
-    let mut connector = Once(Some(bus.endpoint()));
+    let mut connector = MemoryConnector(Some(bus.endpoint()));
     let turbine = bus.endpoint();
     let mut messages: Vec<&str> = daemon_config
         .inputs

@@ -121,3 +121,16 @@ impl Transport for MemoryEndpoint {
         Ok(())
     }
 }
+
+/// Connects the daemon's loop ([`crate::run::serve`]) to one in-process endpoint; a second
+/// connection (after the endpoint failed) finds the bus closed.
+pub struct MemoryConnector(pub Option<MemoryEndpoint>);
+
+impl crate::run::Connect for MemoryConnector {
+    type Bus = MemoryEndpoint;
+    fn connect(&mut self) -> Result<MemoryEndpoint, BusError> {
+        self.0.take().ok_or_else(|| BusError::Closed {
+            interface: "memory".into(),
+        })
+    }
+}

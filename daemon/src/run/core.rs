@@ -75,11 +75,12 @@ pub struct Counters {
     pub saturated: u64,
 }
 
-/// Where an input quantity is: input message index and signal index.
-#[derive(Debug, Clone, Copy)]
+/// Where an input quantity is (input message index, signal index) and where it goes.
+#[derive(Clone, Copy)]
 struct InputSlot {
     message: usize,
     signal: usize,
+    set: InputSetter,
 }
 
 struct InputMessage {
@@ -97,11 +98,106 @@ struct OutputMessage {
     counter: u8,
 }
 
-/// Output quantities (the order of [`crate::config::OUTPUTS`]).
+/// The output quantities of [`crate::config::OUTPUTS`], resolved from their names at start.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Output {
+    /// `generator_torque_ref_compensated`.
+    GeneratorTorqueRefCompensated,
+    /// `pitch_ref_compensated`.
+    PitchRefCompensated,
+    /// `rotor_speed_corrected`.
+    RotorSpeedCorrected,
+    /// `fault_torque_actuator`.
+    FaultTorqueActuator,
+    /// `fault_rotor_speed_sensor`.
+    FaultRotorSpeedSensor,
+    /// `alarm_torque_actuator_active`.
+    AlarmTorqueActuatorActive,
+    /// `alarm_torque_actuator_latched`.
+    AlarmTorqueActuatorLatched,
+    /// `alarm_torque_actuator_severity`.
+    AlarmTorqueActuatorSeverity,
+    /// `alarm_rotor_speed_sensor_active`.
+    AlarmRotorSpeedSensorActive,
+    /// `alarm_rotor_speed_sensor_latched`.
+    AlarmRotorSpeedSensorLatched,
+    /// `alarm_rotor_speed_sensor_severity`.
+    AlarmRotorSpeedSensorSeverity,
+    /// `status_state`.
+    StatusState,
+    /// `status_reason_input_stale`.
+    StatusReasonInputStale,
+    /// `status_reason_non_finite`.
+    StatusReasonNonFinite,
+    /// `status_reason_residual_exceeded`.
+    StatusReasonResidualExceeded,
+    /// `status_reason_estimate_implausible`.
+    StatusReasonEstimateImplausible,
+    /// `status_reason_observer_failed`.
+    StatusReasonObserverFailed,
+    /// `status_reason_time_step`.
+    StatusReasonTimeStep,
+    /// `status_reason_shape`.
+    StatusReasonShape,
+    /// `status_malformed_frames`.
+    StatusMalformedFrames,
+    /// `status_stale_ticks`.
+    StatusStaleTicks,
+    /// `status_tx_dropped`.
+    StatusTxDropped,
+    /// `status_log_dropped`.
+    StatusLogDropped,
+    /// `heartbeat_uptime`.
+    HeartbeatUptime,
+    /// `heartbeat_sequence`.
+    HeartbeatSequence,
+}
+
+impl Output {
+    fn of(name: &str) -> Option<Self> {
+        Some(match name {
+            "generator_torque_ref_compensated" => Self::GeneratorTorqueRefCompensated,
+            "pitch_ref_compensated" => Self::PitchRefCompensated,
+            "rotor_speed_corrected" => Self::RotorSpeedCorrected,
+            "fault_torque_actuator" => Self::FaultTorqueActuator,
+            "fault_rotor_speed_sensor" => Self::FaultRotorSpeedSensor,
+            "alarm_torque_actuator_active" => Self::AlarmTorqueActuatorActive,
+            "alarm_torque_actuator_latched" => Self::AlarmTorqueActuatorLatched,
+            "alarm_torque_actuator_severity" => Self::AlarmTorqueActuatorSeverity,
+            "alarm_rotor_speed_sensor_active" => Self::AlarmRotorSpeedSensorActive,
+            "alarm_rotor_speed_sensor_latched" => Self::AlarmRotorSpeedSensorLatched,
+            "alarm_rotor_speed_sensor_severity" => Self::AlarmRotorSpeedSensorSeverity,
+            "status_state" => Self::StatusState,
+            "status_reason_input_stale" => Self::StatusReasonInputStale,
+            "status_reason_non_finite" => Self::StatusReasonNonFinite,
+            "status_reason_residual_exceeded" => Self::StatusReasonResidualExceeded,
+            "status_reason_estimate_implausible" => Self::StatusReasonEstimateImplausible,
+            "status_reason_observer_failed" => Self::StatusReasonObserverFailed,
+            "status_reason_time_step" => Self::StatusReasonTimeStep,
+            "status_reason_shape" => Self::StatusReasonShape,
+            "status_malformed_frames" => Self::StatusMalformedFrames,
+            "status_stale_ticks" => Self::StatusStaleTicks,
+            "status_tx_dropped" => Self::StatusTxDropped,
+            "status_log_dropped" => Self::StatusLogDropped,
+            "heartbeat_uptime" => Self::HeartbeatUptime,
+            "heartbeat_sequence" => Self::HeartbeatSequence,
+            _ => return None,
+        })
+    }
+
+    fn is_heartbeat(self) -> bool {
+        matches!(self, Self::HeartbeatUptime | Self::HeartbeatSequence)
+    }
+}
+
+/// Where an output quantity goes (output message index, signal index), and where a counter
+/// sent in it wraps (its signal's maximum + 1).
 #[derive(Debug, Clone, Copy)]
 struct OutputSlot {
+    quantity: Output,
     message: usize,
     signal: usize,
+    wrap: f64,
 }
 
 /// Everything the daemon loads at start, checked together.
@@ -194,7 +290,13 @@ impl Setup {
                     inputs.len() - 1
                 }
             };
-            input_slots.push((*name, InputSlot { message, signal }));
+            let set = input_setter(name)
+                .ok_or_else(|| c.error(&key, "not an input the engine reads".to_owned()))?;
+            input_slots.push(InputSlot {
+                message,
+                signal,
+                set,
+            });
         }
         if inputs.len() > 64 {
             return Err(c
@@ -234,13 +336,31 @@ impl Setup {
                     outputs.len() - 1
                 }
             };
-            output_slots.push((*name, OutputSlot { message, signal }));
+            let quantity = Output::of(name)
+                .ok_or_else(|| c.error(&key, "not an output the daemon sends".to_owned()))?;
+            let wrap = self
+                .dbc
+                .messages()
+                .get(dbc_index)
+                .and_then(|m| m.signals().get(signal))
+                .map_or(256.0, |s| s.max + 1.0);
+            output_slots.push(OutputSlot {
+                quantity,
+                message,
+                signal,
+                wrap,
+            });
         }
+        let heartbeat_message = output_slots
+            .iter()
+            .find(|o| o.quantity.is_heartbeat())
+            .map(|o| o.message);
         Ok(Plan {
             inputs,
             input_slots,
             outputs,
             output_slots,
+            heartbeat_message,
         })
     }
 
@@ -352,9 +472,11 @@ fn check_log_dir(config: &Config) -> Result<(), SetupError> {
 
 struct Plan {
     inputs: Vec<InputMessage>,
-    input_slots: Vec<(&'static str, InputSlot)>,
+    input_slots: Vec<InputSlot>,
     outputs: Vec<OutputMessage>,
-    output_slots: Vec<(&'static str, OutputSlot)>,
+    output_slots: Vec<OutputSlot>,
+    /// The output message carrying the heartbeat (sent on its own period, not per step).
+    heartbeat_message: Option<usize>,
 }
 
 /// What one step did, for the log and the tests.
@@ -413,28 +535,29 @@ fn copy_step(dst: &mut EngineStep, src: &EngineStep) {
     dst.alarms.clone_from(&src.alarms);
 }
 
-/// The value of the input quantity `name` in a sample under assembly.
-fn set_input(sample: &mut RecordedSample, name: &str, v: f64) {
-    let s = &mut sample.sensors;
-    let c = &mut sample.commands;
-    match name {
-        "wind_speed" => s.wind_speed = v,
-        "rotor_speed_m1" => s.rotor_speed_m1 = v,
-        "rotor_speed_m2" => s.rotor_speed_m2 = v,
-        "generator_speed_m1" => s.generator_speed_m1 = v,
-        "generator_speed_m2" => s.generator_speed_m2 = v,
-        "generator_torque" => s.generator_torque = v,
-        "generator_power" => s.generator_power = v,
-        "pitch1_m1" => s.pitch1_m1 = v,
-        "pitch1_m2" => s.pitch1_m2 = v,
-        "pitch2_m1" => s.pitch2_m1 = v,
-        "pitch2_m2" => s.pitch2_m2 = v,
-        "pitch3_m1" => s.pitch3_m1 = v,
-        "pitch3_m2" => s.pitch3_m2 = v,
-        "generator_torque_ref" => c.generator_torque_ref_nm = v,
-        "pitch_ref" => c.pitch_ref_deg = v,
-        _ => {}
-    }
+/// Sets one input quantity in a sample under assembly.
+type InputSetter = fn(&mut RecordedSample, f64);
+
+/// The setter of input quantity `name` (of [`crate::config::INPUTS`]), chosen once at start.
+fn input_setter(name: &str) -> Option<InputSetter> {
+    Some(match name {
+        "wind_speed" => |x, v| x.sensors.wind_speed = v,
+        "rotor_speed_m1" => |x, v| x.sensors.rotor_speed_m1 = v,
+        "rotor_speed_m2" => |x, v| x.sensors.rotor_speed_m2 = v,
+        "generator_speed_m1" => |x, v| x.sensors.generator_speed_m1 = v,
+        "generator_speed_m2" => |x, v| x.sensors.generator_speed_m2 = v,
+        "generator_torque" => |x, v| x.sensors.generator_torque = v,
+        "generator_power" => |x, v| x.sensors.generator_power = v,
+        "pitch1_m1" => |x, v| x.sensors.pitch1_m1 = v,
+        "pitch1_m2" => |x, v| x.sensors.pitch1_m2 = v,
+        "pitch2_m1" => |x, v| x.sensors.pitch2_m1 = v,
+        "pitch2_m2" => |x, v| x.sensors.pitch2_m2 = v,
+        "pitch3_m1" => |x, v| x.sensors.pitch3_m1 = v,
+        "pitch3_m2" => |x, v| x.sensors.pitch3_m2 = v,
+        "generator_torque_ref" => |x, v| x.commands.generator_torque_ref_nm = v,
+        "pitch_ref" => |x, v| x.commands.pitch_ref_deg = v,
+        _ => return None,
+    })
 }
 
 impl Core {
@@ -621,7 +744,7 @@ impl Core {
             commands: Commands::default(),
             faults: Vec::new(),
         };
-        for (name, slot) in &self.plan.input_slots {
+        for slot in &self.plan.input_slots {
             let v = self
                 .plan
                 .inputs
@@ -629,7 +752,7 @@ impl Core {
                 .and_then(|m| m.values.get(slot.signal))
                 .copied()
                 .unwrap_or(f64::NAN);
-            set_input(&mut input, name, v);
+            (slot.set)(&mut input, v);
         }
         let stale = missing != 0;
         if stale {
@@ -676,9 +799,8 @@ impl Core {
         self.sample += 1;
     }
 
-    /// The value of output quantity `name` (of [`crate::config::OUTPUTS`]); counters wrap at
-    /// `wrap` (their signal's maximum + 1).
-    fn output_value(&self, name: &str, step: &EngineStep, wrap: f64) -> f64 {
+    /// The value of output `quantity` after `step`; counters wrap at `wrap`.
+    fn output_value(&self, quantity: Output, step: &EngineStep, wrap: f64) -> f64 {
         let alarm = |j: usize| step.alarms.get(j);
         let severity = |j: usize| {
             alarm(j).map_or(0.0, |a| match a.severity {
@@ -691,52 +813,43 @@ impl Core {
         let get = |v: &[f64], i: usize| v.get(i).copied().unwrap_or(f64::NAN);
         let count = |n: u64| (n as f64) % wrap.max(1.0);
         let reason = |issue: HealthIssue| flag(Some(step.pass_through.contains(issue)));
-        match name {
-            "generator_torque_ref_compensated" => get(&step.u_c, 0),
-            "pitch_ref_compensated" => get(&step.u_c, 1),
-            "rotor_speed_corrected" => get(&step.y_c, 0),
-            "fault_torque_actuator" => get(&step.fault, 0),
-            "fault_rotor_speed_sensor" => get(&step.fault, 1),
-            "alarm_torque_actuator_active" => flag(alarm(0).map(|a| a.active)),
-            "alarm_torque_actuator_latched" => flag(alarm(0).map(|a| a.latched)),
-            "alarm_torque_actuator_severity" => severity(0),
-            "alarm_rotor_speed_sensor_active" => flag(alarm(1).map(|a| a.active)),
-            "alarm_rotor_speed_sensor_latched" => flag(alarm(1).map(|a| a.latched)),
-            "alarm_rotor_speed_sensor_severity" => severity(1),
-            "status_state" => f64::from(self.state as u8),
-            "status_reason_input_stale" => reason(HealthIssue::InputStale),
-            "status_reason_non_finite" => reason(HealthIssue::NonFinite),
-            "status_reason_residual_exceeded" => reason(HealthIssue::ResidualExceeded),
-            "status_reason_estimate_implausible" => reason(HealthIssue::EstimateImplausible),
-            "status_reason_observer_failed" => reason(HealthIssue::ObserverFailed),
-            "status_reason_time_step" => reason(HealthIssue::TimeStep),
-            "status_reason_shape" => reason(HealthIssue::Shape),
-            "status_malformed_frames" => count(self.counters.malformed),
-            "status_stale_ticks" => count(self.counters.stale_ticks),
-            "status_tx_dropped" => count(self.external.0),
-            "status_log_dropped" => count(self.external.1),
-            _ => 0.0,
+        match quantity {
+            Output::GeneratorTorqueRefCompensated => get(&step.u_c, 0),
+            Output::PitchRefCompensated => get(&step.u_c, 1),
+            Output::RotorSpeedCorrected => get(&step.y_c, 0),
+            Output::FaultTorqueActuator => get(&step.fault, 0),
+            Output::FaultRotorSpeedSensor => get(&step.fault, 1),
+            Output::AlarmTorqueActuatorActive => flag(alarm(0).map(|a| a.active)),
+            Output::AlarmTorqueActuatorLatched => flag(alarm(0).map(|a| a.latched)),
+            Output::AlarmTorqueActuatorSeverity => severity(0),
+            Output::AlarmRotorSpeedSensorActive => flag(alarm(1).map(|a| a.active)),
+            Output::AlarmRotorSpeedSensorLatched => flag(alarm(1).map(|a| a.latched)),
+            Output::AlarmRotorSpeedSensorSeverity => severity(1),
+            Output::StatusState => f64::from(self.state as u8),
+            Output::StatusReasonInputStale => reason(HealthIssue::InputStale),
+            Output::StatusReasonNonFinite => reason(HealthIssue::NonFinite),
+            Output::StatusReasonResidualExceeded => reason(HealthIssue::ResidualExceeded),
+            Output::StatusReasonEstimateImplausible => reason(HealthIssue::EstimateImplausible),
+            Output::StatusReasonObserverFailed => reason(HealthIssue::ObserverFailed),
+            Output::StatusReasonTimeStep => reason(HealthIssue::TimeStep),
+            Output::StatusReasonShape => reason(HealthIssue::Shape),
+            Output::StatusMalformedFrames => count(self.counters.malformed),
+            Output::StatusStaleTicks => count(self.counters.stale_ticks),
+            Output::StatusTxDropped => count(self.external.0),
+            Output::StatusLogDropped => count(self.external.1),
+            Output::HeartbeatUptime | Output::HeartbeatSequence => 0.0,
         }
     }
 
     fn encode_outputs(&mut self, step: &EngineStep) {
-        let mut heartbeat_message = None;
         for k in 0..self.plan.output_slots.len() {
-            let Some(&(name, slot)) = self.plan.output_slots.get(k) else {
+            let Some(&slot) = self.plan.output_slots.get(k) else {
                 continue;
             };
-            if name.starts_with("heartbeat") {
-                heartbeat_message = Some(slot.message);
+            if slot.quantity.is_heartbeat() {
                 continue;
             }
-            let wrap = self
-                .plan
-                .outputs
-                .get(slot.message)
-                .and_then(|o| self.dbc.messages().get(o.dbc_index))
-                .and_then(|m| m.signals().get(slot.signal))
-                .map_or(256.0, |s| s.max + 1.0);
-            let v = self.output_value(name, step, wrap);
+            let v = self.output_value(slot.quantity, step, slot.wrap);
             if let Some(x) = self
                 .plan
                 .outputs
@@ -747,7 +860,7 @@ impl Core {
             }
         }
         for i in 0..self.plan.outputs.len() {
-            if Some(i) != heartbeat_message {
+            if Some(i) != self.plan.heartbeat_message {
                 self.send_output(i);
             }
         }
@@ -796,14 +909,12 @@ impl Core {
     /// The heartbeat frame at monotonic `now_ns` (queued in [`Core::take_output`]).
     pub fn on_heartbeat(&mut self, now_ns: u64) {
         self.heartbeat = self.heartbeat.wrapping_add(1);
-        let mut message = None;
-        for &(name, slot) in &self.plan.output_slots {
-            let value = match name {
-                "heartbeat_uptime" => now_ns as f64 * 1e-9,
-                "heartbeat_sequence" => (self.heartbeat % 65_536) as f64,
+        for &slot in &self.plan.output_slots {
+            let value = match slot.quantity {
+                Output::HeartbeatUptime => now_ns as f64 * 1e-9,
+                Output::HeartbeatSequence => (self.heartbeat as f64) % slot.wrap,
                 _ => continue,
             };
-            message = Some(slot.message);
             if let Some(x) = self
                 .plan
                 .outputs
@@ -813,7 +924,7 @@ impl Core {
                 *x = value;
             }
         }
-        if let Some(m) = message {
+        if let Some(m) = self.plan.heartbeat_message {
             self.send_output(m);
         }
     }

@@ -1,12 +1,11 @@
 //! Helpers shared by the daemon's integration tests: a configuration on the shipped files,
-//! the input frames of a steady operating point, and a one-shot in-process connector.
+//! and the input frames of a steady operating point.
 
 #![allow(dead_code, clippy::unwrap_used)]
 
 use std::path::{Path, PathBuf};
 
-use fdid::bus::memory::MemoryEndpoint;
-use fdid::bus::{BusError, CanFrame};
+use fdid::bus::CanFrame;
 use fdid::config::Config;
 use fdid_dbc::Dbc;
 
@@ -67,16 +66,4 @@ pub fn steady_inputs(dbc: &Dbc, config: &Config, k: u64) -> Vec<CanFrame> {
             CanFrame::data(m.id, &data[..dlc])
         })
         .collect()
-}
-
-/// Hands out one in-process endpoint, then reports the bus closed.
-pub struct MemoryConnector(pub Option<MemoryEndpoint>);
-
-impl fdid::run::Connect for MemoryConnector {
-    type Bus = MemoryEndpoint;
-    fn connect(&mut self) -> Result<MemoryEndpoint, BusError> {
-        self.0.take().ok_or(BusError::Closed {
-            interface: "memory".into(),
-        })
-    }
 }
