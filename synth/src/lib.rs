@@ -7,6 +7,7 @@
 //! [`sim`] ties them together; [`closed_loop`] lets an element (a fault-tolerant estimator) sit in
 //! the loop between the sensors, the controller and the actuators.
 
+pub mod bus;
 pub mod closed_loop;
 pub mod controller;
 pub mod faults;

@@ -8,6 +8,8 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context as _, Result, bail};
 use clap::{Parser, Subcommand};
+mod cli;
+
 use synth::output::{CandumpRunWriter, CsvRunWriter, McapRunWriter, PendingFile, RunWriter};
 
 /// The shipped DBC, the default of `--dbc`.
@@ -28,6 +30,12 @@ struct Cli {
 enum Command {
     /// Simulate one run and write truth, sensors, commands and faults (MCAP, optionally CSV).
     Generate(GenerateArgs),
+    /// Send a recording's input frames (MCAP run or candump log) onto a CAN interface with
+    /// their original spacing, and report the timing error achieved.
+    Replay(cli::replay::ReplayArgs),
+    /// The plant and its controller live on a CAN interface at 100 Hz: a virtual turbine for
+    /// the daemon (optionally in lockstep with it).
+    Turbine(cli::turbine::TurbineArgs),
     /// List the built-in scenarios, or print one as TOML to start your own from.
     Scenarios {
         /// Print this built-in scenario's TOML.
@@ -89,6 +97,8 @@ fn main() -> std::process::ExitCode {
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Generate(args) => generate(args),
+        Command::Replay(args) => cli::replay::run(args),
+        Command::Turbine(args) => cli::turbine::run(args),
         Command::Scenarios { show: Some(name) } => {
             let text = builtin::builtin_text(&name).with_context(|| {
                 format!(
