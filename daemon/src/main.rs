@@ -235,10 +235,15 @@ fn run_daemon(path: &Path) -> anyhow::Result<()> {
     }
     let summary = log.finish().context("finishing the MCAP log")?;
     let counters = counters?;
+    let c = core.counters();
     tracing::info!(
-        "stopped: {} steps, {} frames sent, {} dropped, {} reconnects; MCAP {} records in {} \
-         files, {} dropped",
-        core.counters().steps,
+        "stopped: {} frames received ({} malformed, {} unknown IDs, {} error frames), {} steps, \
+         {} frames sent, {} dropped, {} reconnects; MCAP {} records in {} files, {} dropped",
+        c.frames_in + c.malformed + c.unknown_ids + c.error_frames,
+        c.malformed,
+        c.unknown_ids,
+        c.error_frames,
+        c.steps,
         counters.sent,
         counters.dropped,
         counters.reconnects,

@@ -758,10 +758,10 @@ impl Core {
         if stale {
             self.counters.stale_ticks += 1;
         }
-        let dt_s = match self.last_step_ns {
-            Some(t) if now_ns > t => (now_ns - t) as f64 * 1e-9,
-            _ => self.sample_time_ns as f64 * 1e-9,
-        };
+        // The plant's time between two samples is the sample time, whatever the wall clock
+        // says: shorter in an accelerated replay or a lockstep loop, longer after a stall. The
+        // compensation's rate limit is per second of plant time.
+        let dt_s = self.sample_time_ns as f64 * 1e-9;
         let (u, y, premises) = self.mapping.vectors(&input);
         let step = self.engine.step(&u, &y, &premises, stale, dt_s);
         self.state = if step.compensating {
