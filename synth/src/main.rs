@@ -46,18 +46,8 @@ enum Command {
 
 #[derive(Debug, clap::Args)]
 struct GenerateArgs {
-    /// A built-in scenario name (see `synth scenarios`) or a scenario TOML file.
-    #[arg(long, default_value = "thesis", value_name = "NAME|FILE")]
-    scenario: String,
-    /// Seed of every random stream (overrides the scenario's).
-    #[arg(long, value_name = "N")]
-    seed: Option<u64>,
-    /// Simulated duration in seconds (overrides the scenario's; faults after it are dropped).
-    #[arg(long, value_name = "SECONDS")]
-    duration: Option<f64>,
-    /// Turn sensor noise off.
-    #[arg(long)]
-    no_noise: bool,
+    #[command(flatten)]
+    scenario: cli::scenario::ScenarioArgs,
     /// MCAP output file [default: <scenario>.mcap].
     #[arg(long, value_name = "FILE")]
     out: Option<PathBuf>,
@@ -120,8 +110,7 @@ fn run(cli: Cli) -> Result<()> {
 }
 
 fn generate(args: GenerateArgs) -> Result<()> {
-    let mut scenario = builtin::resolve(&args.scenario)?;
-    apply_overrides(&mut scenario, &args)?;
+    let scenario = args.scenario.resolve()?;
     let out = args
         .out
         .clone()
@@ -220,30 +209,6 @@ fn commit(file: BufWriter<PendingFile>, path: &Path) -> Result<()> {
         .map_err(|e| e.into_error())
         .with_context(|| format!("cannot write {}", path.display()))?;
     pending.commit()?;
-    Ok(())
-}
-
-fn apply_overrides(scenario: &mut Scenario, args: &GenerateArgs) -> Result<()> {
-    if let Some(seed) = args.seed {
-        scenario.seed = seed;
-    }
-    if args.no_noise {
-        scenario.noise.enabled = false;
-    }
-    if let Some(duration) = args.duration {
-        if !(duration.is_finite() && duration > 0.0) {
-            bail!("--duration must be a positive number of seconds, got {duration}");
-        }
-        scenario.duration_s = duration;
-        scenario.faults.retain(|f| f.window.start_s < duration);
-        for fault in &mut scenario.faults {
-            fault.window.end_s = fault.window.end_s.min(duration);
-            fault.window.ramp_s = fault
-                .window
-                .ramp_s
-                .min(0.5 * (fault.window.end_s - fault.window.start_s));
-        }
-    }
     Ok(())
 }
 

@@ -2,4 +2,5 @@
 //! done by the library modules they call.
 
 pub mod replay;
+pub mod scenario;
 pub mod turbine;
