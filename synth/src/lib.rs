@@ -5,12 +5,14 @@
 //! turbine, fixed-step RK4) ⇄ [`sensors`] and [`controller`] (sampled at 100 Hz) with [`faults`]
 //! applied on the way → [`record`] (one [`record::Sample`] per tick) → [`output`] (MCAP, CSV).
 //! [`sim`] ties them together; [`closed_loop`] lets an element (a fault-tolerant estimator) sit in
-//! the loop between the sensors, the controller and the actuators.
+//! the loop between the sensors, the controller and the actuators; [`live`] runs the simulation
+//! live on a CAN bus ([`bus`]) against the daemon, which is then that element (`synth turbine`).
 
 pub mod bus;
 pub mod closed_loop;
 pub mod controller;
 pub mod faults;
+pub mod live;
 pub mod output;
 pub mod plant;
 pub mod record;
