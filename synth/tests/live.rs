@@ -63,6 +63,10 @@ struct FakeBus<F: FnMut(&Input) -> Option<Reply>> {
     inputs: Vec<Input>,
     /// Every input frame received, per sample.
     frames: Vec<Vec<BusFrame>>,
+    /// Sends fail (interface down) for the samples in this range.
+    down: std::ops::Range<u64>,
+    /// Samples whose sending started.
+    sends: u64,
 }
 
 impl<F: FnMut(&Input) -> Option<Reply>> FakeBus<F> {
@@ -77,6 +81,8 @@ impl<F: FnMut(&Input) -> Option<Reply>> FakeBus<F> {
             queue: VecDeque::new(),
             inputs: Vec::new(),
             frames: Vec::new(),
+            down: 0..0,
+            sends: 0,
         }
     }
 
@@ -95,6 +101,16 @@ impl<F: FnMut(&Input) -> Option<Reply>> FakeBus<F> {
 
 impl<F: FnMut(&Input) -> Option<Reply>> LiveBus for FakeBus<F> {
     fn send(&mut self, frame: &BusFrame) -> Result<(), BusError> {
+        if self.frames_in_sample == 0 {
+            self.sends += 1;
+        }
+        if self.down.contains(&(self.sends - 1)) {
+            return Err(BusError::Send {
+                interface: "fake0".to_owned(),
+                id: frame.id,
+                error: std::io::Error::from_raw_os_error(100),
+            });
+        }
         let m = self.dbc.message_by_id(frame.id, false).unwrap();
         let mut values = vec![0.0; m.signals().len()];
         let decoded = m.decode(frame.payload(), &mut values).unwrap();
@@ -451,6 +467,82 @@ fn with_a_pass_through_daemon_the_run_is_synth_generate_up_to_the_dbc_quantisati
     eprintln!("max |Δω_g| = {max_speed:e} rad/s, max |Δτ_g| = {max_torque:e} N·m");
     assert!(max_speed < 1e-4, "{max_speed}");
     assert!(max_torque < 0.1, "{max_torque}");
+}
+
+#[test]
+fn a_bus_error_is_counted_and_taken_as_no_reply_and_the_run_goes_on() {
+    let mut bus = FakeBus::new(pass_through);
+    // Samples 100 to 119 cannot be sent.
+    bus.down = 100..120;
+    let mut turbine = LiveTurbine::new(bus, dbc(), lockstep(5)).unwrap();
+    let mut sim = Simulation::new(&scenario(2.0)).unwrap();
+    let mut out = Collect::default();
+    let mut notices = Vec::new();
+    let report = live::run(
+        &mut sim,
+        &mut turbine,
+        &mut out,
+        &AtomicBool::new(false),
+        |n| {
+            notices.push(format!("{n:?}"));
+        },
+    )
+    .unwrap();
+    assert_eq!(report.samples, 200);
+    assert_eq!(report.bus_errors, 20);
+    assert_eq!(report.raw_commands_applied, 20);
+    assert_eq!(report.daemon_commands_applied, 180);
+    assert_eq!(report.reply_timeouts, 0);
+    assert_eq!(report.last_reply_sample, Some(199));
+    assert!(
+        notices.iter().any(|n| n.contains("BusError")),
+        "{notices:?}"
+    );
+}
+
+#[test]
+fn a_cancelled_run_stops_at_the_end_of_the_tick_and_still_reports() {
+    let mut turbine = LiveTurbine::new(FakeBus::new(pass_through), dbc(), lockstep(5)).unwrap();
+    let mut sim = Simulation::new(&scenario(2.0)).unwrap();
+    let mut out = Collect::default();
+    let report = live::run(
+        &mut sim,
+        &mut turbine,
+        &mut out,
+        &AtomicBool::new(true),
+        |_| {},
+    )
+    .unwrap();
+    assert_eq!(out.0.len(), 1);
+    assert_eq!(report.samples, 1);
+    assert!(report.interrupted);
+    let json = serde_json::to_value(&report).unwrap();
+    assert_eq!(json["samples"], 1);
+    assert_eq!(json["first_timeout_sample"], serde_json::Value::Null);
+    assert_eq!(json["last_status"]["state"], 2);
+    assert_eq!(json["last_status"]["reason_input_stale"], true);
+    assert_eq!(json["out"], serde_json::Value::Null);
+}
+
+#[test]
+fn in_real_time_ticks_are_paced_at_the_sample_time_and_a_wait_ends_before_the_next_tick() {
+    let config = LiveConfig {
+        lockstep: false,
+        reply_timeout: Duration::from_millis(200),
+    };
+    let started = Instant::now();
+    let (_, report, _, _) = run_live(&scenario(1.0), config, |_| None);
+    let wall = started.elapsed();
+    // 100 ticks at 10 ms; each wait cut at the next deadline minus 1 ms, never 200 ms.
+    assert!(wall >= Duration::from_millis(990), "{wall:?}");
+    assert!(wall < Duration::from_millis(1500), "{wall:?}");
+    assert_eq!(report.reply_timeouts, 100);
+    assert_eq!(report.raw_commands_applied, 100);
+
+    let started = Instant::now();
+    let (_, report, _, _) = run_live(&scenario(1.0), config, pass_through);
+    assert!(started.elapsed() >= Duration::from_millis(990));
+    assert_eq!(report.daemon_commands_applied, 100);
 }
 
 #[test]
