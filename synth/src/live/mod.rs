@@ -26,10 +26,17 @@
 //! answers, waiting up to [`LiveConfig::reply_timeout`]; after
 //! [`GONE_AFTER_TIMEOUTS`] consecutive timeouts the daemon is taken as gone and the turbine
 //! only looks for frames already there (replies that do arrive are still applied; the next late
-//! command makes it wait again). Lockstep is deterministic: the same run against the same
-//! daemon gives the same samples. In real time, tick `k` is due at `t0 + k·Ts` on the monotonic
-//! clock (sleep, then spin the last millisecond), and the wait for a reply ends at the earlier
-//! of the reply timeout and the next tick's deadline minus 1 ms.
+//! command makes it wait again). Lockstep is deterministic on the turbine's side: against a
+//! daemon whose replies depend on the frames only, the same run gives the same samples. In
+//! real time, tick `k` is due at `t0 + k·Ts` on the monotonic
+//! clock (sleep, then spin the last millisecond; a late tick runs at once and is counted, none
+//! is skipped), and the wait for a reply ends at the earlier of the reply timeout and the next
+//! tick's deadline minus 1 ms.
+//!
+//! `fdid` itself is not such a daemon: it takes the wall-clock time between two steps as the
+//! step's time step, so in lockstep (samples faster or slower than `Ts`) its compensation,
+//! and with it the run, depends on the timing (two lockstep runs against fresh daemons on a
+//! vcan were identical up to the first compensating step and differed from there on).
 //!
 //! A bus error (interface down …) is counted, reported once a second and treated like a
 //! missing reply. The per-tick path allocates nothing (buffers are planned at start) except on
@@ -119,6 +126,7 @@ pub(crate) struct Stats {
     pub first_timeout_sample: Option<u64>,
     pub last_reply_sample: Option<u64>,
     pub bus_errors: u64,
+    pub late_ticks: u64,
     pub replies: u64,
     pub latency_sum_s: f64,
     pub latency_max_s: f64,
@@ -163,7 +171,8 @@ pub struct LiveReport {
     pub daemon_commands_applied: u64,
     /// Samples whose setpoints were the raw controller commands (no reply).
     pub raw_commands_applied: u64,
-    /// Waits for a reply that expired.
+    /// Waits for a reply that expired (while the daemon is taken as gone, the turbine does not
+    /// wait, and samples without a reply are not counted here but as raw commands).
     pub reply_timeouts: u64,
     /// The sample of the first expired wait.
     pub first_timeout_sample: Option<u64>,
@@ -177,6 +186,8 @@ pub struct LiveReport {
     pub last_status: Option<StatusReport>,
     /// Bus errors (send or receive).
     pub bus_errors: u64,
+    /// In real time: ticks that started more than 1 ms after their deadline.
+    pub late_ticks: u64,
     /// Reply frames that did not decode (wrong length, bad checksum).
     pub malformed_replies: u64,
     /// Input values sent clamped to their signal's range.
@@ -224,6 +235,7 @@ impl LiveReport {
             max_reply_latency_ms: 1e3 * stats.latency_max_s,
             last_status,
             bus_errors: stats.bus_errors,
+            late_ticks: stats.late_ticks,
             malformed_replies: decoder.malformed(),
             clamped_values: encoder.clamped(),
             interrupted: false,
@@ -296,6 +308,9 @@ impl std::fmt::Display for LiveReport {
         if self.bus_errors > 0 {
             write!(f, "; {} bus errors", self.bus_errors)?;
         }
+        if self.late_ticks > 0 {
+            write!(f, "; {} ticks started late", self.late_ticks)?;
+        }
         if self.malformed_replies > 0 {
             write!(f, "; {} malformed reply frames", self.malformed_replies)?;
         }
@@ -364,6 +379,9 @@ const PROGRESS_INTERVAL: Duration = Duration::from_secs(5);
 const SUMMARY_INTERVAL: Duration = Duration::from_secs(1);
 /// The last stretch before a deadline that is spun rather than slept.
 const SPIN: Duration = Duration::from_millis(1);
+/// A tick that starts this much after its deadline is late (counted; it runs at once, no tick
+/// is skipped).
+const LATE: Duration = Duration::from_millis(1);
 
 /// Runs `sim` to its end (or until `cancel` is set, at the end of a tick) with `turbine` in
 /// the loop, writing every sample to `writer` and telling `notice` what happened.
@@ -393,7 +411,11 @@ pub fn run<B: LiveBus>(
             break;
         }
         if !lockstep {
-            sleep_until(due(k));
+            let due_k = due(k);
+            sleep_until(due_k);
+            if Instant::now().saturating_duration_since(due_k) > LATE {
+                turbine.stats.late_ticks += 1;
+            }
             turbine.set_next_deadline(Some(due(k + 1)));
         }
         let Some(sample) = sim.next_sample_with(turbine) else {
