@@ -33,10 +33,9 @@
 //! is skipped), and the wait for a reply ends at the earlier of the reply timeout and the next
 //! tick's deadline minus 1 ms.
 //!
-//! `fdid` itself is not such a daemon: it takes the wall-clock time between two steps as the
-//! step's time step, so in lockstep (samples faster or slower than `Ts`) its compensation,
-//! and with it the run, depends on the timing (two lockstep runs against fresh daemons on a
-//! vcan were identical up to the first compensating step and differed from there on).
+//! `fdid` is such a daemon: its compensation steps in sample time, not wall-clock time, so a
+//! lockstep run against it depends on the frames only (as long as no sample is cut by its
+//! tick deadline, which a stalled sender can cause).
 //!
 //! A bus error (interface down …) is counted, reported once a second and treated like a
 //! missing reply. The per-tick path allocates nothing (buffers are planned at start) except on
