@@ -2,6 +2,8 @@
 //! `synth replay`: per sample, every message that the `Turbine` or the `Controller` node
 //! transmits in the DBC, encoded by `fdid-dbc` (counter = sample mod 16, checksum computed).
 //!
+//! The frames themselves come from [`SampleFrames`], which `synth replay` shares.
+//!
 //! A line is `(seconds.micros) <interface> <ID>#<hex payload>`, with the sample's simulation
 //! time (6 decimals, which canplayer accepts) and the identifier in hex (3 digits for standard
 //! IDs, 8 for extended ones).
@@ -12,11 +14,12 @@
 
 use std::io::Write;
 
-use fdid_dbc::{Dbc, Role};
+use fdid_dbc::{Dbc, EncodeError, Role};
 
 use super::{OutputError, RunWriter};
+use crate::bus::BusFrame;
 use crate::record::Sample;
-use crate::sensors::SensorId;
+use crate::sensors::{SENSOR_COUNT, SensorId};
 
 /// Where a signal's value comes from.
 #[derive(Debug, Clone, Copy)]
@@ -28,19 +31,13 @@ enum Source {
     Codec,
 }
 
+/// How one message is filled from a sample.
+#[derive(Debug)]
 struct Plan {
     message: usize,
     sources: Vec<Source>,
+    /// Reused buffer of the signal values.
     values: Vec<f64>,
-}
-
-/// Writes the input frames of each sample as candump lines.
-pub struct CandumpRunWriter<W: Write> {
-    w: W,
-    dbc: Dbc,
-    interface: String,
-    plans: Vec<Plan>,
-    clamped: u64,
 }
 
 /// Why a DBC cannot be used for the candump output.
@@ -57,13 +54,52 @@ pub struct CandumpError {
     pub signal: String,
 }
 
-impl<W: Write> CandumpRunWriter<W> {
-    /// A writer of the frames the `Turbine` and `Controller` nodes of `dbc` send, on
-    /// `interface`.
+/// What the frames of one sample are made of: its index (the counter is `index mod 16`), the
+/// measured sensors and the controller's references.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SampleInput<'a> {
+    /// Index of the sample in its run.
+    pub index: u64,
+    /// The measured values, indexed by [`SensorId::index`].
+    pub measured: &'a [f64; SENSOR_COUNT],
+    /// Generator-torque reference `τ_g,r` [N·m].
+    pub generator_torque_ref_nm: f64,
+    /// Collective pitch reference `β_r` [deg].
+    pub pitch_ref_deg: f64,
+}
+
+impl<'a> SampleInput<'a> {
+    /// The input frames' part of a simulated sample.
+    #[must_use]
+    pub fn of(s: &'a Sample) -> Self {
+        Self {
+            index: s.index,
+            measured: &s.measured,
+            generator_torque_ref_nm: s.commands.generator_torque_ref_nm,
+            pitch_ref_deg: s.commands.pitch_ref_deg,
+        }
+    }
+}
+
+/// The encoder of a sample's input frames: every message that the `Turbine` or the
+/// `Controller` node transmits in the DBC, in DBC order, counter = sample index mod 16,
+/// checksum by the codec. Used by [`CandumpRunWriter`] and by `synth replay` for MCAP input,
+/// so both send the same bytes.
+///
+/// Encoding allocates nothing.
+#[derive(Debug)]
+pub struct SampleFrames {
+    dbc: Dbc,
+    plans: Vec<Plan>,
+    clamped: u64,
+}
+
+impl SampleFrames {
+    /// The encoder of the frames the `Turbine` and `Controller` nodes of `dbc` send.
     ///
     /// # Errors
     /// [`CandumpError`] for a signal of those messages that no sample field provides.
-    pub fn new(w: W, dbc: Dbc, dbc_name: &str, interface: &str) -> Result<Self, CandumpError> {
+    pub fn new(dbc: Dbc, dbc_name: &str) -> Result<Self, CandumpError> {
         let mut plans = Vec::new();
         for (i, m) in dbc.messages().iter().enumerate() {
             if !matches!(m.transmitter(), Some("Turbine" | "Controller")) {
@@ -95,18 +131,108 @@ impl<W: Write> CandumpRunWriter<W> {
             });
         }
         Ok(Self {
-            w,
             dbc,
-            interface: interface.to_owned(),
             plans,
             clamped: 0,
         })
+    }
+
+    /// Frames per sample.
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.plans.len()
+    }
+
+    /// No message to send: the DBC has no message of the `Turbine` or `Controller` node.
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.plans.is_empty()
     }
 
     /// Values sent clamped to their signal's range so far.
     #[must_use]
     pub fn clamped(&self) -> u64 {
         self.clamped
+    }
+
+    /// Encodes the frames of `input` into `out`, one per message (`out` holds
+    /// [`len`](Self::len) frames; extra frames are left alone, missing ones not encoded).
+    /// A non-finite value is sent as the signal's value nearest 0, a value out of range
+    /// clamped (both counted in [`clamped`](Self::clamped)).
+    ///
+    /// # Errors
+    /// The codec's error (only for a DBC whose signals the codec cannot fill).
+    pub fn encode(
+        &mut self,
+        input: &SampleInput<'_>,
+        out: &mut [BusFrame],
+    ) -> Result<(), EncodeError> {
+        let counter = (input.index % 16) as u8;
+        for (plan, frame) in self.plans.iter_mut().zip(out.iter_mut()) {
+            let Some(m) = self.dbc.messages().get(plan.message) else {
+                continue;
+            };
+            for ((v, source), signal) in plan.values.iter_mut().zip(&plan.sources).zip(m.signals())
+            {
+                let x = match *source {
+                    Source::Sensor(i) => input.measured.get(i).copied().unwrap_or(f64::NAN),
+                    Source::TorqueRef => input.generator_torque_ref_nm,
+                    Source::PitchRef => input.pitch_ref_deg,
+                    Source::Codec => 0.0,
+                };
+                let c = if x.is_finite() {
+                    signal.clamp(x)
+                } else {
+                    signal.clamp(0.0)
+                };
+                if c != x && !matches!(source, Source::Codec) {
+                    self.clamped += 1;
+                }
+                *v = c;
+            }
+            let mut data = [0_u8; 8];
+            let len = m.encode(&plan.values, counter, &mut data)?;
+            *frame = BusFrame {
+                id: m.id,
+                extended: m.extended,
+                // `len ≤ 8`.
+                len: len.min(8) as u8,
+                data,
+            };
+        }
+        Ok(())
+    }
+}
+
+/// Writes the input frames of each sample as candump lines.
+pub struct CandumpRunWriter<W: Write> {
+    w: W,
+    frames: SampleFrames,
+    interface: String,
+    /// Reused buffer of one sample's frames.
+    buf: Vec<BusFrame>,
+}
+
+impl<W: Write> CandumpRunWriter<W> {
+    /// A writer of the frames the `Turbine` and `Controller` nodes of `dbc` send, on
+    /// `interface`.
+    ///
+    /// # Errors
+    /// [`CandumpError`] for a signal of those messages that no sample field provides.
+    pub fn new(w: W, dbc: Dbc, dbc_name: &str, interface: &str) -> Result<Self, CandumpError> {
+        let frames = SampleFrames::new(dbc, dbc_name)?;
+        Ok(Self {
+            w,
+            buf: vec![BusFrame::new(0, &[]); frames.len()],
+            frames,
+            interface: interface.to_owned(),
+        })
+    }
+
+    /// Values sent clamped to their signal's range so far.
+    #[must_use]
+    pub fn clamped(&self) -> u64 {
+        self.frames.clamped()
     }
 
     /// Flushes and gives the stream back.
@@ -121,40 +247,17 @@ impl<W: Write> CandumpRunWriter<W> {
 
 impl<W: Write> RunWriter for CandumpRunWriter<W> {
     fn write_sample(&mut self, s: &Sample) -> Result<(), OutputError> {
-        let counter = (s.index % 16) as u8;
-        for plan in &mut self.plans {
-            let Some(m) = self.dbc.messages().get(plan.message) else {
-                continue;
-            };
-            for ((v, source), signal) in plan.values.iter_mut().zip(&plan.sources).zip(m.signals())
-            {
-                let x = match *source {
-                    Source::Sensor(i) => s.measured.get(i).copied().unwrap_or(f64::NAN),
-                    Source::TorqueRef => s.commands.generator_torque_ref_nm,
-                    Source::PitchRef => s.commands.pitch_ref_deg,
-                    Source::Codec => 0.0,
-                };
-                let c = if x.is_finite() {
-                    signal.clamp(x)
-                } else {
-                    signal.clamp(0.0)
-                };
-                if c != x && !matches!(source, Source::Codec) {
-                    self.clamped += 1;
-                }
-                *v = c;
-            }
-            let mut data = [0_u8; 8];
-            let dlc = m
-                .encode(&plan.values, counter, &mut data)
-                .map_err(|e| OutputError::Io(std::io::Error::other(e.to_string())))?;
-            let secs = (s.time_s * 1e6).round() / 1e6;
-            if m.extended {
-                write!(self.w, "({secs:.6}) {} {:08X}#", self.interface, m.id)?;
+        self.frames
+            .encode(&SampleInput::of(s), &mut self.buf)
+            .map_err(|e| OutputError::Io(std::io::Error::other(e.to_string())))?;
+        let secs = (s.time_s * 1e6).round() / 1e6;
+        for frame in &self.buf {
+            if frame.extended {
+                write!(self.w, "({secs:.6}) {} {:08X}#", self.interface, frame.id)?;
             } else {
-                write!(self.w, "({secs:.6}) {} {:03X}#", self.interface, m.id)?;
+                write!(self.w, "({secs:.6}) {} {:03X}#", self.interface, frame.id)?;
             }
-            for b in data.iter().take(dlc) {
+            for b in frame.payload() {
                 write!(self.w, "{b:02X}")?;
             }
             writeln!(self.w)?;

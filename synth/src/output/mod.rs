@@ -54,7 +54,7 @@ pub mod pending;
 use std::io;
 use std::path::PathBuf;
 
-pub use candump::CandumpRunWriter;
+pub use candump::{CandumpRunWriter, SampleFrames, SampleInput};
 pub use csv::CsvRunWriter;
 pub use mcap::McapRunWriter;
 pub use pending::PendingFile;
