@@ -6,6 +6,10 @@
 //! applied on the way → [`record`] (one [`record::Sample`] per tick) → [`output`] (MCAP, CSV).
 //! [`sim`] ties them together; [`closed_loop`] lets an element (a fault-tolerant estimator) sit in
 //! the loop between the sensors, the controller and the actuators.
+//!
+//! On a CAN bus: [`bus`] is a blocking SocketCAN socket; [`replay`] sends a recording's input
+//! frames (an MCAP run encoded as [`output::candump`] does, or a candump log) with their
+//! recorded spacing and measures the timing error.
 
 pub mod bus;
 pub mod closed_loop;
@@ -14,6 +18,7 @@ pub mod faults;
 pub mod output;
 pub mod plant;
 pub mod record;
+pub mod replay;
 pub mod rng;
 pub mod run;
 pub mod scenario;
