@@ -542,6 +542,11 @@ fn cli_missing_input_is_named() {
         stderr.contains("cannot read /nonexistent/x.log"),
         "{stderr}"
     );
+    // Both problems at once: the interface is named too.
+    let (ok, stderr) = synth_replay(&["--input", "x", "--iface", "nosuchcan0"]);
+    assert!(!ok);
+    assert!(stderr.contains("cannot read x"), "{stderr}");
+    assert!(stderr.contains("nosuchcan0"), "{stderr}");
 }
 
 #[test]

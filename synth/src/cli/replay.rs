@@ -81,10 +81,14 @@ pub fn run(args: ReplayArgs) -> Result<()> {
         bail!("--from {from} must be before --to {to}");
     }
     let input = args.input.display().to_string();
-    // The input first (a missing file is the likelier mistake), then the interface, before
-    // decoding a possibly large recording.
-    let bytes = std::fs::read(&args.input).with_context(|| format!("cannot read {input}"))?;
-    let default_bus = open(&args.iface)?;
+    // The input file and the interface are both checked before decoding a possibly large
+    // recording, and a failure names each that failed.
+    let bytes = std::fs::read(&args.input).with_context(|| format!("cannot read {input}"));
+    let (bytes, default_bus) = match (bytes, open(&args.iface)) {
+        (Ok(bytes), Ok(bus)) => (bytes, bus),
+        (Err(error), Ok(_)) | (Ok(_), Err(error)) => return Err(error),
+        (Err(read), Err(open)) => bail!("{read:#}; {open:#}"),
+    };
 
     let (dbc, dbc_name) = match &args.dbc {
         Some(file) => (fdid_dbc::Dbc::load(file)?, file.display().to_string()),
@@ -169,21 +173,21 @@ impl Observer for Printer {
         if self.quiet {
             return;
         }
-        let max = p
-            .max_error_ms
-            .map_or_else(String::new, |m| format!(", max error {m:.3} ms"));
-        eprintln!(
-            "replay: {:.1} s, {} frames, pass {}{max}{}",
-            p.elapsed_s,
-            p.frames,
-            p.pass,
-            if p.send_errors > 0 {
-                format!(", {} send errors", p.send_errors)
-            } else {
-                String::new()
-            }
-        );
-        std::io::stderr().flush().ok();
+        // Formatted straight to stderr: nothing allocated while sending.
+        let mut err = std::io::stderr().lock();
+        write!(
+            err,
+            "replay: {:.1} s, {} frames, pass {}",
+            p.elapsed_s, p.frames, p.pass
+        )
+        .ok();
+        if let Some(max) = p.max_error_ms {
+            write!(err, ", max error {max:.3} ms").ok();
+        }
+        if p.send_errors > 0 {
+            write!(err, ", {} send errors", p.send_errors).ok();
+        }
+        writeln!(err).ok();
     }
 
     fn send_error(&mut self, error: &BusError, errors: u64) {
