@@ -5,8 +5,12 @@
 //! turbine, fixed-step RK4) ⇄ [`sensors`] and [`controller`] (sampled at 100 Hz) with [`faults`]
 //! applied on the way → [`record`] (one [`record::Sample`] per tick) → [`output`] (MCAP, CSV).
 //! [`sim`] ties them together; [`closed_loop`] lets an element (a fault-tolerant estimator) sit in
-//! the loop between the sensors, the controller and the actuators; [`live`] runs the simulation
-//! live on a CAN bus ([`bus`]) against the daemon, which is then that element (`synth turbine`).
+//! the loop between the sensors, the controller and the actuators.
+//!
+//! On a CAN bus: [`bus`] is a blocking SocketCAN socket; [`replay`] sends a recording's input
+//! frames (an MCAP run encoded as [`output::candump`] does, or a candump log) with their
+//! recorded spacing and measures the timing error; [`live`] runs the simulation live against
+//! the daemon, which is then the loop element (`synth turbine`).
 
 pub mod bus;
 pub mod closed_loop;
@@ -16,6 +20,7 @@ pub mod live;
 pub mod output;
 pub mod plant;
 pub mod record;
+pub mod replay;
 pub mod rng;
 pub mod run;
 pub mod scenario;
