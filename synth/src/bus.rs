@@ -54,8 +54,7 @@ pub enum BusError {
     Open {
         /// Interface name.
         interface: String,
-        /// The OS error.
-        #[source]
+        /// The OS error (in the message, so not also a `source`).
         error: std::io::Error,
     },
     /// A frame could not be sent, after retries of a full transmit queue.
@@ -65,8 +64,7 @@ pub enum BusError {
         interface: String,
         /// The frame's identifier.
         id: u32,
-        /// The OS error.
-        #[source]
+        /// The OS error (in the message, so not also a `source`).
         error: std::io::Error,
     },
     /// Reading failed (the interface went down …).
@@ -74,8 +72,7 @@ pub enum BusError {
     Receive {
         /// Interface name.
         interface: String,
-        /// The OS error.
-        #[source]
+        /// The OS error (in the message, so not also a `source`).
         error: std::io::Error,
     },
 }

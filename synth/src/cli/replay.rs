@@ -157,10 +157,9 @@ pub fn run(args: ReplayArgs) -> Result<()> {
     Ok(())
 }
 
-/// Opens `name`. [`BusError::Open`]'s message already includes the OS error, which is also its
-/// source: formatted here once.
+/// Opens `name` (the error names the interface and the OS error).
 fn open(name: &str) -> Result<CanBus> {
-    CanBus::open(name).map_err(|e| anyhow::anyhow!("{e}"))
+    Ok(CanBus::open(name)?)
 }
 
 /// Prints progress and send errors on stderr.

@@ -67,7 +67,7 @@ pub fn run(args: TurbineArgs) -> Result<()> {
         reply_timeout: Duration::from_millis(args.reply_timeout_ms),
     };
     // The error names the interface; its OS error is also its source, so print it once.
-    let bus = CanBus::open(&args.iface).map_err(|e| anyhow!("{e}"))?;
+    let bus = CanBus::open(&args.iface)?;
     let mut turbine = LiveTurbine::new(bus, dbc, config).context("cannot use the DBC")?;
     let ids = turbine.reply_ids();
     turbine

@@ -243,13 +243,17 @@ impl<B: LiveBus> LoopElement for LiveTurbine<B> {
         self.fresh = [None; SENSOR_COUNT];
         self.stats.samples += 1;
         self.drain();
-        let frames = self.encoder.encode(
-            &self.dbc,
+        let Ok(frames) = self.encoder.encode(
             tick.index,
             measured,
             controller.generator_torque_ref_nm,
             controller.pitch_ref_deg,
-        );
+        ) else {
+            // Not for a DBC the encoder accepted (values are clamped into range first); the
+            // raw command, as without a reply.
+            self.stats.raw_commands_applied += 1;
+            return;
+        };
         let mut sent_all = true;
         for frame in frames {
             if let Err(error) = self.bus.send(frame) {

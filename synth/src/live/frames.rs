@@ -1,43 +1,23 @@
 //! The frames of the live turbine, through the DBC: the per-sample input frames it sends
 //! ([`InputEncoder`]) and the daemon's replies it reads ([`ReplyDecoder`]).
 //!
-//! Both are planned once from the DBC and allocate nothing per sample. The input encoding is
-//! the one of [`CandumpRunWriter`](crate::output::CandumpRunWriter) (every message the `Turbine`
-//! or `Controller` node transmits, signals taken by name, counter = sample index mod 16, values
-//! outside a signal's range clamped and counted); it is kept small here until the two are
-//! merged into one encoder.
+//! Both are planned once from the DBC and allocate nothing per sample. The input frames are
+//! those of [`SampleFrames`] (the encoder of the candump writer and of `synth replay`): every
+//! message the `Turbine` or `Controller` node transmits, signals taken by name, counter =
+//! sample index mod 16, values outside a signal's range clamped and counted.
 
-use fdid_dbc::{Dbc, Role};
+use fdid_dbc::Dbc;
 
 use super::LiveError;
 use crate::bus::BusFrame;
+use crate::output::{SampleFrames, SampleInput};
 use crate::sensors::{SENSOR_COUNT, SensorId};
 
-/// Where an input signal's value comes from.
-#[derive(Debug, Clone, Copy)]
-enum Source {
-    Sensor(usize),
-    TorqueRef,
-    PitchRef,
-    /// Counter and checksum: set by the codec.
-    Codec,
-}
-
-/// One input message: its DBC index, where each signal comes from, and a value buffer.
-#[derive(Debug)]
-struct InputPlan {
-    message: usize,
-    sources: Vec<Source>,
-    values: Vec<f64>,
-}
-
-/// Encodes the input frames of one sample: every message the DBC's `Turbine` or `Controller`
-/// node transmits.
+/// Encodes the input frames of one sample into a buffer kept from start.
 #[derive(Debug)]
 pub struct InputEncoder {
-    plans: Vec<InputPlan>,
+    encoder: SampleFrames,
     frames: Vec<BusFrame>,
-    clamped: u64,
 }
 
 impl InputEncoder {
@@ -47,95 +27,54 @@ impl InputEncoder {
     /// [`LiveError::Dbc`] for a signal no sample provides (a sensor name,
     /// `generator_torque_ref` or `pitch_ref` expected), or a DBC without input messages.
     pub fn new(dbc: &Dbc) -> Result<Self, LiveError> {
-        let mut plans = Vec::new();
-        for (i, m) in dbc.messages().iter().enumerate() {
-            if !matches!(m.transmitter(), Some("Turbine" | "Controller")) {
-                continue;
-            }
-            let mut sources = Vec::with_capacity(m.signals().len());
-            for s in m.signals() {
-                sources.push(match s.name.as_str() {
-                    _ if s.role() != Role::Data => Source::Codec,
-                    "generator_torque_ref" => Source::TorqueRef,
-                    "pitch_ref" => Source::PitchRef,
-                    name => match SensorId::ALL.iter().find(|id| id.name() == name) {
-                        Some(id) => Source::Sensor(id.index()),
-                        None => {
-                            return Err(LiveError::Dbc(format!(
-                                "message {}, signal {}: no value in a simulated sample \
-                                 (expected a sensor name, generator_torque_ref or pitch_ref)",
-                                m.name, s.name
-                            )));
-                        }
-                    },
-                });
-            }
-            plans.push(InputPlan {
-                message: i,
-                values: vec![0.0; sources.len()],
-                sources,
-            });
-        }
-        if plans.is_empty() {
+        let encoder =
+            SampleFrames::new(dbc.clone(), "the DBC").map_err(|e| LiveError::Dbc(e.to_string()))?;
+        if encoder.is_empty() {
             return Err(LiveError::Dbc(
                 "no message transmitted by node Turbine or Controller".to_owned(),
             ));
         }
         Ok(Self {
-            frames: vec![BusFrame::new(0, &[]); plans.len()],
-            plans,
-            clamped: 0,
+            frames: vec![BusFrame::new(0, &[]); encoder.len()],
+            encoder,
         })
     }
 
     /// Number of frames per sample.
     #[must_use]
     pub fn frames_per_sample(&self) -> usize {
-        self.plans.len()
+        self.frames.len()
     }
 
     /// Values sent clamped to their signal's range so far.
     #[must_use]
     pub fn clamped(&self) -> u64 {
-        self.clamped
+        self.encoder.clamped()
     }
 
-    /// The frames of sample `index`: `measured` indexed by [`SensorId`], the controller's
-    /// torque reference [N·m] and pitch reference [deg]; counter `index mod 16`.
+    /// The frames of sample `index`: `measured` indexed by [`SensorId`], the controller's torque reference [N·m] and
+    /// pitch reference [deg]; counter `index mod 16`.
+    ///
+    /// # Errors
+    /// [`LiveError::Dbc`] when the codec cannot encode a message (not for a DBC that
+    /// [`InputEncoder::new`] accepted: values are clamped into range first).
     pub fn encode(
         &mut self,
-        dbc: &Dbc,
         index: u64,
         measured: &[f64; SENSOR_COUNT],
         torque_ref_nm: f64,
         pitch_ref_deg: f64,
-    ) -> &[BusFrame] {
-        let counter = (index % 16) as u8;
-        for (plan, frame) in self.plans.iter_mut().zip(self.frames.iter_mut()) {
-            let Some(m) = dbc.messages().get(plan.message) else {
-                continue;
-            };
-            for ((v, source), signal) in plan.values.iter_mut().zip(&plan.sources).zip(m.signals())
-            {
-                let x = match *source {
-                    Source::Sensor(i) => measured.get(i).copied().unwrap_or(f64::NAN),
-                    Source::TorqueRef => torque_ref_nm,
-                    Source::PitchRef => pitch_ref_deg,
-                    Source::Codec => 0.0,
-                };
-                let c = signal.clamp(if x.is_finite() { x } else { 0.0 });
-                if c != x && !matches!(source, Source::Codec) {
-                    self.clamped += 1;
-                }
-                *v = c;
-            }
-            let mut data = [0_u8; 8];
-            // Values are finite and in range and the lengths match: encoding cannot fail.
-            let dlc = m.encode(&plan.values, counter, &mut data).unwrap_or(0);
-            *frame = BusFrame::new(m.id, data.get(..dlc).unwrap_or(&[]));
-            frame.extended = m.extended;
-        }
-        &self.frames
+    ) -> Result<&[BusFrame], LiveError> {
+        let input = SampleInput {
+            index,
+            measured,
+            generator_torque_ref_nm: torque_ref_nm,
+            pitch_ref_deg,
+        };
+        self.encoder
+            .encode(&input, &mut self.frames)
+            .map_err(|e| LiveError::Dbc(e.to_string()))?;
+        Ok(&self.frames)
     }
 }
 
@@ -434,7 +373,7 @@ mod tests {
         let mut measured = [0.0; SENSOR_COUNT];
         measured[SensorId::RotorSpeed1.index()] = 10.0;
         measured[SensorId::WindSpeed.index()] = f64::NAN;
-        let frames = encoder.encode(&dbc, 17, &measured, 1e6, 5.0);
+        let frames = encoder.encode(17, &measured, 1e6, 5.0).unwrap();
         assert_eq!(frames.len(), 6);
         let m = dbc.message_by_id(0x100, false).unwrap();
         let mut out = vec![0.0; m.signals().len()];
