@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# The whole test suite: formatting, lints, and every test of the workspace.
-# Run from anywhere; `../shared/` (reference data) must sit beside the checkout.
+# The whole test suite: formatting, lints, every test of the workspace, and the vcan suite on a
+# real vcan0 (tests/vcan/run.sh: the host's if its kernel has vcan, else inside a small VM it
+# sets up itself). Run from anywhere; `../shared/` (reference data) must sit beside the checkout.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -12,6 +13,8 @@ fi
 echo "== cargo fmt --check"
 cargo fmt --all -- --check
 echo "== cargo clippy"
-cargo clippy --workspace --all-targets --locked -- -D warnings
+cargo clippy --workspace --all-targets --locked --features fdid-e2e/vcan -- -D warnings
 echo "== cargo test"
 cargo test --workspace --locked
+echo "== vcan suite"
+tests/vcan/run.sh

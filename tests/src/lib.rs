@@ -2,4 +2,7 @@
 //! shared helpers.
 
 pub mod alloc;
+pub mod daemon_config;
 pub mod python;
+#[cfg(feature = "vcan")]
+pub mod vcan;

@@ -2,7 +2,7 @@
 # run-vm.sh JOBDIR : boots the vcan VM, runs JOBDIR/cmd (sh script) in a chroot of the host root,
 # leaves JOBDIR/out.log, JOBDIR/rc, JOBDIR/boot.log; exits with the command's rc.
 set -eu
-P=$(cd "$(dirname "$0")" && pwd)
+P=${VM_DIR:-$(cd "$(dirname "$0")" && pwd)}
 JOB=$(realpath "$1")
 rm -f "$JOB/rc" "$JOB/out.log" "$JOB/boot.log"
 KVER=$(ls $P/root/lib/modules | head -1)

@@ -1,5 +1,6 @@
 #!/bin/sh
-# setup.sh DIR : fetches the Debian pieces (no system-wide install) and builds DIR/root + DIR/initramfs.gz
+# setup.sh DIR : fetches the Debian pieces (no system-wide install) and builds DIR/root + DIR/initramfs.gz;
+# can-utils comes along for the tests (canplayer plays synth's candump logs)
 set -eu
 P=$(cd "$(dirname "$0")" && pwd)
 D=$(realpath -m "$1"); mkdir -p "$D/debs"; cd "$D/debs"
@@ -7,7 +8,7 @@ apt-get update -qq
 KPKG=$(apt-cache depends linux-image-amd64 | awk '/Depends: linux-image-[0-9]/{print $2; exit}')
 QPKGS=$(apt-get install -s --no-install-recommends qemu-system-x86 2>/dev/null | awk '/^Inst/{print $2}')
 # the simulate above lists only what is not installed yet; qemu-system-x86 itself is always there
-apt-get -o APT::Sandbox::User=root download -q $KPKG busybox-static qemu-system-x86 $QPKGS
+apt-get -o APT::Sandbox::User=root download -q $KPKG busybox-static qemu-system-x86 $QPKGS can-utils
 mkdir -p "$D/root"
 for f in ./*.deb; do dpkg -x "$f" "$D/root"; done
 cp "$P/init" "$P/build-initramfs.sh" "$P/run-vm.sh" "$D/"

@@ -3,34 +3,16 @@
 
 #![allow(dead_code, clippy::unwrap_used)]
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use fdid::bus::CanFrame;
 use fdid::config::Config;
 use fdid_dbc::Dbc;
 
-/// The fault-free σ of the two fault estimates used by the tests' alarms.
-pub const SIGMA: [f64; 2] = [21.094, 0.012211];
-
-/// The workspace root.
-pub fn root() -> PathBuf {
-    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
-}
-
-/// The text of a configuration on the shipped DBC, model and gains, logging under `dir/log`.
-pub fn config_text(dir: &Path) -> String {
-    let r = root();
-    format!(
-        "[files]\ndbc = \"{}\"\nmodel = \"{}\"\ngains = \"{}\"\n\n[alarms]\nsigma = [{}, {}]\n\
-         \n[log]\ndir = \"{}\"\n",
-        r.join("dbc/turbine.dbc").display(),
-        r.join("examples/turbine-ts-model.toml").display(),
-        r.join("examples/turbine-gains.toml").display(),
-        SIGMA[0],
-        SIGMA[1],
-        dir.join("log").display(),
-    )
-}
+#[allow(unused_imports)] // each test crate uses some of them
+pub use fdid_e2e::daemon_config::{
+    SIGMA, shipped_config_text as config_text, workspace_root as root,
+};
 
 /// That configuration with `extra` appended, written to `dir/fdid.toml` and loaded.
 pub fn config(dir: &Path, extra: &str) -> Config {

@@ -1,0 +1,893 @@
+//! The end-to-end suite on a real SocketCAN interface (issue 6): `fdid run`, `synth replay` and
+//! `synth turbine` as separate processes with the kernel's CAN stack between them.
+//!
+//! Run by `tests/vcan/run.sh` (the README's test command calls it): on the host's vcan0 when
+//! the kernel has vcan, else inside the VM of `tests/vcan/`. The tests share the one
+//! interface, so the harness runs them one at a time (`--test-threads=1`). Without the
+//! harness's environment (binaries, fixtures), every test fails at its first line.
+
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use fdid_e2e::vcan::{
+    ALARMS_ID, BusFrame, COMMANDS_ID, CanBus, Capture, Captured, Daemon, Env, FAULT_ESTIMATES_ID,
+    STATUS_ID, VM_BUS, candump_samples, decode, logged_rx_frames, mcap_finished, read_messages,
+    shipped_dbc, value,
+};
+
+fn env() -> Env {
+    Env::get().unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// The input frames of the steady fault-free fixture (`steady.log`, 120 s at 100 Hz).
+fn steady_samples(env: &Env) -> Vec<Vec<BusFrame>> {
+    let samples = candump_samples(&env.fixtures.join("steady.log")).unwrap();
+    assert!(samples.len() >= 6000, "{} samples", samples.len());
+    assert!(samples.iter().all(|s| s.len() == 6));
+    samples
+}
+
+/// Is `small` a subsequence of `big` (in order, gaps allowed)?
+fn is_subsequence(small: &[BusFrame], big: &[BusFrame]) -> bool {
+    let mut it = big.iter();
+    small.iter().all(|f| it.any(|g| g == f))
+}
+
+/// A sender thread: the samples at 100 Hz (absolute clock), each sample's frames back to back,
+/// and with `junk(k)` extra frames after sample `k`; returns every frame sent successfully,
+/// in order, and the number of failed sends.
+fn send_samples(
+    iface: &str,
+    samples: Vec<Vec<BusFrame>>,
+    junk: impl Fn(usize) -> Vec<BusFrame> + Send + 'static,
+    stop: Arc<AtomicBool>,
+) -> std::thread::JoinHandle<(Vec<BusFrame>, u64)> {
+    let bus = CanBus::open(iface).unwrap();
+    std::thread::spawn(move || {
+        let start = Instant::now();
+        let mut sent = Vec::new();
+        let mut errors = 0;
+        for (k, sample) in samples.iter().enumerate() {
+            if stop.load(Ordering::Relaxed) {
+                break;
+            }
+            let due = start + Duration::from_millis(10 * k as u64);
+            if let Some(wait) = due.checked_duration_since(Instant::now()) {
+                std::thread::sleep(wait);
+            }
+            for f in sample.iter().copied().chain(junk(k)) {
+                match bus.send(&f) {
+                    Ok(()) => sent.push(f),
+                    Err(_) => errors += 1,
+                }
+            }
+        }
+        (sent, errors)
+    })
+}
+
+fn scratch() -> tempfile::TempDir {
+    tempfile::Builder::new().prefix("vcan-").tempdir().unwrap()
+}
+
+/// The `Fdid_Status` states of the captured frames.
+fn states(dbc: &fdid_dbc::Dbc, frames: &[Captured]) -> Vec<f64> {
+    frames
+        .iter()
+        .filter(|c| c.frame.id == STATUS_ID)
+        .map(|c| value(&decode(dbc, &c.frame).unwrap(), "state").unwrap())
+        .collect()
+}
+
+/// How many steps ran on fresh inputs: `Fdid_Status` frames without `reason_input_stale` (the
+/// daemon also steps, stale, when the inputs stop for the input timeout).
+fn fresh_steps(dbc: &fdid_dbc::Dbc, frames: &[Captured]) -> usize {
+    frames
+        .iter()
+        .filter(|c| c.frame.id == STATUS_ID)
+        .filter(|c| value(&decode(dbc, &c.frame).unwrap(), "reason_input_stale") == Some(0.0))
+        .count()
+}
+
+/// Starts a capture and a daemon; returns them and the first `n` steady samples.
+fn started(env: &Env, dir: &std::path::Path, n: usize) -> (Capture, Daemon, Vec<Vec<BusFrame>>) {
+    let capture = Capture::start(&env.iface).unwrap();
+    let daemon = Daemon::start(env, dir, VM_BUS).unwrap();
+    let samples = steady_samples(env).into_iter().take(n).collect();
+    (capture, daemon, samples)
+}
+
+/// Starts a capture and a daemon, sends the first `n` steady samples at 100 Hz and waits for
+/// the daemon's `n` outputs. Returns both and every frame sent.
+fn steady_run(env: &Env, dir: &std::path::Path, n: usize) -> (Capture, Daemon, Vec<BusFrame>) {
+    let (capture, daemon, samples) = started(env, dir, n);
+    let (sent, errors) = send_samples(
+        &env.iface,
+        samples,
+        |_| Vec::new(),
+        Arc::new(AtomicBool::new(false)),
+    )
+    .join()
+    .unwrap();
+    assert_eq!(errors, 0);
+    assert!(
+        capture.wait_for(COMMANDS_ID, n, Duration::from_secs(10)),
+        "{n} samples in, {} Fdid_Commands out",
+        capture.count(COMMANDS_ID)
+    );
+    (capture, daemon, sent)
+}
+
+/// The name and bytes of the one file in the daemon's log folder.
+fn only_log_file(daemon: &Daemon) -> (String, Vec<u8>) {
+    let names: Vec<_> = std::fs::read_dir(daemon.log_dir())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names.len(), 1, "{names:?}");
+    let bytes = std::fs::read(daemon.log_dir().join(&names[0])).unwrap();
+    (names[0].clone(), bytes)
+}
+
+#[test]
+fn sigterm_finishes_the_mcap_log_with_every_received_frame() {
+    let env = env();
+    let dir = scratch();
+    let (capture, mut daemon, sent) = steady_run(&env, dir.path(), 300);
+    assert_eq!(daemon.terminate().unwrap(), Some(0), "{}", daemon.stderr());
+    let (frames, _) = capture.finish(Duration::from_millis(50));
+    // Each sample gave a step (a sample that a stall of the emulated CPU delayed past the
+    // tick deadline gives two, both stale: counted, not an error).
+    let fresh = fresh_steps(&shipped_dbc().unwrap(), &frames);
+    eprintln!("{fresh} of 300 samples complete within the tick deadline");
+    assert!(frames.iter().filter(|c| c.frame.id == COMMANDS_ID).count() >= 300);
+    let summary = daemon.stopped_summary().expect("the `stopped:` line");
+    assert_eq!(summary.frames_received, sent.len() as u64);
+    let (name, bytes) = only_log_file(&daemon);
+    assert!(name.ends_with(".mcap"), "finished, renamed: {name}");
+    assert!(mcap_finished(&bytes), "summary section and statistics");
+    let (logged, partial) = logged_rx_frames(&daemon.log_dir()).unwrap();
+    assert_eq!(partial, 0);
+    assert_eq!(logged, sent, "every frame received is in the log, in order");
+}
+
+#[test]
+fn sigkill_leaves_the_mcap_log_readable_up_to_its_last_flush() {
+    let env = env();
+    let dir = scratch();
+    let (_capture, mut daemon, sent) = steady_run(&env, dir.path(), 200);
+    // Three flush intervals (0.5 s) after the last frame: the chunks holding it are closed.
+    std::thread::sleep(Duration::from_millis(1500));
+    assert_eq!(daemon.kill().unwrap(), None, "killed by the signal");
+    let (name, bytes) = only_log_file(&daemon);
+    assert!(name.ends_with(".mcap.partial"), "left unfinished: {name}");
+    assert!(!mcap_finished(&bytes));
+    let messages = read_messages(&bytes);
+    assert!(
+        messages.iter().any(|(t, _)| t == "/estimates/faults"),
+        "estimates are readable"
+    );
+    let (logged, partial) = logged_rx_frames(&daemon.log_dir()).unwrap();
+    assert_eq!(partial, 1);
+    assert_eq!(logged, sent, "everything before the last flush is readable");
+}
+
+#[test]
+fn interface_down_and_up_the_daemon_recovers_within_one_second() {
+    let env = env();
+    let dir = scratch();
+    let dbc = shipped_dbc().unwrap();
+    let (capture, mut daemon, samples) = started(&env, dir.path(), 600);
+    let stop = Arc::new(AtomicBool::new(false));
+    let sender = send_samples(&env.iface, samples, |_| Vec::new(), stop.clone());
+    std::thread::sleep(Duration::from_secs(2));
+    let interface = socketcan::CanInterface::open(&env.iface).unwrap();
+    interface.bring_down().unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    interface.bring_up().unwrap();
+    let up_ns = capture.now_ns();
+    let (sent, errors) = sender.join().unwrap();
+    assert!(errors > 0, "sends failed while the interface was down");
+    assert!(daemon.running(), "the daemon survived: {}", daemon.stderr());
+    assert_eq!(daemon.terminate().unwrap(), Some(0), "{}", daemon.stderr());
+    let (frames, _) = capture.finish(Duration::from_millis(100));
+    let first_after_up = frames
+        .iter()
+        .find(|c| c.at_ns > up_ns && c.frame.id == COMMANDS_ID)
+        .expect("outputs after the interface came back");
+    let recovery_s = (first_after_up.at_ns - up_ns) as f64 * 1e-9;
+    eprintln!("recovery after the interface came up: {:.3} s", recovery_s);
+    assert!(recovery_s < 1.0, "recovered in {recovery_s} s");
+    // After the recovery: one output per sample, compensating again.
+    let later = frames
+        .iter()
+        .filter(|c| c.at_ns > first_after_up.at_ns + 500_000_000)
+        .copied()
+        .collect::<Vec<_>>();
+    let inputs = later.iter().filter(|c| c.frame.id == 0x110).count();
+    let outputs = later.iter().filter(|c| c.frame.id == COMMANDS_ID).count();
+    assert!(inputs > 100, "{inputs}");
+    assert!(
+        outputs + 1 >= inputs,
+        "{outputs} outputs for {inputs} samples"
+    );
+    // The gap was a pass-through (stale inputs); after the re-engage hold-off the daemon
+    // compensates again, to the end.
+    let after = states(&dbc, &later);
+    assert!(
+        after.contains(&1.0),
+        "compensating again after the hold-off: {after:?}"
+    );
+    let summary = daemon.stopped_summary().unwrap();
+    let (logged, _) = logged_rx_frames(&daemon.log_dir()).unwrap();
+    assert_eq!(logged.len() as u64, summary.frames_received);
+    assert!(is_subsequence(&logged, &sent));
+    assert!(summary.log_dropped == 0);
+}
+
+/// Malformed copies of a valid input frame: a wrong checksum and a short payload.
+fn malformed(f: &BusFrame, k: usize) -> BusFrame {
+    let mut bad = *f;
+    if k % 2 == 0 {
+        bad.data[7] ^= 0x5a;
+    } else {
+        bad.len = 4;
+        bad.data[4..].fill(0);
+    }
+    bad
+}
+
+/// The stopped daemon received exactly `received` (its count and its MCAP log, in order), of
+/// which `malformed` were malformed, and its log dropped nothing.
+fn every_frame_counted_and_logged(
+    daemon: &Daemon,
+    frames: &[Captured],
+    received: &[BusFrame],
+    malformed: u64,
+) {
+    let samples = frames.iter().filter(|c| c.frame.id == COMMANDS_ID).count();
+    eprintln!(
+        "{} of {samples} steps on complete samples",
+        fresh_steps(&shipped_dbc().unwrap(), frames)
+    );
+    let summary = daemon.stopped_summary().unwrap();
+    assert_eq!(
+        summary.malformed, malformed,
+        "every malformed frame counted"
+    );
+    assert_eq!(summary.frames_received, received.len() as u64);
+    assert_eq!(summary.log_dropped, 0);
+    let (logged, _) = logged_rx_frames(&daemon.log_dir()).unwrap();
+    assert_eq!(logged, received, "every received frame logged, in order");
+}
+
+#[test]
+fn junk_and_malformed_frames_at_high_rate_are_counted_and_logged() {
+    let env = env();
+    let dir = scratch();
+    let (capture, mut daemon, samples) = started(&env, dir.path(), 500);
+    let template = samples.clone();
+    // 40 junk frames per sample (4000 frames/s): 20 malformed on input IDs, 20 on IDs the
+    // daemon does not read (the kernel filters those out of its socket).
+    let junk = move |k: usize| {
+        let mut out = Vec::with_capacity(40);
+        for j in 0..20 {
+            let f = template[k][j % 6];
+            out.push(malformed(&f, k + j));
+            out.push(BusFrame::new(0x300 + (j as u32), &[j as u8; 8]));
+        }
+        out
+    };
+    let (sent, errors) = send_samples(&env.iface, samples, junk, Arc::new(AtomicBool::new(false)))
+        .join()
+        .unwrap();
+    assert_eq!(errors, 0);
+    assert!(capture.wait_for(COMMANDS_ID, 500, Duration::from_secs(10)));
+    assert!(daemon.running());
+    assert_eq!(daemon.terminate().unwrap(), Some(0));
+    let received: Vec<BusFrame> = sent.iter().filter(|f| f.id < 0x200).copied().collect();
+    let (frames, _) = capture.finish(Duration::from_millis(50));
+    every_frame_counted_and_logged(&daemon, &frames, &received, 500 * 20);
+}
+
+#[test]
+fn flood_at_the_bus_limit_the_daemon_keeps_up_and_logs_every_frame() {
+    let env = env();
+    let dir = scratch();
+    let dbc = shipped_dbc().unwrap();
+    let (capture, mut daemon, samples) = started(&env, dir.path(), 600);
+    let template = samples.clone();
+    // Samples 100..400 (3 s): 74 extra frames per sample, 8000 frames/s on the bus with the
+    // inputs: malformed copies of input frames (the daemon receives, rejects and logs each).
+    let junk = move |k: usize| {
+        if (100..400).contains(&k) {
+            (0..74).map(|j| malformed(&template[k][j % 6], j)).collect()
+        } else {
+            Vec::new()
+        }
+    };
+    let (sent, errors) = send_samples(&env.iface, samples, junk, Arc::new(AtomicBool::new(false)))
+        .join()
+        .unwrap();
+    assert_eq!(errors, 0);
+    assert!(
+        capture.wait_for(COMMANDS_ID, 600, Duration::from_secs(20)),
+        "{} outputs",
+        capture.count(COMMANDS_ID)
+    );
+    assert!(daemon.running());
+    assert_eq!(daemon.terminate().unwrap(), Some(0));
+    let (frames, _) = capture.finish(Duration::from_millis(50));
+    // Within a second of the flood's end (sample 500 on): one output per sample, and the
+    // daemon compensating (no pass-through).
+    let valid = |c: &&Captured| c.frame.id == 0x110 && decode(&dbc, &c.frame).is_some();
+    let flood_end = frames.iter().filter(valid).nth(400).unwrap().at_ns;
+    let later: Vec<Captured> = frames
+        .iter()
+        .filter(|c| c.at_ns > flood_end + 1_000_000_000)
+        .copied()
+        .collect();
+    let inputs = later.iter().filter(valid).count();
+    let outputs = later.iter().filter(|c| c.frame.id == COMMANDS_ID).count();
+    assert!(inputs >= 90, "{inputs}");
+    assert!(
+        outputs + 1 >= inputs,
+        "{outputs} outputs for {inputs} samples"
+    );
+    every_frame_counted_and_logged(&daemon, &frames, &sent, 300 * 74);
+}
+
+#[test]
+fn notify_protocol_with_a_fake_notify_socket_on_the_bus() {
+    let env = env();
+    let dir = scratch();
+    let socket_path = dir.path().join("notify.sock");
+    let socket = std::os::unix::net::UnixDatagram::bind(&socket_path).unwrap();
+    socket
+        .set_read_timeout(Some(Duration::from_millis(100)))
+        .unwrap();
+    let capture = Capture::start(&env.iface).unwrap();
+    let mut daemon = Daemon::start_with(
+        &env,
+        &dir.path().join("daemon"),
+        VM_BUS,
+        &[
+            ("NOTIFY_SOCKET", socket_path.to_str().unwrap()),
+            ("WATCHDOG_USEC", "1000000"),
+        ],
+    )
+    .unwrap();
+    let samples: Vec<_> = steady_samples(&env).into_iter().take(300).collect();
+    send_samples(
+        &env.iface,
+        samples,
+        |_| Vec::new(),
+        Arc::new(AtomicBool::new(false)),
+    )
+    .join()
+    .unwrap();
+    assert!(capture.wait_for(COMMANDS_ID, 300, Duration::from_secs(10)));
+    assert_eq!(daemon.terminate().unwrap(), Some(0));
+    let mut messages = Vec::new();
+    let mut buf = [0_u8; 4096];
+    while let Ok(n) = socket.recv(&mut buf) {
+        messages.push(String::from_utf8_lossy(&buf[..n]).into_owned());
+    }
+    let first = |needle: &str| messages.iter().position(|m| m.contains(needle));
+    let ready = first("READY=1").expect("READY=1");
+    let watchdog = first("WATCHDOG=1").expect("WATCHDOG=1 from the running loop");
+    let stopping = first("STOPPING=1").expect("STOPPING=1 on SIGTERM");
+    assert!(ready < watchdog && watchdog < stopping, "{messages:?}");
+    // 3 s of samples with a 1 s watchdog: pinged every half second or more often.
+    let pings = messages.iter().filter(|m| m.contains("WATCHDOG=1")).count();
+    assert!(pings >= 4, "{pings} pings: {messages:?}");
+    assert!(
+        messages.iter().any(|m| m.contains("STATUS=")),
+        "{messages:?}"
+    );
+}
+
+/// `synth replay --input input --iface … --quiet --report-json … args…` to its end; returns
+/// the JSON report.
+fn synth_replay(
+    env: &Env,
+    dir: &std::path::Path,
+    input: &std::path::Path,
+    args: &[&str],
+) -> serde_json::Value {
+    let report = dir.join("replay.json");
+    let mut all = vec![
+        "replay",
+        "--input",
+        input.to_str().unwrap(),
+        "--iface",
+        &env.iface,
+        "--quiet",
+        "--report-json",
+        report.to_str().unwrap(),
+    ];
+    all.extend_from_slice(args);
+    let log = fdid_e2e::vcan::run_to_end(&env.synth, &all, dir, "replay", Duration::from_secs(600))
+        .unwrap();
+    eprintln!("{}", log.trim());
+    serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap()
+}
+
+/// The configuration of the replay tests: as `fdid analyze`, the plant is taken to have
+/// received the controller's own command (a recording is open loop).
+fn monitoring() -> String {
+    format!("{VM_BUS}\n[engine]\nplant_receives = \"raw\"\n")
+}
+
+/// Speed of the replays (600 frames/s recorded: 3000 frames/s on the bus).
+const REPLAY_SPEED: &str = "5";
+
+/// Replays `[from_s, to_s)` of the thesis recording to a fresh daemon at [`REPLAY_SPEED`],
+/// captures the bus, runs `fdid analyze`'s engine on the samples the daemon received, and
+/// compares, sample by sample: the fault estimates on `Fdid_FaultEstimates` (within half a
+/// quantisation step) and the alarms on `Fdid_Alarms` (equal). Returns, per sample, the time
+/// [s] and the two alarms' active bits.
+fn replay_thesis_window(from_s: f64, to_s: f64) -> Vec<(f64, [bool; 2])> {
+    use fdid::analyze::recording::{Commands, RecordedSample, Recording, SENSOR_NAMES, Sensors};
+    use fdid::analyze::run::{AnalyzeOptions, analyze_recording};
+    let env = env();
+    let dir = scratch();
+    let dbc = shipped_dbc().unwrap();
+    let capture = Capture::start(&env.iface).unwrap();
+    let mut daemon = Daemon::start(&env, &dir.path().join("daemon"), &monitoring()).unwrap();
+    let (from, to) = (from_s.to_string(), to_s.to_string());
+    let thesis = env.fixtures.join("thesis.mcap");
+    let report = synth_replay(
+        &env,
+        dir.path(),
+        &thesis,
+        &["--from", &from, "--to", &to, "--speed", REPLAY_SPEED],
+    );
+    let n = ((to_s - from_s) * 100.0).round() as usize;
+    assert_eq!(report["frames"].as_u64(), Some(6 * n as u64), "{report}");
+    assert!(
+        capture.wait_for(FAULT_ESTIMATES_ID, n, Duration::from_secs(30)),
+        "{} estimates for {n} samples",
+        capture.count(FAULT_ESTIMATES_ID)
+    );
+    assert_eq!(daemon.terminate().unwrap(), Some(0));
+    let (frames, _) = capture.finish(Duration::from_millis(50));
+
+    // What the daemon received, as a recording for the analysis.
+    let received = fdid_e2e::vcan::input_samples(&dbc, &frames);
+    assert_eq!(received.len(), n, "samples on the bus");
+    let samples: Vec<RecordedSample> = received
+        .iter()
+        .enumerate()
+        .map(|(k, values)| {
+            let get = |name: &str| value(values, name).unwrap_or_else(|| panic!("{name}"));
+            RecordedSample {
+                log_time_ns: ((from_s + k as f64 * 0.01) * 1e9).round() as u64,
+                sensors: Sensors::from_array(SENSOR_NAMES.map(get)),
+                commands: Commands {
+                    generator_torque_ref_nm: get("generator_torque_ref"),
+                    pitch_ref_deg: get("pitch_ref"),
+                    converter_input_nm: f64::NAN,
+                },
+                faults: Vec::new(),
+            }
+        })
+        .collect();
+    let recording = Recording {
+        samples,
+        has_truth: false,
+        faults: Vec::new(),
+        sample_time_s: 0.01,
+    };
+    let root = fdid_e2e::vcan::root();
+    let estimates = dir.path().join("estimates.mcap");
+    let options = AnalyzeOptions {
+        input: thesis.clone(),
+        model: root.join("examples/turbine-ts-model.toml"),
+        gains: root.join("examples/turbine-gains.toml"),
+        out: Some(estimates.clone()),
+        calibration: None,
+        alarm_sigma: Some(fdid_e2e::vcan::SIGMA.to_vec()),
+        settling_s: 10.0,
+        fault_filter_s: Some(1.0),
+    };
+    let model = estimation::Model::load(&options.model).unwrap();
+    let text = std::fs::read_to_string(&options.gains).unwrap();
+    let gains = estimation::gains_file::GainsFile::load_for(&text, "gains", &model).unwrap();
+    analyze_recording(
+        &model,
+        &gains,
+        &recording,
+        fdid_e2e::vcan::SIGMA.to_vec(),
+        &options,
+    )
+    .unwrap();
+    let analysis = fdid_e2e::vcan::estimates(&std::fs::read(&estimates).unwrap());
+    assert_eq!(analysis.len(), n);
+
+    // The daemon's outputs, in order, one per step.
+    let on_bus = |id: u32| -> Vec<Vec<(String, f64)>> {
+        frames
+            .iter()
+            .filter(|c| c.frame.id == id)
+            .map(|c| decode(&dbc, &c.frame).unwrap())
+            .collect()
+    };
+    let (faults, alarms, statuses) = (
+        on_bus(FAULT_ESTIMATES_ID),
+        on_bus(ALARMS_ID),
+        on_bus(STATUS_ID),
+    );
+    let stale = statuses
+        .iter()
+        .filter(|s| value(s, "reason_input_stale") == Some(1.0))
+        .count();
+    assert_eq!(
+        (faults.len(), stale),
+        (n, 0),
+        "one step per sample, none stale (a stall of the emulated CPU over the tick deadline \
+         would show here)"
+    );
+    let fault_signals = [
+        ("torque_actuator_fault", 0.01),
+        ("rotor_speed_sensor_fault", 0.0001),
+    ];
+    let estimates_message = dbc.message_by_id(FAULT_ESTIMATES_ID, false).unwrap();
+    let mut out = Vec::with_capacity(n);
+    for k in 0..n {
+        for (j, (name, step)) in fault_signals.iter().enumerate() {
+            let bus = value(&faults[k], name).unwrap();
+            // The bus carries the estimate clamped to its signal's range (the observer's
+            // first samples, from a zero state, go beyond it).
+            let signal = estimates_message
+                .signals()
+                .iter()
+                .find(|s| s.name == *name)
+                .unwrap();
+            let offline = signal.clamp(analysis[k].fault[j]);
+            assert!(
+                (bus - offline).abs() <= 0.5 * step + 1e-9 * offline.abs(),
+                "sample {k} ({:.2} s): {name} {bus} on the bus, {offline} offline",
+                from_s + k as f64 * 0.01
+            );
+        }
+        let active = [
+            value(&alarms[k], "torque_actuator_active") == Some(1.0),
+            value(&alarms[k], "rotor_speed_sensor_active") == Some(1.0),
+        ];
+        assert_eq!(active, analysis[k].active, "sample {k}: alarms");
+        out.push((from_s + k as f64 * 0.01, active));
+    }
+    out
+}
+
+/// Alarm channel `j` is raised somewhere in `[start, end)` and nowhere outside
+/// `[start, end + clear_s)`.
+fn alarms_inside(alarms: &[(f64, [bool; 2])], j: usize, window: Option<(f64, f64)>) {
+    let clear_s = 10.0;
+    for &(t, active) in alarms {
+        let inside = window.is_some_and(|(a, b)| t >= a && t < b + clear_s);
+        assert!(!active[j] || inside, "alarm {j} at {t:.2} s");
+    }
+    if let Some((a, b)) = window {
+        assert!(
+            alarms.iter().any(|&(t, act)| act[j] && t >= a && t < b),
+            "alarm {j} raised in [{a}, {b})"
+        );
+    }
+}
+
+#[test]
+fn replay_of_the_thesis_torque_fault_onset_matches_fdid_analyze() {
+    // The torque actuator loses 50 % from 1000 s; the daemon starts 60 s before.
+    let alarms = replay_thesis_window(940.0, 1060.0);
+    alarms_inside(&alarms, 0, Some((1000.0, 2000.0)));
+    alarms_inside(&alarms, 1, None);
+}
+
+#[test]
+fn replay_of_the_thesis_sensor_fault_onset_matches_fdid_analyze() {
+    // Rotor-speed sensor 1 reads 50 % from 2500 s.
+    let alarms = replay_thesis_window(2440.0, 2560.0);
+    alarms_inside(&alarms, 0, None);
+    alarms_inside(&alarms, 1, Some((2500.0, 3500.0)));
+}
+
+/// A closed-loop scenario at a constant 16 m/s (full load) with turbulence, noise and the
+/// thesis 7.3 disturbances; with `fault`, the torque actuator loses 50 % in
+/// `[fault_start_s, duration_s − 10 s)`.
+fn closed_loop_scenario(duration_s: f64, fault_start_s: Option<f64>) -> String {
+    let fault = fault_start_s.map_or_else(String::new, |start| {
+        format!(
+            "\n[[faults]]\nname = \"torque-actuator-loss\"\nkind = \"actuator_loss\"\n\
+             target = \"generator_torque\"\nstart = \"{start} s\"\nend = \"{} s\"\n\
+             loss = \"50 %\"\n",
+            duration_s - 10.0
+        )
+    });
+    format!(
+        "name = \"closed-loop-vcan\"\nduration = \"{duration_s} s\"\nseed = 11\n\n[wind]\n\
+         kind = \"constant\"\nspeed = \"16 m/s\"\n\n[wind.turbulence]\nintensity = \"12 %\"\n\
+         length_scale = \"600 m\"\n\n[noise]\nenabled = true\n\n[disturbances]\n\
+         preset = \"thesis-7.3\"\n{fault}"
+    )
+}
+
+/// The samples of a run recorded by `synth generate` or `synth turbine --out`.
+fn recorded(path: &std::path::Path) -> Vec<fdid::analyze::recording::RecordedSample> {
+    fdid::analyze::recording::Recording::from_bytes(&std::fs::read(path).unwrap(), "run")
+        .unwrap()
+        .samples
+}
+
+/// `synth generate` of a scenario file, into `out`.
+fn generate(env: &Env, scenario: &std::path::Path, out: &std::path::Path) {
+    fdid_e2e::vcan::run_to_end(
+        &env.synth,
+        &[
+            "generate",
+            "--quiet",
+            "--scenario",
+            scenario.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        out.parent().unwrap(),
+        "generate",
+        Duration::from_secs(300),
+    )
+    .unwrap();
+}
+
+fn turbine_args<'a>(
+    env: &'a Env,
+    scenario: &'a std::path::Path,
+    out: &'a std::path::Path,
+    report: &'a std::path::Path,
+) -> Vec<&'a str> {
+    vec![
+        "turbine",
+        "--iface",
+        &env.iface,
+        "--scenario",
+        scenario.to_str().unwrap(),
+        "--lockstep",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+        "--report-json",
+        report.to_str().unwrap(),
+    ]
+}
+
+#[test]
+fn closed_loop_in_lockstep_the_compensated_turbine_follows_the_fault_free_run() {
+    const DURATION_S: f64 = 100.0;
+    const FAULT_START_S: f64 = 20.0;
+    let env = env();
+    let dir = scratch();
+    let d = dir.path();
+    std::fs::write(
+        d.join("healthy.toml"),
+        closed_loop_scenario(DURATION_S, None),
+    )
+    .unwrap();
+    std::fs::write(
+        d.join("faulty.toml"),
+        closed_loop_scenario(DURATION_S, Some(FAULT_START_S)),
+    )
+    .unwrap();
+    generate(&env, &d.join("healthy.toml"), &d.join("healthy.mcap"));
+    generate(&env, &d.join("faulty.toml"), &d.join("faulty.mcap"));
+    let mut daemon = Daemon::start(&env, &d.join("daemon"), VM_BUS).unwrap();
+    let (scenario, out, report) = (
+        d.join("faulty.toml"),
+        d.join("compensated.mcap"),
+        d.join("turbine.json"),
+    );
+    let started = Instant::now();
+    let log = fdid_e2e::vcan::run_to_end(
+        &env.synth,
+        &turbine_args(&env, &scenario, &out, &report),
+        d,
+        "turbine",
+        Duration::from_secs(900),
+    )
+    .unwrap();
+    eprintln!(
+        "synth turbine --lockstep: {} s simulated in {:.1} s\n{}",
+        DURATION_S,
+        started.elapsed().as_secs_f64(),
+        log.trim()
+    );
+    assert_eq!(daemon.terminate().unwrap(), Some(0));
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap();
+    let n = (DURATION_S * 100.0) as u64;
+    assert_eq!(report["samples"].as_u64(), Some(n), "{report}");
+    assert_eq!(report["reply_timeouts"].as_u64(), Some(0), "{report}");
+    assert_eq!(report["daemon_commands_applied"].as_u64(), Some(n));
+
+    let (healthy, faulty, compensated) = (
+        recorded(&d.join("healthy.mcap")),
+        recorded(&d.join("faulty.mcap")),
+        recorded(&out),
+    );
+    assert_eq!(compensated.len(), healthy.len());
+    // The deviation of the generator power from the fault-free run, from 10 s after the
+    // fault's onset to its end (the same criterion as tests/tests/closed_loop_engine.rs).
+    let rms = |run: &[fdid::analyze::recording::RecordedSample]| {
+        let (sum, count) = run
+            .iter()
+            .zip(&healthy)
+            .enumerate()
+            .filter(|(k, _)| {
+                let t = *k as f64 * 0.01;
+                (FAULT_START_S + 10.0..DURATION_S - 10.0).contains(&t)
+            })
+            .fold((0.0, 0), |(s, c), (_, (a, b))| {
+                let e = a.sensors.generator_power - b.sensors.generator_power;
+                (s + e * e, c + 1)
+            });
+        (sum / f64::from(count)).sqrt()
+    };
+    let (without, with) = (rms(&faulty), rms(&compensated));
+    let reduction = 1.0 - with / without;
+    eprintln!(
+        "16 m/s, 50 % torque loss, over vcan0 in lockstep: generator power RMS deviation \
+         {:.1} kW without, {:.1} kW with the daemon ({:.1} % smaller)",
+        without / 1e3,
+        with / 1e3,
+        100.0 * reduction
+    );
+    assert!(without > 100e3, "the fault must matter: {without} W");
+    assert!(reduction >= 0.8, "reduction {reduction}");
+}
+
+#[test]
+fn closed_loop_daemon_stopped_mid_run_the_turbine_falls_back_to_the_raw_command() {
+    const DURATION_S: f64 = 60.0;
+    let env = env();
+    let dir = scratch();
+    let d = dir.path();
+    let dbc = shipped_dbc().unwrap();
+    std::fs::write(
+        d.join("faulty.toml"),
+        closed_loop_scenario(DURATION_S, Some(10.0)),
+    )
+    .unwrap();
+    let capture = Capture::start(&env.iface).unwrap();
+    let mut daemon = Daemon::start(&env, &d.join("daemon"), VM_BUS).unwrap();
+    let (scenario, out, report) = (
+        d.join("faulty.toml"),
+        d.join("run.mcap"),
+        d.join("turbine.json"),
+    );
+    let turbine = {
+        let env = env.clone();
+        let args: Vec<String> = turbine_args(&env, &scenario, &out, &report)
+            .into_iter()
+            .map(str::to_owned)
+            .collect();
+        let d = d.to_owned();
+        std::thread::spawn(move || {
+            let args: Vec<&str> = args.iter().map(String::as_str).collect();
+            fdid_e2e::vcan::run_to_end(&env.synth, &args, &d, "turbine", Duration::from_secs(600))
+        })
+    };
+    // 30 s into the run (20 s into the fault, compensating), the daemon stops.
+    assert!(
+        capture.wait_for(COMMANDS_ID, 3000, Duration::from_secs(300)),
+        "{} replies",
+        capture.count(COMMANDS_ID)
+    );
+    assert_eq!(daemon.terminate().unwrap(), Some(0));
+    let log = turbine.join().unwrap().unwrap();
+    eprintln!("{}", log.trim());
+    let (frames, _) = capture.finish(Duration::from_millis(50));
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap();
+    let n = (DURATION_S * 100.0) as u64;
+    assert_eq!(report["samples"].as_u64(), Some(n), "{report}");
+    let timeouts = report["reply_timeouts"].as_u64().unwrap();
+    assert!(timeouts >= 1, "{report}");
+    let last_reply = report["last_reply_sample"].as_u64().unwrap() as usize;
+    assert!((3000..5000).contains(&last_reply), "{report}");
+    let raw = report["raw_commands_applied"].as_u64().unwrap();
+    assert!(raw >= n - last_reply as u64 - 1, "{report}");
+
+    // The daemon's last status on the bus is the one the turbine reports.
+    let last_status = frames
+        .iter()
+        .rev()
+        .find(|c| c.frame.id == STATUS_ID)
+        .map(|c| decode(&dbc, &c.frame).unwrap())
+        .unwrap();
+    let state = value(&last_status, "state").unwrap();
+    eprintln!("the daemon's last status: {last_status:?}");
+    assert_eq!(
+        report["last_status"]["state"].as_f64(),
+        Some(state),
+        "{report}"
+    );
+
+    // What reached the converter (after the 50 % loss): about the controller's torque while
+    // the daemon compensated, half of it after the daemon stopped.
+    let run = recorded(&out);
+    let ratio = |s: &fdid::analyze::recording::RecordedSample| {
+        s.commands.converter_input_nm / s.commands.generator_torque_ref_nm
+    };
+    // (A stall of the emulated CPU past a tick deadline makes a short pass-through: most, not
+    // all, of the samples before the stop are compensated.)
+    let before = &run[2000..last_reply];
+    let compensated = before
+        .iter()
+        .filter(|s| (ratio(s) - 1.0).abs() < 0.1)
+        .count();
+    assert!(
+        compensated * 10 >= before.len() * 9,
+        "{compensated} of {} samples compensated before the stop",
+        before.len()
+    );
+    for s in &run[last_reply + 1..(DURATION_S as usize - 10) * 100] {
+        assert!((ratio(s) - 0.5).abs() < 1e-9, "raw command: {}", ratio(s));
+    }
+}
+
+/// The first `seconds` of the steady fixture's candump log, as a file in `dir`, and its frames.
+fn steady_log_head(
+    env: &Env,
+    dir: &std::path::Path,
+    seconds: usize,
+) -> (std::path::PathBuf, Vec<BusFrame>) {
+    let text = std::fs::read_to_string(env.fixtures.join("steady.log")).unwrap();
+    let lines: Vec<&str> = text.lines().take(seconds * 100 * 6).collect();
+    let path = dir.join("head.log");
+    std::fs::write(&path, lines.join("\n") + "\n").unwrap();
+    let frames = candump_samples(&path).unwrap().concat();
+    assert_eq!(frames.len(), seconds * 600);
+    (path, frames)
+}
+
+#[test]
+fn canplayer_plays_the_candump_log_of_synth_generate() {
+    let env = env();
+    let dir = scratch();
+    let (log, expected) = steady_log_head(&env, dir.path(), 2);
+    let capture = Capture::start(&env.iface).unwrap();
+    fdid_e2e::vcan::run_to_end(
+        &env.canplayer,
+        &["-I", log.to_str().unwrap()],
+        dir.path(),
+        "canplayer",
+        Duration::from_secs(60),
+    )
+    .unwrap();
+    let (frames, _) = capture.finish(Duration::from_millis(100));
+    let sent: Vec<BusFrame> = frames.iter().map(|c| c.frame).collect();
+    assert_eq!(
+        sent, expected,
+        "canplayer sent every line of the log, in order"
+    );
+}
+
+#[test]
+fn replay_of_a_candump_log_at_real_time_keeps_every_frame_and_the_spacing() {
+    let env = env();
+    let dir = scratch();
+    let (log, expected) = steady_log_head(&env, dir.path(), 5);
+    let capture = Capture::start(&env.iface).unwrap();
+    let report = synth_replay(&env, dir.path(), &log, &[]);
+    let (frames, _) = capture.finish(Duration::from_millis(100));
+    let sent: Vec<BusFrame> = frames.iter().map(|c| c.frame).collect();
+    assert_eq!(sent, expected, "every frame of the log, in order");
+    assert_eq!(report["frames"].as_u64(), Some(3000), "{report}");
+    assert!(report["p99_error_ms"].as_f64().is_some(), "{report}");
+    // Scheduled on an absolute clock: 4.99 s of recording take 4.99 s on the bus, however late
+    // single frames were (no error accumulates).
+    let span_s = (frames[frames.len() - 1].at_ns - frames[0].at_ns) as f64 * 1e-9;
+    assert!((span_s - 4.99).abs() < 0.1, "span {span_s} s");
+}
