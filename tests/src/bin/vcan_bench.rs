@@ -4,7 +4,8 @@
 //! 1. Latency: samples of the steady fixture at 100 Hz; from the write of a sample's last
 //!    input frame (the one that completes it) to the arrival of `Fdid_Commands` of that
 //!    sample; p50, p99 and max.
-//! 2. The same for `can-echo`: from the write of the same frame to the arrival of its echo.
+//! 2. The same for `can-echo`, which reads every frame and answers the one that completes a
+//!    sample: from the write of that frame to the arrival of its echo.
 //! 3. Throughput: the input rate raised step by step (a fresh daemon per step, 2 s each); a
 //!    rate is sustained when every frame sent was received and logged and every sample gave
 //!    one step and one output.
@@ -152,13 +153,15 @@ fn main() -> Result<()> {
     let fdid = latency(&env.iface, latency_samples, COMMANDS_ID)?;
     daemon.terminate().map_err(anyhow::Error::msg)?;
 
+    // The echo reads every frame and answers the one that completes a sample, as the daemon.
+    let last_id = latency_samples[0].last().map_or(0, |f| f.id);
     let mut echo = Command::new(&env.echo)
         .arg(&env.iface)
+        .arg(format!("{last_id:x}"))
         .stdin(Stdio::null())
         .spawn()
         .with_context(|| env.echo.display().to_string())?;
     std::thread::sleep(Duration::from_millis(300));
-    let last_id = latency_samples[0].last().map_or(0, |f| f.id);
     let baseline = latency(&env.iface, latency_samples, (last_id + 0x300) & 0x7ff);
     let _ = signal(echo.id(), "TERM");
     let _ = echo.wait();
