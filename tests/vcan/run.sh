@@ -69,7 +69,7 @@ cat > "$job/cmd" <<EOF
 export FDID_BIN=$bin/fdid SYNTH_BIN=$bin/synth CAN_ECHO_BIN=$bin/can-echo CANPLAYER_BIN=$canplayer
 export VCAN_FIXTURES=$job/fixtures VCAN_IFACE=vcan0 RUST_BACKTRACE=1
 echo "== vcan tests"
-"$test_bin" --test-threads=1
+"$test_bin" --test-threads=1 --nocapture
 rc=\$?
 echo "== vcan bench"
 "$bin/vcan-bench" || rc=\$?
