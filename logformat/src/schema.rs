@@ -139,7 +139,55 @@ pub fn field_name(text: &str) -> String {
     out
 }
 
+/// The schema record of an MCAP channel, as the file has it.
+#[derive(Debug, Clone, Copy)]
+pub struct ChannelSchema<'a> {
+    /// Schema name.
+    pub name: &'a str,
+    /// Schema encoding (ours: [`SCHEMA_ENCODING`](crate::SCHEMA_ENCODING)).
+    pub encoding: &'a str,
+    /// Schema text.
+    pub data: &'a [u8],
+}
+
 impl MessageDef {
+    /// The definition of an MCAP channel's messages, after checking that they are ours: the
+    /// message encoding [`MESSAGE_ENCODING`](crate::MESSAGE_ENCODING), a schema (`None`: the
+    /// channel has none) in [`SCHEMA_ENCODING`](crate::SCHEMA_ENCODING), UTF-8.
+    ///
+    /// # Errors
+    /// [`SchemaError`] naming the encoding found and the one expected, or the parse error.
+    pub fn of_channel(
+        message_encoding: &str,
+        schema: Option<ChannelSchema<'_>>,
+    ) -> Result<Self, SchemaError> {
+        let problem = |problem: String| SchemaError {
+            schema: schema.map_or_else(String::new, |s| s.name.to_owned()),
+            line: 0,
+            problem,
+        };
+        if message_encoding != crate::MESSAGE_ENCODING {
+            return Err(problem(format!(
+                "message encoding `{message_encoding}`, expected `{}` (written by an older \
+                 version?)",
+                crate::MESSAGE_ENCODING
+            )));
+        }
+        let Some(schema) = schema else {
+            return Err(problem("no schema".into()));
+        };
+        if schema.encoding != crate::SCHEMA_ENCODING {
+            return Err(problem(format!(
+                "schema encoding `{}`, expected `{}`",
+                schema.encoding,
+                crate::SCHEMA_ENCODING
+            )));
+        }
+        let text = std::str::from_utf8(schema.data)
+            .map_err(|_| problem("the schema text is not UTF-8".into()))?;
+        Self::parse(schema.name, text)
+    }
+
     /// An empty definition.
     #[must_use]
     pub fn new(name: &str, description: &str) -> Self {

@@ -212,34 +212,12 @@ pub(crate) fn read(
 
 /// The message definition of a channel, checking its encodings.
 fn message_def(channel: &mcap::Channel<'_>) -> Result<MessageDef, SchemaError> {
-    let problem = |problem: String| SchemaError {
-        schema: channel
-            .schema
-            .as_ref()
-            .map_or_else(String::new, |s| s.name.clone()),
-        line: 0,
-        problem,
-    };
-    if channel.message_encoding != logformat::MESSAGE_ENCODING {
-        return Err(problem(format!(
-            "message encoding `{}`, expected `{}`",
-            channel.message_encoding,
-            logformat::MESSAGE_ENCODING
-        )));
-    }
-    let Some(schema) = channel.schema.as_ref() else {
-        return Err(problem("no schema".into()));
-    };
-    if schema.encoding != logformat::SCHEMA_ENCODING {
-        return Err(problem(format!(
-            "schema encoding `{}`, expected `{}`",
-            schema.encoding,
-            logformat::SCHEMA_ENCODING
-        )));
-    }
-    let text = std::str::from_utf8(&schema.data)
-        .map_err(|_| problem("the schema text is not UTF-8".into()))?;
-    MessageDef::parse(&schema.name, text)
+    let schema = channel.schema.as_ref().map(|s| logformat::ChannelSchema {
+        name: &s.name,
+        encoding: &s.encoding,
+        data: &s.data,
+    });
+    MessageDef::of_channel(&channel.message_encoding, schema)
 }
 
 /// The decoder of a channel, `None` for a topic replay does not read.
