@@ -26,7 +26,9 @@ mod schema;
 mod writer;
 
 pub use reader::{CdrReader, DecodeError};
-pub use schema::{ChannelSchema, Constant, Field, FieldType, Layout, MessageDef, SchemaError, Slot, field_name};
+pub use schema::{
+    ChannelSchema, Constant, Field, FieldType, Layout, MessageDef, SchemaError, Slot, field_name,
+};
 pub use writer::CdrWriter;
 
 /// `message_encoding` of every channel.

@@ -6,7 +6,6 @@
 //! started by `tests/vcan/run.sh`, which builds the binaries and passes their paths in the
 //! environment. Run any other way, a test fails at its first step, saying what is missing.
 
-use std::io::{BufRead as _, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -193,12 +192,6 @@ impl Daemon {
             "no heartbeat from fdid run within 20 s:\n{}",
             daemon.stderr()
         ))
-    }
-
-    /// The process id.
-    #[must_use]
-    pub fn pid(&self) -> Option<u32> {
-        self.child.as_ref().map(Child::id)
     }
 
     /// Whether it is still running.
@@ -535,57 +528,6 @@ pub fn read_messages(bytes: &[u8]) -> Vec<(String, Vec<u8>)> {
 #[must_use]
 pub fn mcap_finished(bytes: &[u8]) -> bool {
     matches!(mcap::Summary::read(bytes), Ok(Some(s)) if s.stats.is_some())
-}
-
-/// Sends `frames` on `bus`, `per_s` frames per second against an absolute clock (bursts of
-/// up to 1 ms), until `frames` is exhausted or `stop` is set. Returns the frames sent and
-/// the send errors.
-pub fn send_paced(
-    bus: &CanBus,
-    frames: impl Iterator<Item = BusFrame>,
-    per_s: f64,
-    stop: &AtomicBool,
-) -> (u64, u64) {
-    let start = Instant::now();
-    let (mut sent, mut errors) = (0_u64, 0_u64);
-    for (i, frame) in frames.enumerate() {
-        if stop.load(Ordering::Relaxed) {
-            break;
-        }
-        let due = start + Duration::from_secs_f64(i as f64 / per_s);
-        let now = Instant::now();
-        if due > now + Duration::from_millis(1) {
-            std::thread::sleep(due - now);
-        }
-        match bus.send(&frame) {
-            Ok(()) => sent += 1,
-            Err(_) => errors += 1,
-        }
-    }
-    (sent, errors)
-}
-
-/// Reads lines of a child's stdout until one contains `needle` (at most `timeout`).
-///
-/// # Errors
-/// The stream ended or the time ran out.
-pub fn wait_line(
-    reader: &mut BufReader<impl std::io::Read>,
-    needle: &str,
-    timeout: Duration,
-) -> Result<String, String> {
-    let deadline = Instant::now() + timeout;
-    let mut line = String::new();
-    while Instant::now() < deadline {
-        line.clear();
-        match reader.read_line(&mut line) {
-            Ok(0) => return Err(format!("stream ended before `{needle}`")),
-            Ok(_) if line.contains(needle) => return Ok(line),
-            Ok(_) => {}
-            Err(e) => return Err(e.to_string()),
-        }
-    }
-    Err(format!("no `{needle}` within {timeout:?}"))
 }
 
 /// Runs `program args…` to its end (at most `timeout`), with stdout and stderr into
