@@ -114,7 +114,10 @@ pub async fn serve<C: Connect>(
     heartbeat.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     tokio::pin!(shutdown);
     let mut outgoing: Vec<CanFrame> = Vec::with_capacity(8);
+    let mut sent: Vec<(CanFrame, u64)> = Vec::with_capacity(8);
     loop {
+        let mut received: Option<(CanFrame, u64)> = None;
+        let mut stepped = false;
         let deadline = core
             .next_deadline()
             .map(|ns| tokio::time::Instant::from_std(started + Duration::from_nanos(ns)));
@@ -130,10 +133,8 @@ pub async fn serve<C: Connect>(
             frame = bus.recv() => match frame {
                 Ok(frame) => {
                     let t = now_ns();
-                    events.frame(true, &frame, t);
-                    if core.on_frame(&frame, t) {
-                        events.step(core);
-                    }
+                    stepped = core.on_frame(&frame, t);
+                    received = Some((frame, t));
                 }
                 Err(e) => {
                     events.bus_error(&e);
@@ -152,23 +153,30 @@ pub async fn serve<C: Connect>(
                     }
                 }
             },
-            () = sleep => {
-                if core.on_clock(now_ns()) {
-                    events.step(core);
-                }
-            }
+            () = sleep => stepped = core.on_clock(now_ns()),
             _ = heartbeat.tick() => core.on_heartbeat(now_ns()),
         }
+        // The outputs go on the bus first; the log hears of this turn's frame, step and sent
+        // frames afterwards (in that order), off the latency path.
         outgoing.extend(core.take_output());
         for frame in outgoing.drain(..) {
             match send(&mut bus, &frame, &timing, &mut counters).await {
-                Ok(()) => events.frame(false, &frame, now_ns()),
+                Ok(()) => sent.push((frame, now_ns())),
                 Err(e) => {
                     // The interface failed while sending: the receive side reconnects.
                     counters.dropped += 1;
                     events.bus_error(&e);
                 }
             }
+        }
+        if let Some((frame, t)) = received {
+            events.frame(true, &frame, t);
+        }
+        if stepped {
+            events.step(core);
+        }
+        for (frame, t) in sent.drain(..) {
+            events.frame(false, &frame, t);
         }
     }
     Ok(counters)
