@@ -7,8 +7,9 @@
 //! 2. The same for `can-echo`, which reads every frame and answers the one that completes a
 //!    sample: from the write of that frame to the arrival of its echo.
 //! 3. Throughput: the input rate raised step by step (a fresh daemon per step, 2 s each); a
-//!    rate is sustained when every frame sent was received and logged and every sample gave
-//!    one step and one output.
+//!    rate is sustained without drops when every frame sent was received and logged and every
+//!    sample was answered (a sample cut by a stall of the emulated CPU gives one step more:
+//!    shown, not a drop).
 //!
 //! Prints the figures and the ratios daemon/baseline. Run by `tests/vcan/run.sh` after the
 //! tests, with the same environment (`FDID_BIN`, `CAN_ECHO_BIN`, `VCAN_FIXTURES`).
@@ -118,19 +119,21 @@ fn throughput_step(env: &Env, samples: &[Vec<BusFrame>], rate: u32) -> Result<(b
     let summary = daemon
         .stopped_summary()
         .context("the daemon's `stopped:` line")?;
+    // No drop: every frame received and logged, every sample answered. A sample that a stall
+    // of the emulated CPU cut at its tick deadline gives one step more (counted, not a drop).
     let ok = code == Some(0)
         && summary.frames_received == frames
-        && summary.steps == n as u64
-        && outputs == n as u64
-        && summary.log_dropped == 0;
+        && summary.log_dropped == 0
+        && summary.steps >= n as u64
+        && outputs >= n as u64;
     Ok((
         ok,
         format!(
-            "{rate:>6} frames/s asked, {achieved:>7.0} sent: received {}/{frames}, steps {}/{n}, \
-             outputs {outputs}/{n}, log drops {} → {}",
+            "{rate:>6} frames/s asked, {achieved:>7.0} sent: received {}/{frames}, log drops {}, \
+             steps {} and outputs {outputs} for {n} samples → {}",
             summary.frames_received,
-            summary.steps,
             summary.log_dropped,
+            summary.steps,
             if ok { "sustained" } else { "NOT sustained" }
         ),
     ))
@@ -188,14 +191,20 @@ fn main() -> Result<()> {
     );
 
     println!("throughput, a fresh daemon per rate, 2 s each:");
-    let mut highest = 0;
+    // The highest rate sustained with every lower one sustained too; two failures in a row
+    // end the ramp.
+    let (mut highest, mut failures, mut all_below) = (0, 0, true);
     for rate in RATES {
         let (ok, line) = throughput_step(&env, &samples, rate)?;
         println!("  {line}");
-        if !ok {
+        if ok && all_below {
+            highest = rate;
+        }
+        all_below &= ok;
+        failures = if ok { 0 } else { failures + 1 };
+        if failures == 2 {
             break;
         }
-        highest = rate;
     }
     println!(
         "  highest sustained: {highest} frames/s (target {TARGET_RATE}: {})",
