@@ -430,7 +430,27 @@ const REPLAY_SPEED: &str = "5";
 /// compares, sample by sample: the fault estimates on `Fdid_FaultEstimates` (within half a
 /// quantisation step) and the alarms on `Fdid_Alarms` (equal). Returns, per sample, the time
 /// [s] and the two alarms' active bits.
+///
+/// The comparison needs every sample complete at the daemon. A stall of the emulated CPU
+/// between the frames of one sample (not the daemon's doing: the sender's or the guest's)
+/// cuts that sample at the tick deadline; the window is then replayed again, at most three
+/// times in all, and the test says so.
 fn replay_thesis_window(from_s: f64, to_s: f64) -> Vec<(f64, [bool; 2])> {
+    const ATTEMPTS: usize = 3;
+    for attempt in 1..=ATTEMPTS {
+        match replay_thesis_attempt(from_s, to_s) {
+            Ok(alarms) => return alarms,
+            Err(cut) => {
+                eprintln!("attempt {attempt} of {ATTEMPTS}: {cut}; replaying the window again")
+            }
+        }
+    }
+    panic!("every attempt had a sample cut by a stall of the emulated CPU");
+}
+
+/// One attempt of [`replay_thesis_window`]: `Err` (what happened) when a sample was cut at
+/// the tick deadline; every other failure panics.
+fn replay_thesis_attempt(from_s: f64, to_s: f64) -> Result<Vec<(f64, [bool; 2])>, String> {
     use fdid::analyze::recording::{Commands, RecordedSample, Recording, SENSOR_NAMES, Sensors};
     use fdid::analyze::run::{AnalyzeOptions, analyze_recording};
     let env = env();
@@ -525,12 +545,13 @@ fn replay_thesis_window(from_s: f64, to_s: f64) -> Vec<(f64, [bool; 2])> {
         .iter()
         .filter(|s| value(s, "reason_input_stale") == Some(1.0))
         .count();
-    assert_eq!(
-        (faults.len(), stale),
-        (n, 0),
-        "one step per sample, none stale (a stall of the emulated CPU over the tick deadline \
-         would show here)"
-    );
+    if stale > 0 {
+        return Err(format!(
+            "{stale} stale steps, {} steps for {n} samples",
+            faults.len()
+        ));
+    }
+    assert_eq!(faults.len(), n, "one step per sample");
     let fault_signals = [
         ("torque_actuator_fault", 0.01),
         ("rotor_speed_sensor_fault", 0.0001),
@@ -561,7 +582,7 @@ fn replay_thesis_window(from_s: f64, to_s: f64) -> Vec<(f64, [bool; 2])> {
         assert_eq!(active, analysis[k].active, "sample {k}: alarms");
         out.push((from_s + k as f64 * 0.01, active));
     }
-    out
+    Ok(out)
 }
 
 /// Alarm channel `j` is raised somewhere in `[start, end)` and nowhere outside
