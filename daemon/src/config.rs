@@ -56,7 +56,11 @@ pub struct BusConfig {
     /// Interface name (`can0`, `vcan0`).
     pub interface: String,
     /// After the first input frame of a sample, how long to wait for the others before the
-    /// step runs with the missing ones stale [ms].
+    /// step runs with the missing ones stale [ms]. Shorter than the input timeout. Below the
+    /// sample time (the default) a lost frame is noticed within the sample; at or above it, a
+    /// sample is also cut by the first frame of the next one, so a lost frame is noticed one
+    /// sample late, and frames of a sample spread by a stalled sender or relay (an emulator, a
+    /// gateway forwarding in bursts) still make one complete step.
     pub tick_deadline_ms: u64,
     /// With no input frame at all for this long, a step runs with every input stale, so the
     /// bus sees the pass-through status [ms].
@@ -456,12 +460,12 @@ impl Config {
                 return Err(key(name, "must be at least 1".into()));
             }
         }
-        if b.tick_deadline_ms >= raw.engine.sample_time_ms {
+        if b.tick_deadline_ms >= b.input_timeout_ms {
             return Err(key(
                 "bus.tick_deadline_ms",
                 format!(
-                    "{} ms must be shorter than the sample time engine.sample_time_ms = {} ms",
-                    b.tick_deadline_ms, raw.engine.sample_time_ms
+                    "{} ms must be shorter than the input timeout bus.input_timeout_ms = {} ms",
+                    b.tick_deadline_ms, b.input_timeout_ms
                 ),
             ));
         }

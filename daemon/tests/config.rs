@@ -110,9 +110,9 @@ fn config_bad_values_name_the_key() {
             "at least 1",
         ),
         (
-            "[bus]\ntick_deadline_ms = 10\n",
+            "[bus]\ntick_deadline_ms = 50\n",
             "bus.tick_deadline_ms",
-            "shorter than the sample time",
+            "shorter than the input timeout bus.input_timeout_ms = 50 ms",
         ),
         (
             "[engine]\nfault_filter_s = -1.0\n",

@@ -21,6 +21,9 @@ pub enum EnvError {
     /// An environment variable the harness sets is not set.
     #[error("{0} is not set: the vcan suite runs through tests/vcan/run.sh")]
     Missing(&'static str),
+    /// `VCAN_SLOWNESS` is not a number ≥ 1.
+    #[error("VCAN_SLOWNESS = `{0}`: expected a number ≥ 1")]
+    Slowness(String),
     /// A file the harness names does not exist.
     #[error("{var} = {path}: no such file")]
     NoFile {
@@ -55,6 +58,11 @@ pub struct Env {
     pub fixtures: PathBuf,
     /// The interface (`VCAN_IFACE`, default `vcan0`).
     pub iface: String,
+    /// How much slower than usual the machine running the tests is (`VCAN_SLOWNESS`, ≥ 1):
+    /// `vcan-probe`'s time against the reference figure of `tests/vcan/run.sh`. The tests
+    /// pace their senders and stretch their timeouts by it, so that what they check does not
+    /// depend on the emulated CPU's speed.
+    pub slowness: f64,
 }
 
 impl Env {
@@ -70,7 +78,23 @@ impl Env {
             canplayer: env_file("CANPLAYER_BIN")?,
             fixtures: env_file("VCAN_FIXTURES")?,
             iface: std::env::var("VCAN_IFACE").unwrap_or_else(|_| "vcan0".to_owned()),
+            slowness: slowness()?,
         })
+    }
+
+    /// `base` stretched by the slowness factor (a timeout: what ends earlier returns earlier).
+    #[must_use]
+    pub fn scaled(&self, base: Duration) -> Duration {
+        base.mul_f64(self.slowness)
+    }
+}
+
+/// `VCAN_SLOWNESS`, a number ≥ 1.
+fn slowness() -> Result<f64, EnvError> {
+    let text = std::env::var("VCAN_SLOWNESS").map_err(|_| EnvError::Missing("VCAN_SLOWNESS"))?;
+    match text.trim().parse::<f64>() {
+        Ok(x) if x.is_finite() && x >= 1.0 => Ok(x),
+        _ => Err(EnvError::Slowness(text)),
     }
 }
 
@@ -95,16 +119,20 @@ pub fn config_text(dir: &Path, iface: &str, extra: &str) -> String {
     .replace("[bus]\n", &format!("[bus]\ninterface = \"{iface}\"\n"))
 }
 
-/// The `[bus]` table the suite uses unless a test says otherwise: the emulated CPU of the VM
-/// stalls for up to about 40 ms, so a tick is given 9 ms to complete (the most below the
-/// 10 ms sample time) and the input timeout is 500 ms (the shipped 5 ms and 50 ms suit a real
-/// gateway).
-pub const VM_BUS: &str = "[bus]\ntick_deadline_ms = 9\ninput_timeout_ms = 500\n";
+/// The `[bus]` table the suite uses unless a test says otherwise, suited to an emulator: the
+/// processes of the VM stall now and then for 10–40 ms, for hundreds of milliseconds when the
+/// host is busy, and a stalled sender spreads one sample's frames. A tick is given 400 ms to
+/// complete (a sample is then also cut by the first frame of the next, so a lost frame still
+/// ends its sample), and the input timeout is 3 s: no test here is about how soon a stale input
+/// is noticed (the shipped 5 ms and 50 ms suit a real gateway).
+pub const VM_BUS: &str = "[bus]\ntick_deadline_ms = 400\ninput_timeout_ms = 3000\n";
 
 /// `fdid run` as a child process.
 #[derive(Debug)]
 pub struct Daemon {
     child: Option<Child>,
+    /// How long a stop may take (20 s, stretched by the slowness factor).
+    stop_timeout: Duration,
     /// The folder of its configuration, log folder (`log/`) and stderr (`stderr.log`).
     pub dir: PathBuf,
 }
@@ -171,11 +199,13 @@ impl Daemon {
         let child = command
             .spawn()
             .map_err(|e| format!("{}: {e}", env.fdid.display()))?;
+        let wait = env.scaled(Duration::from_secs(20));
         let mut daemon = Self {
             child: Some(child),
+            stop_timeout: wait,
             dir: dir.to_owned(),
         };
-        let deadline = Instant::now() + Duration::from_secs(20);
+        let deadline = Instant::now() + wait;
         while Instant::now() < deadline {
             if let Ok(Some(_)) = heartbeat.recv_timeout(Duration::from_millis(100)) {
                 return Ok(daemon);
@@ -189,7 +219,7 @@ impl Daemon {
         }
         let _ = daemon.kill();
         Err(format!(
-            "no heartbeat from fdid run within 20 s:\n{}",
+            "no heartbeat from fdid run within {wait:.1?}:\n{}",
             daemon.stderr()
         ))
     }
@@ -211,15 +241,15 @@ impl Daemon {
         self.dir.join("log")
     }
 
-    /// Sends `sig` and waits for the exit (at most 20 s; then SIGKILL). Returns the exit code
-    /// (`None`: killed by a signal).
+    /// Sends `sig` and waits for the exit (at most 20 s × the slowness factor; then SIGKILL).
+    /// Returns the exit code (`None`: killed by a signal).
     ///
     /// # Errors
     /// The daemon did not stop in time, or was already reaped.
     pub fn stop_with(&mut self, sig: &str) -> Result<Option<i32>, String> {
         let mut child = self.child.take().ok_or("the daemon was already stopped")?;
         signal(child.id(), sig).map_err(|e| e.to_string())?;
-        let deadline = Instant::now() + Duration::from_secs(20);
+        let deadline = Instant::now() + self.stop_timeout;
         loop {
             match child.try_wait() {
                 Ok(Some(status)) => return Ok(status.code()),
@@ -229,7 +259,10 @@ impl Daemon {
                 Ok(None) => {
                     let _ = child.kill();
                     let _ = child.wait();
-                    return Err(format!("fdid did not stop within 20 s of SIG{sig}"));
+                    return Err(format!(
+                        "fdid did not stop within {:.1?} of SIG{sig}",
+                        self.stop_timeout
+                    ));
                 }
                 Err(e) => return Err(e.to_string()),
             }
