@@ -992,10 +992,11 @@ fn replay_of_a_candump_log_at_real_time_keeps_every_frame_and_the_spacing() {
     assert_eq!(report["frames"].as_u64(), Some(3000), "{report}");
     assert!(report["p99_error_ms"].as_f64().is_some(), "{report}");
     // Scheduled on an absolute clock, no error accumulates: the typical lateness of a frame
-    // against the recorded spacing (sample k at k × 10 ms after the first) is the same in the
-    // last second as in the first, however late single frames were (a stall delays a few; the
-    // medians do not see them). Sleeping the recorded gap after each frame instead would add
-    // every oversleep, hundreds of them in 5 s.
+    // against the recorded spacing (sample k at k × 10 ms after the first) is no larger in the
+    // last second than in the first, however late single frames were (a stall delays a few,
+    // which the medians do not see, or a run of them, which the replay then catches up on).
+    // Sleeping the recorded gap after each frame instead would add every oversleep, hundreds
+    // of them in 5 s, and never catch up.
     let lateness_ms: Vec<f64> = frames
         .iter()
         .enumerate()
@@ -1012,5 +1013,5 @@ fn replay_of_a_candump_log_at_real_time_keeps_every_frame_and_the_spacing() {
         "median lateness {first:.2} ms in the first second, {last:.2} ms in the last; span \
          {span_s:.3} s for 4.99 s recorded"
     );
-    assert!((last - first).abs() < 25.0, "drift {:.1} ms", last - first);
+    assert!(last - first < 25.0, "drift {:.1} ms", last - first);
 }

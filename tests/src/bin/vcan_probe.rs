@@ -17,7 +17,7 @@ const SAMPLES: usize = 1000;
 const RUNS: usize = 5;
 
 fn main() -> Result<()> {
-    let scenario = synth::scenario::builtin("fault-free")
+    let scenario = synth::scenario::builtin::builtin("fault-free")
         .context("the built-in scenario `fault-free`")?
         .context("the built-in scenario `fault-free` does not load")?;
     let mut times_ms = Vec::with_capacity(RUNS);
