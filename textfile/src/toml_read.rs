@@ -1,0 +1,276 @@
+//! TOML text → a serde type, with toml's errors turned into [`Problem`]s.
+
+use std::ops::Range;
+
+use serde::de::DeserializeOwned;
+use toml::de::{DeTable, DeValue};
+
+use crate::problem::{FileError, Problem};
+use crate::suggest::closest;
+
+/// Reads TOML `text` (named `file` in messages) into `T`.
+///
+/// # Errors
+/// A [`FileError`] with the one problem toml stopped at: invalid syntax, an unknown key (with a
+/// did-you-mean from the allowed keys), a value of the wrong type or a missing key, located and
+/// with its field path.
+pub fn from_toml<T: DeserializeOwned>(text: &str, file: &str) -> Result<T, FileError> {
+    toml::from_str(text).map_err(|e| FileError::single(toml_problem(text, file, &e)))
+}
+
+/// The [`Problem`] of a toml error on `text`: located by its span, with the field path of that
+/// place, serde's wording turned into what was expected and what was found.
+#[must_use]
+pub fn toml_problem(text: &str, file: &str, error: &toml::de::Error) -> Problem {
+    let span = error.span();
+    let message = error.message().trim();
+    let problem = match DeTable::parse(text) {
+        Err(_) => Problem::new(file, "", format!("not valid TOML: {message}")),
+        Ok(doc) => {
+            let field = span
+                .as_ref()
+                .map_or_else(String::new, |s| field_at(doc.get_ref(), s.start));
+            typed_problem(file, field, message)
+        }
+    };
+    match span {
+        Some(span) => problem.located(text, &span),
+        None => problem,
+    }
+}
+
+/// serde's messages in the words of a file's reader.
+fn typed_problem(file: &str, field: String, message: &str) -> Problem {
+    let join = |parent: &str, key: &str| {
+        if parent.is_empty() {
+            key.to_owned()
+        } else {
+            format!("{parent}.{key}")
+        }
+    };
+    let (head, expected) = message.split_once(", expected ").unwrap_or((message, ""));
+    let names = ticked(expected);
+    if let Some(key) = head.strip_prefix("unknown field ") {
+        let name = ticked(key).first().copied().unwrap_or(key);
+        let allowed = if names.is_empty() {
+            "this table takes no keys".to_owned()
+        } else {
+            format!("expected one of {}", quoted(&names))
+        };
+        return Problem::new(file, field, format!("unknown key `{name}` ({allowed})"))
+            .suggesting(closest(name, names.iter().copied()));
+    }
+    if let Some(value) = head.strip_prefix("unknown variant ") {
+        let name = ticked(value).first().copied().unwrap_or(value);
+        return Problem::new(
+            file,
+            field,
+            format!(
+                "unknown value `{name}` (expected one of {})",
+                quoted(&names)
+            ),
+        )
+        .suggesting(closest(name, names.iter().copied()));
+    }
+    if let Some(key) = head.strip_prefix("missing field ") {
+        let name = ticked(key).first().copied().unwrap_or(key);
+        return Problem::new(file, join(&field, name), "missing (this key is required)");
+    }
+    for prefix in ["invalid type: ", "invalid value: "] {
+        if let Some(found) = head.strip_prefix(prefix) {
+            let want = expected_words(expected);
+            return Problem::new(file, field, format!("expected {want}, found {found}"));
+        }
+    }
+    Problem::new(file, field, message)
+}
+
+/// The parts of `text` written between backticks.
+fn ticked(text: &str) -> Vec<&str> {
+    text.split('`').skip(1).step_by(2).collect()
+}
+
+fn quoted(names: &[&str]) -> String {
+    let names: Vec<String> = names.iter().map(|n| format!("`{n}`")).collect();
+    names.join(", ")
+}
+
+/// serde's name of an expected type as a file's author knows it.
+fn expected_words(expected: &str) -> &str {
+    match expected {
+        "u8" | "u16" | "u32" | "u64" | "usize" => "a non-negative integer",
+        "i8" | "i16" | "i32" | "i64" | "isize" => "an integer",
+        "f32" | "f64" => "a number",
+        "a sequence" => "an array",
+        "a map" => "a table",
+        e if e.starts_with("struct ") => "a table",
+        e => e,
+    }
+}
+
+/// The field path (`faults[2].start`, 1-based indices) of the innermost key or value of `doc`
+/// that holds byte `offset`; empty when none does.
+#[must_use]
+pub fn field_at(doc: &DeTable<'_>, offset: usize) -> String {
+    let mut best: Option<(usize, String)> = None;
+    search_table(doc, "", offset, &mut best);
+    best.map(|(_, path)| path).unwrap_or_default()
+}
+
+/// Whether `span` holds `offset` (an empty span holds its start).
+fn holds(span: &Range<usize>, offset: usize) -> bool {
+    span.start == offset || span.contains(&offset)
+}
+
+fn consider(span: &Range<usize>, path: &str, offset: usize, best: &mut Option<(usize, String)>) {
+    let width = span.end.saturating_sub(span.start);
+    if holds(span, offset) && best.as_ref().is_none_or(|(w, _)| width <= *w) {
+        *best = Some((width, path.to_owned()));
+    }
+}
+
+fn search_table(
+    table: &DeTable<'_>,
+    path: &str,
+    offset: usize,
+    best: &mut Option<(usize, String)>,
+) {
+    for (key, value) in table {
+        let path = if path.is_empty() {
+            key.get_ref().to_string()
+        } else {
+            format!("{path}.{}", key.get_ref())
+        };
+        consider(&key.span(), &path, offset, best);
+        search_value(value.get_ref(), &value.span(), &path, offset, best);
+    }
+}
+
+fn search_value(
+    value: &DeValue<'_>,
+    span: &Range<usize>,
+    path: &str,
+    offset: usize,
+    best: &mut Option<(usize, String)>,
+) {
+    consider(span, path, offset, best);
+    match value {
+        DeValue::Table(table) => search_table(table, path, offset, best),
+        DeValue::Array(items) => {
+            for (i, item) in items.iter().enumerate() {
+                let path = format!("{path}[{}]", i + 1);
+                search_value(item.get_ref(), &item.span(), &path, offset, best);
+            }
+        }
+        _ => {}
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use serde::Deserialize;
+
+    use super::*;
+
+    #[derive(Debug, Deserialize)]
+    #[serde(deny_unknown_fields)]
+    #[allow(dead_code)]
+    struct Doc {
+        bus: Bus,
+        #[serde(default)]
+        faults: Vec<Fault>,
+    }
+
+    #[derive(Debug, Deserialize)]
+    #[serde(deny_unknown_fields)]
+    #[allow(dead_code)]
+    struct Bus {
+        interface: String,
+        #[serde(default)]
+        tick_deadline_ms: u64,
+        #[serde(default)]
+        mode: Option<Mode>,
+    }
+
+    #[derive(Debug, Deserialize)]
+    #[serde(rename_all = "snake_case")]
+    enum Mode {
+        Compensated,
+        Raw,
+    }
+
+    #[derive(Debug, Deserialize)]
+    #[serde(deny_unknown_fields)]
+    #[allow(dead_code)]
+    struct Fault {
+        start: f64,
+    }
+
+    fn headline(text: &str) -> String {
+        match from_toml::<Doc>(text, "f.toml") {
+            Ok(doc) => panic!("should not read: {doc:?}"),
+            Err(e) => e.headlines(),
+        }
+    }
+
+    #[test]
+    fn unknown_key_is_located_with_its_path_and_a_suggestion() {
+        let err = from_toml::<Doc>("[bus]\ninterface = \"can0\"\ntick_deadline = 5\n", "f.toml")
+            .unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "f.toml:3:1: bus.tick_deadline: unknown key `tick_deadline` (expected one of \
+             `interface`, `tick_deadline_ms`, `mode`); did you mean `tick_deadline_ms`?\n\
+             \x20 3 | tick_deadline = 5\n\
+             \x20   | ^^^^^^^^^^^^^"
+        );
+    }
+
+    #[test]
+    fn wrong_type_names_what_was_expected_in_array_entries_too() {
+        assert_eq!(
+            headline("[bus]\ninterface = \"can0\"\ntick_deadline_ms = \"5\"\n"),
+            "f.toml:3:20: bus.tick_deadline_ms: expected a non-negative integer, found string \"5\""
+        );
+        assert_eq!(
+            headline(
+                "[bus]\ninterface = \"x\"\n[[faults]]\nstart = 1.0\n[[faults]]\nstart = true\n"
+            ),
+            "f.toml:6:9: faults[2].start: expected a number, found boolean `true`"
+        );
+        assert_eq!(
+            headline("[bus]\ninterface = \"x\"\nmode = \"rw\"\n"),
+            "f.toml:3:8: bus.mode: unknown value `rw` (expected one of `compensated`, `raw`); \
+             did you mean `raw`?"
+        );
+    }
+
+    #[test]
+    fn missing_key_names_the_full_path() {
+        assert!(
+            headline("[bus]\ntick_deadline_ms = 3\n")
+                .contains("bus.interface: missing (this key is required)"),
+            "{}",
+            headline("[bus]\ntick_deadline_ms = 3\n")
+        );
+        assert!(headline("").contains("bus: missing"), "{}", headline(""));
+    }
+
+    #[test]
+    fn syntax_error_is_located() {
+        let shown = headline("[bus]\ninterface = [1, 2\n");
+        assert!(shown.starts_with("f.toml:2:"), "{shown}");
+        assert!(shown.contains("not valid TOML"), "{shown}");
+    }
+
+    #[test]
+    fn field_paths_follow_tables_and_arrays() {
+        let text = "a = 1\n[t]\nx = [10, 20]\n[[r]]\nk = 1\n[[r]]\nk = 2\n";
+        let doc = DeTable::parse(text).unwrap();
+        let at = |needle: &str| field_at(doc.get_ref(), text.find(needle).unwrap());
+        assert_eq!(at("a ="), "a");
+        assert_eq!(at("20"), "t.x[2]");
+        assert_eq!(at("k = 2"), "r[2].k");
+        assert_eq!(field_at(doc.get_ref(), 0), "a");
+    }
+}
