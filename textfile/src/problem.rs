@@ -183,6 +183,13 @@ impl<'a> Problems<'a> {
         self.list.push(problem);
     }
 
+    /// A problem of the key at `path` (`bus.tick_deadline_ms`, `faults[2].start`), located at
+    /// its value in the text ([`crate::span_of`]: its table when the key is not written).
+    pub fn key(&mut self, path: &str, message: impl Into<String>) {
+        let span = crate::span_of(self.text, path);
+        self.near(span, path, message);
+    }
+
     /// A problem of `field` at `span` when one is known, else of the field alone.
     pub fn near(
         &mut self,

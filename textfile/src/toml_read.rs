@@ -117,6 +117,40 @@ pub fn field_at(doc: &DeTable<'_>, offset: usize) -> String {
     best.map(|(_, path)| path).unwrap_or_default()
 }
 
+/// The byte span of the value at `path` (`a.b`, `faults[2].start`, 1-based indices) in TOML
+/// `text`; the nearest enclosing value that is in the text when `path` itself is not (a
+/// defaulted key: its table). `None` when the text is not TOML or nothing of `path` is in it.
+#[must_use]
+pub fn span_of(text: &str, path: &str) -> Option<Range<usize>> {
+    let doc = DeTable::parse(text).ok()?;
+    let mut table = doc.get_ref();
+    let mut found = None;
+    for segment in path.split('.') {
+        let mut parts = segment.split('[');
+        let Some(mut value) = table.get(parts.next().unwrap_or_default()) else {
+            return found;
+        };
+        found = Some(value.span());
+        for index in parts {
+            let item = index
+                .trim_end_matches(']')
+                .parse::<usize>()
+                .ok()
+                .and_then(|i| value.get_ref().as_array()?.get(i.checked_sub(1)?));
+            let Some(item) = item else {
+                return found;
+            };
+            found = Some(item.span());
+            value = item;
+        }
+        let Some(inner) = value.get_ref().as_table() else {
+            return found;
+        };
+        table = inner;
+    }
+    found
+}
+
 /// Whether `span` holds `offset` (an empty span holds its start).
 fn holds(span: &Range<usize>, offset: usize) -> bool {
     span.start == offset || span.contains(&offset)
@@ -272,5 +306,12 @@ mod tests {
         assert_eq!(at("20"), "t.x[2]");
         assert_eq!(at("k = 2"), "r[2].k");
         assert_eq!(field_at(doc.get_ref(), 0), "a");
+        let line = |path: &str| span_of(text, path).map(|s| crate::locate(text, s.start).line);
+        assert_eq!(line("t.x"), Some(3));
+        assert_eq!(line("t.x[2]"), Some(3));
+        assert_eq!(line("r[2].k"), Some(7));
+        assert_eq!(line("t.y"), Some(2), "a key not given: its table");
+        assert_eq!(line("r[3].k"), Some(4), "an entry not given: its array");
+        assert_eq!(line("b"), None);
     }
 }
