@@ -39,12 +39,12 @@ fn assert_points_at(err: &ScenarioError, name: &str, line: usize, fragments: &[&
         shown.contains(name),
         "file name `{name}` missing from:\n{shown}"
     );
-    assert_eq!(err.line, line, "wrong line in:\n{shown}");
+    assert_eq!(err.line(), line, "wrong line in:\n{shown}");
     assert!(
         shown.contains(&format!(":{line}:")),
         "line {line} missing from:\n{shown}"
     );
-    assert!(err.column >= 1, "{shown}");
+    assert!(err.column() >= 1, "{shown}");
     for fragment in fragments {
         assert!(
             shown.contains(fragment),
@@ -261,7 +261,7 @@ fn resolve_finds_builtins_then_files_and_lists_names() {
     let s = resolve(path.to_str().unwrap()).unwrap();
     assert_eq!(s.name, "mine", "the name defaults to the file stem");
     let err = resolve("no-such-scenario").unwrap_err();
-    assert_eq!(err.kind, ScenarioErrorKind::NotFound);
+    assert_eq!(err.kind(), ScenarioErrorKind::NotFound);
     let shown = err.to_string();
     for name in BUILTIN_NAMES {
         assert!(shown.contains(name), "{shown}");
@@ -273,7 +273,7 @@ fn missing_file_is_an_io_error_naming_the_path() {
     let dir = TempDir::new().unwrap();
     let path = dir.path().join("absent.toml");
     let err = load_scenario(&path).unwrap_err();
-    assert_eq!(err.kind, ScenarioErrorKind::Io);
+    assert_eq!(err.kind(), ScenarioErrorKind::Io);
     assert!(err.to_string().contains("absent.toml"), "{err}");
 }
 
@@ -501,12 +501,12 @@ fn base_file_is_valid() {
 fn error_syntax() {
     let text = BASE.replace("duration = 4400", "duration = 4400 s");
     let err = load_error("syntax.toml", &text);
-    assert_eq!(err.kind, ScenarioErrorKind::Syntax);
+    assert_eq!(err.kind(), ScenarioErrorKind::Syntax);
     assert_points_at(&err, "syntax.toml", 2, &["duration", "quote"]);
     // rustc-style excerpt with a caret under the offending text.
     assert!(
         err.to_string()
-            .ends_with("2 | duration = 4400 s\n  |            ^^^^^^"),
+            .ends_with("2 | duration = 4400 s\n    |            ^^^^^^"),
         "{err}"
     );
 }
@@ -515,7 +515,7 @@ fn error_syntax() {
 fn error_unknown_key_top_level() {
     let text = BASE.replace("duration = 4400", "duraton = 4400");
     let err = load_error("unknown-top.toml", &text);
-    assert_eq!(err.kind, ScenarioErrorKind::UnknownKey);
+    assert_eq!(err.kind(), ScenarioErrorKind::UnknownKey);
     assert_points_at(
         &err,
         "unknown-top.toml",
@@ -528,14 +528,13 @@ fn error_unknown_key_top_level() {
 fn error_unknown_key_in_wind() {
     let text = BASE.replace("speed = 12", "speed = 12\nshear = 0.2");
     let err = load_error("unknown-wind.toml", &text);
-    assert_eq!(err.kind, ScenarioErrorKind::UnknownKey);
+    assert_eq!(err.kind(), ScenarioErrorKind::UnknownKey);
     assert_points_at(
         &err,
         "unknown-wind.toml",
         7,
         &[
-            "unknown key `shear`",
-            "[wind]",
+            "wind.shear: unknown key `shear`",
             "did you mean `shear_exponent`?",
         ],
     );
@@ -554,7 +553,7 @@ fn error_unknown_key_in_wind() {
 fn error_unknown_key_in_fault() {
     let text = format!("{BASE}gain = 1.2\n");
     let err = load_error("unknown-fault.toml", &text);
-    assert_eq!(err.kind, ScenarioErrorKind::UnknownKey);
+    assert_eq!(err.kind(), ScenarioErrorKind::UnknownKey);
     assert_points_at(
         &err,
         "unknown-fault.toml",
@@ -579,13 +578,13 @@ fn error_unknown_key_in_fault() {
 fn error_missing_required_key() {
     let text = BASE.replace("end = 2100\n", "");
     let err = load_error("missing.toml", &text);
-    assert_eq!(err.kind, ScenarioErrorKind::MissingKey);
+    assert_eq!(err.kind(), ScenarioErrorKind::MissingKey);
     // Points at the fault's [[faults]] header.
     assert_points_at(
         &err,
         "missing.toml",
         9,
-        &["fault `stuck` is missing required key `end`"],
+        &["faults[1]: missing required key `end` (fault `stuck`)"],
     );
     let text = BASE.replace("duration = 4400\n", "");
     let err = load_error("missing-top.toml", &text);
@@ -596,12 +595,12 @@ fn error_missing_required_key() {
 fn error_wrong_type() {
     let text = BASE.replace("speed = 12", "speed = 12\ntower_shadow = \"yes\"");
     let err = load_error("type.toml", &text);
-    assert_eq!(err.kind, ScenarioErrorKind::WrongType);
+    assert_eq!(err.kind(), ScenarioErrorKind::WrongType);
     assert_points_at(
         &err,
         "type.toml",
         7,
-        &["`wind.tower_shadow` must be a boolean", "found a string"],
+        &["wind.tower_shadow: must be a boolean", "found a string"],
     );
     let text = BASE.replace("start = 2000", "start = true");
     let err = load_error("type-fault.toml", &text);
@@ -609,7 +608,10 @@ fn error_wrong_type() {
         &err,
         "type-fault.toml",
         13,
-        &["`start` of fault `stuck` must be a time", "found a boolean"],
+        &[
+            "faults[1].start: must be a time",
+            "found a boolean (fault `stuck`)",
+        ],
     );
 }
 
@@ -617,12 +619,12 @@ fn error_wrong_type() {
 fn error_wrong_unit() {
     let text = BASE.replace("value = \"5 deg\"", "value = \"5 m/s\"");
     let err = load_error("unit.toml", &text);
-    assert_eq!(err.kind, ScenarioErrorKind::WrongUnit);
+    assert_eq!(err.kind(), ScenarioErrorKind::WrongUnit);
     assert_points_at(
         &err,
         "unit.toml",
         15,
-        &["`value` of fault `stuck` must be an angle (deg, rad), found `m/s`"],
+        &["faults[1].value: must be an angle (deg, rad), found `m/s` (fault `stuck`)"],
     );
     let text = BASE.replace("duration = 4400", "duration = \"4400 parsecs\"");
     let err = load_error("unknown-unit.toml", &text);
@@ -630,7 +632,7 @@ fn error_wrong_unit() {
         &err,
         "unknown-unit.toml",
         2,
-        &["`duration` must be a time", "unknown unit `parsecs`"],
+        &["duration: must be a time", "unknown unit `parsecs`"],
     );
 }
 
@@ -638,14 +640,14 @@ fn error_wrong_unit() {
 fn error_out_of_range() {
     let text = BASE.replace("value = \"5 deg\"", "value = \"200 deg\"");
     let err = load_error("range.toml", &text);
-    assert_eq!(err.kind, ScenarioErrorKind::OutOfRange);
+    assert_eq!(err.kind(), ScenarioErrorKind::OutOfRange);
     assert_points_at(
         &err,
         "range.toml",
         15,
         &[
-            "`value` of fault `stuck` must be in [-90, 180] deg",
-            "found 200 deg",
+            "faults[1].value: must be in [-90, 180] deg",
+            "found 200 deg (fault `stuck`)",
         ],
     );
     let text = BASE.replace("speed = 12", "speed = \"200 km/h\"");
@@ -654,7 +656,7 @@ fn error_out_of_range() {
         &err,
         "range-wind.toml",
         6,
-        &["`wind.speed` must be in (0, 50] m/s"],
+        &["wind.speed: must be in (0, 50] m/s"],
     );
     let text = BASE.replace("duration = 4400", "duration = 4400\nsample_time = 2");
     let err = load_error("range-ts.toml", &text);
@@ -662,7 +664,7 @@ fn error_out_of_range() {
         &err,
         "range-ts.toml",
         3,
-        &["`sample_time` must be in (0, 1] s"],
+        &["sample_time: must be in (0, 1] s"],
     );
 }
 
@@ -690,7 +692,7 @@ damping_ratio = 0.45
 "
     );
     let err = load_error("overlap.toml", &text);
-    assert_eq!(err.kind, ScenarioErrorKind::Overlap);
+    assert_eq!(err.kind(), ScenarioErrorKind::Overlap);
     assert_points_at(
         &err,
         "overlap.toml",
@@ -718,7 +720,7 @@ gain = 1.1
 "
     );
     let err = load_error("duplicate.toml", &text);
-    assert_eq!(err.kind, ScenarioErrorKind::DuplicateName);
+    assert_eq!(err.kind(), ScenarioErrorKind::DuplicateName);
     assert_points_at(
         &err,
         "duplicate.toml",
@@ -731,11 +733,49 @@ gain = 1.1
 fn error_window_ends_after_duration() {
     let text = BASE.replace("end = 2100", "end = 5000");
     let err = load_error("late.toml", &text);
-    assert_eq!(err.kind, ScenarioErrorKind::OutOfRange);
+    assert_eq!(err.kind(), ScenarioErrorKind::OutOfRange);
     assert_points_at(
         &err,
         "late.toml",
         14,
-        &["`end` of fault `stuck`", "`duration`", "4400"],
+        &["faults[1].end: ", "(fault `stuck`)", "`duration`", "4400"],
     );
+}
+
+#[test]
+fn every_value_problem_is_reported_in_file_order() {
+    let text = BASE
+        .replace("speed = 12", "speed = \"200 km/h\"\ntower_shadow = \"yes\"")
+        .replace("end = 2100", "end = 5000")
+        .replace("value = \"5 deg\"", "value = \"5 m/s\"");
+    let err = load_error("many.toml", &text);
+    assert_eq!(
+        err.kinds,
+        [
+            ScenarioErrorKind::OutOfRange,
+            ScenarioErrorKind::WrongType,
+            ScenarioErrorKind::OutOfRange,
+            ScenarioErrorKind::WrongUnit,
+        ]
+    );
+    let lines: Vec<usize> = err
+        .error
+        .problems
+        .iter()
+        .filter_map(|p| p.location)
+        .map(|l| l.line)
+        .collect();
+    assert_eq!(lines, [6, 7, 15, 16]);
+    let shown = err.to_string();
+    for fragment in [
+        "wind.speed: ",
+        "wind.tower_shadow: ",
+        "faults[1].end: ",
+        "faults[1].value: ",
+    ] {
+        assert!(
+            shown.contains(fragment),
+            "`{fragment}` missing from:\n{shown}"
+        );
+    }
 }

@@ -1,19 +1,22 @@
-//! Parsing scenario TOML into a validated [`Scenario`] (the format is documented in
-//! `synth/SCENARIOS.md`).
+//! Reading scenario TOML into a validated [`Scenario`] (the format is documented in
+//! `synth/SCENARIOS.md`), in the two passes of the workspace's reading layer ([`textfile`]):
 //!
-//! Parsing stops at the first problem and reports it as a [`ScenarioError`] with the origin (file
-//! path), 1-based line and column, a message naming the field, and the offending source line with
-//! a caret under the span. Checks run in this order: TOML syntax; top-level keys; `name`,
-//! `description`, `duration`, `seed`, `sample_time`, `plant_step`; `[wind]`; `[noise]`; `[aero]`;
-//! `[disturbances]`; `[stochastic]`; each `[[faults]]` entry in file order (duplicate names are
-//! reported at the second entry); finally overlapping fault windows on one signal.
+//! 1. serde reads the text into [`File`], the file as written: its tables and keys are derived
+//!    (`deny_unknown_fields`), every value is kept [`Spanned`] and as written ([`Val`]). A syntax
+//!    error, an unknown key or a value where a table belongs stops reading there.
+//! 2. [`Check`] validates every value (type, unit, range, the keys of each wind and fault kind,
+//!    the relations between fields and between faults) and reports every problem it finds, each
+//!    at the value's place with its field path, in file-section order: the top level, `[wind]`,
+//!    `[noise]`, `[aero]`, `[disturbances]`, `[stochastic]`, each fault, then overlaps.
 
-use std::fmt::Write as _;
-use std::ops::Range;
+use std::fmt::{self, Write as _};
+use std::ops::Bound::{self, Excluded, Included, Unbounded};
+use std::ops::{Range, RangeBounds as _};
 use std::path::{Path, PathBuf};
 
-use toml::Spanned;
-use toml::de::{DeTable, DeValue};
+use serde::Deserialize;
+use serde::de::{self, Deserializer, IgnoredAny, MapAccess, SeqAccess, Visitor};
+use textfile::{FileError, Problem, Problems, Spanned, closest, locate};
 use turbine::CoefficientKind;
 
 use super::units::{Quantity, UnitError, parse_quantity};
@@ -23,7 +26,7 @@ use super::{
 };
 use crate::sensors::{Dimension, SensorId};
 
-/// The class of problem a [`ScenarioError`] reports.
+/// The class of a problem of a [`ScenarioError`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum ScenarioErrorKind {
     /// The file could not be read.
@@ -51,191 +54,62 @@ pub enum ScenarioErrorKind {
     DuplicateName,
 }
 
-/// The source line of an error with the span to underline.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Excerpt {
-    /// The whole source line (without its line break).
-    pub text: String,
-    /// Number of characters of `text` before the span.
-    pub caret_offset: usize,
-    /// Number of characters to underline (at least 1).
-    pub caret_width: usize,
-}
-
-/// A problem with a scenario: where it is and what is wrong.
-///
-/// Displayed as `{origin}:{line}:{column}: {message}` followed by the offending source line and
-/// a caret under the span, in the style of rustc. Errors without a position (I/O, unknown
-/// scenario) have `line == 0` and display as `{origin}: {message}`.
+/// Why a scenario cannot be used: every problem found, each with its class, displayed by the
+/// workspace's renderer (per problem `{origin}:{line}:{column}: {field}: {message}`, the source
+/// line and a caret under the place).
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("{}", self.render())]
+#[error("{error}")]
 pub struct ScenarioError {
-    /// The class of problem.
-    pub kind: ScenarioErrorKind,
-    /// The file path as given, or ``built-in scenario `thesis` ``.
-    pub origin: String,
-    /// 1-based line of the problem; 0 when there is no position.
-    pub line: usize,
-    /// 1-based column (in characters) of the problem; 0 when there is no position.
-    pub column: usize,
-    /// What is wrong, naming the key or field and what was expected and found.
-    pub message: String,
-    /// The source line with the span, when there is a position.
-    pub excerpt: Option<Excerpt>,
+    /// The class of each problem of `error`, in the same order.
+    pub kinds: Vec<ScenarioErrorKind>,
+    /// The problems, in the order found (at least one).
+    pub error: FileError,
 }
 
 impl ScenarioError {
-    /// An error at byte range `span` of `text`, read from `origin`.
-    pub fn at(
-        text: &str,
-        origin: &str,
-        span: Range<usize>,
-        kind: ScenarioErrorKind,
-        message: impl Into<String>,
-    ) -> Self {
-        let start = floor_char_boundary(text, span.start);
-        let line_start = text[..start].rfind('\n').map_or(0, |i| i + 1);
-        let line_end = text[start..].find('\n').map_or(text.len(), |i| start + i);
-        let line = text[..start].matches('\n').count() + 1;
-        let caret_offset = text[line_start..start].chars().count();
-        let end = floor_char_boundary(text, span.end.clamp(start, line_end));
-        let caret_width = text[start..end].chars().count().max(1);
+    fn single(kind: ScenarioErrorKind, problem: Problem) -> Self {
+        let error = FileError::single(problem);
         Self {
-            kind,
-            origin: origin.to_owned(),
-            line,
-            column: caret_offset + 1,
-            message: message.into(),
-            excerpt: Some(Excerpt {
-                text: text[line_start..line_end].trim_end_matches('\r').to_owned(),
-                caret_offset,
-                caret_width,
-            }),
+            kinds: vec![kind],
+            error,
         }
     }
 
     /// An error reading the scenario file at `path`.
     pub fn io(path: &Path, error: &std::io::Error) -> Self {
-        Self {
-            kind: ScenarioErrorKind::Io,
-            origin: path.display().to_string(),
-            line: 0,
-            column: 0,
-            message: format!("cannot read scenario file `{}`: {error}", path.display()),
-            excerpt: None,
-        }
+        let error = FileError::unreadable(path.display().to_string(), error);
+        let kinds = vec![ScenarioErrorKind::Io];
+        Self { kinds, error }
     }
 
     /// `name` is neither one of `builtin_names` nor an existing file.
     pub fn unknown_scenario(name: &str, builtin_names: &[&str]) -> Self {
-        let mut message = format!("no built-in scenario or scenario file named `{name}`");
-        if let Some(close) = closest(name, builtin_names.iter().copied()) {
-            let _ = write!(message, "; did you mean `{close}`?");
-        }
-        let _ = write!(
-            message,
-            " (built-in scenarios: {})",
+        let message = format!(
+            "no built-in scenario or scenario file named `{name}` (built-in scenarios: {})",
             builtin_names.join(", ")
         );
-        Self {
-            kind: ScenarioErrorKind::NotFound,
-            origin: name.to_owned(),
-            line: 0,
-            column: 0,
-            message,
-            excerpt: None,
-        }
+        let close = closest(name, builtin_names.iter().copied());
+        let problem = Problem::new(name, "", message).suggesting(close);
+        Self::single(ScenarioErrorKind::NotFound, problem)
     }
 
-    /// The full, multi-line rendering used by `Display`.
-    fn render(&self) -> String {
-        if self.line == 0 {
-            return format!("{}: {}", self.origin, self.message);
-        }
-        let mut out = format!(
-            "{}:{}:{}: {}",
-            self.origin, self.line, self.column, self.message
-        );
-        if let Some(excerpt) = &self.excerpt {
-            let number = self.line.to_string();
-            let pad = " ".repeat(number.len());
-            let lead: String = excerpt
-                .text
-                .chars()
-                .take(excerpt.caret_offset)
-                .map(|c| if c == '\t' { '\t' } else { ' ' })
-                .collect();
-            let _ = write!(
-                out,
-                "\n{pad} |\n{number} | {}\n{pad} | {lead}{}",
-                excerpt.text,
-                "^".repeat(excerpt.caret_width)
-            );
-        }
-        out
+    /// The class of the first problem.
+    pub fn kind(&self) -> ScenarioErrorKind {
+        let first = self.kinds.first().copied();
+        first.unwrap_or(ScenarioErrorKind::InvalidValue)
     }
-}
 
-/// The largest char boundary of `text` at or below `index`.
-fn floor_char_boundary(text: &str, index: usize) -> usize {
-    let mut i = index.min(text.len());
-    while !text.is_char_boundary(i) {
-        i -= 1;
+    /// The 1-based line of the first problem; 0 when it has no place.
+    pub fn line(&self) -> usize {
+        let first = self.error.problems.first().and_then(|p| p.location);
+        first.map_or(0, |l| l.line)
     }
-    i
-}
 
-/// Edit distance in characters (optimal string alignment: insertions, deletions, substitutions
-/// and transpositions of neighbours each count 1).
-fn edit_distance(a: &str, b: &str) -> usize {
-    let a: Vec<char> = a.chars().collect();
-    let b: Vec<char> = b.chars().collect();
-    let width = b.len() + 1;
-    let mut d = vec![0usize; (a.len() + 1) * width];
-    for i in 0..=a.len() {
-        for j in 0..=b.len() {
-            d[i * width + j] = if i == 0 || j == 0 {
-                i + j
-            } else {
-                let cost = usize::from(a[i - 1] != b[j - 1]);
-                let mut best = (d[(i - 1) * width + j] + 1)
-                    .min(d[i * width + j - 1] + 1)
-                    .min(d[(i - 1) * width + j - 1] + cost);
-                if i > 1 && j > 1 && a[i - 1] == b[j - 2] && a[i - 2] == b[j - 1] {
-                    best = best.min(d[(i - 2) * width + j - 2] + 1);
-                }
-                best
-            };
-        }
+    /// The 1-based column (in characters) of the first problem; 0 when it has no place.
+    pub fn column(&self) -> usize {
+        let first = self.error.problems.first().and_then(|p| p.location);
+        first.map_or(0, |l| l.column)
     }
-    d[a.len() * width + b.len()]
-}
-
-/// The candidate closest to `word`, if it is close enough to be an obvious typo, or the shortest
-/// candidate that `word` (of at least 3 characters) abbreviates.
-pub(crate) fn closest<'a>(
-    word: &str,
-    candidates: impl IntoIterator<Item = &'a str>,
-) -> Option<&'a str> {
-    let candidates: Vec<&str> = candidates.into_iter().collect();
-    let limit = (word.chars().count() / 3).max(1);
-    let near = candidates
-        .iter()
-        .map(|c| (edit_distance(word, c), *c))
-        .filter(|(d, _)| *d <= limit)
-        .min_by_key(|(d, _)| *d)
-        .map(|(_, c)| c);
-    near.or_else(|| {
-        (word.chars().count() >= 3)
-            .then(|| {
-                candidates
-                    .iter()
-                    .filter(|c| c.starts_with(word))
-                    .min_by_key(|c| c.len())
-                    .copied()
-            })
-            .flatten()
-    })
 }
 
 /// Reads the scenario file at `path`; relative aero table paths resolve against its folder.
@@ -253,304 +127,379 @@ pub fn parse_scenario(
     origin: &str,
     base_dir: Option<&Path>,
 ) -> Result<Scenario, ScenarioError> {
-    let doc = Doc { text, origin };
-    let root = DeTable::parse(text).map_err(|e| doc.syntax_error(&e))?;
-    let tab = Tab {
-        map: root.get_ref(),
-        span: 0..0,
-        scope: Scope::Root,
+    let file: File = toml::from_str(text).map_err(|e| read_error(text, origin, &e))?;
+    let mut check = Check {
+        problems: Problems::new(text, origin),
+        kinds: Vec::new(),
+        within: String::new(),
     };
-    doc.check_keys(&tab, ROOT_KEYS, "at the top level", &root_hint)?;
-
-    let name = match tab.get("name") {
-        Some(v) => doc.non_empty_string(v, &tab.field("name"))?.to_owned(),
-        None => Path::new(origin).file_stem().map_or_else(
-            || "scenario".to_owned(),
-            |s| s.to_string_lossy().into_owned(),
-        ),
-    };
-    let description = match tab.get("description") {
-        Some(v) => doc.string(v, &tab.field("description"))?.to_owned(),
-        None => String::new(),
-    };
-    let duration_s = doc.required_quantity(&tab, "duration", Quantity::Time, DURATION_RANGE)?;
-    let seed = match tab.get("seed") {
-        Some(v) => {
-            let field = tab.field("seed");
-            let n = doc.integer(v, &field)?;
-            u64::try_from(n).map_err(|_| {
-                doc.err(
-                    v.span(),
-                    ScenarioErrorKind::OutOfRange,
-                    format!("{field} must be in [0, {}], found {n}", u64::MAX),
-                )
-            })?
+    let scenario = check.scenario(&file, origin, base_dir);
+    let kinds = check.kinds;
+    match (check.problems.finish(), scenario) {
+        (Ok(()), Some(scenario)) => Ok(Scenario {
+            source_text: text.to_owned(),
+            ..scenario
+        }),
+        (Err(mut error), _) => {
+            // In file order (stable: problems at one place keep the order of the checks).
+            let mut found: Vec<_> = kinds.into_iter().zip(error.problems).collect();
+            found.sort_by_key(|(_, problem)| problem.location);
+            let kinds;
+            (kinds, error.problems) = found.into_iter().unzip();
+            Err(ScenarioError { kinds, error })
         }
-        None => 1,
-    };
-    let sample_time_s =
-        doc.optional_quantity(&tab, "sample_time", Quantity::Time, SAMPLE_TIME_RANGE)?;
-    let sample_time_s = sample_time_s.map_or(0.01, |(x, _)| x);
-    let plant_step = doc.optional_quantity(
-        &tab,
-        "plant_step",
-        Quantity::Time,
-        Interval::open_closed(0.0, sample_time_s),
-    )?;
-    let plant_step_s = plant_step.map_or(0.001, |(x, _)| x);
-    doc.check_step_ratio(&tab, sample_time_s, plant_step_s)?;
-
-    let wind = doc.wind(&tab, duration_s)?;
-    let noise = doc.noise(&tab)?;
-    let aero = doc.aero(&tab, base_dir)?;
-    let disturbances = doc.disturbances(&tab)?;
-    let stochastic = doc.stochastic(&tab)?;
-    let faults = doc.faults(&tab, duration_s)?;
-
-    Ok(Scenario {
-        name,
-        description,
-        duration_s,
-        seed,
-        sample_time_s,
-        plant_step_s,
-        wind,
-        noise,
-        aero,
-        disturbances,
-        stochastic,
-        faults,
-        source_text: text.to_owned(),
-    })
+        // Not reached: a check that yields nothing reports why.
+        (Ok(()), None) => {
+            let problem = Problem::new(origin, "", "not a valid scenario");
+            Err(ScenarioError::single(
+                ScenarioErrorKind::InvalidValue,
+                problem,
+            ))
+        }
+    }
 }
 
-type Res<T> = Result<T, ScenarioError>;
-type Value<'i> = Spanned<DeValue<'i>>;
+/// The problem serde stopped at, classed, with the scenario's own hints.
+fn read_error(text: &str, origin: &str, error: &toml::de::Error) -> ScenarioError {
+    let mut problem = textfile::toml_problem(text, origin, error);
+    let raw = error.message();
+    if raw.starts_with("unknown field") {
+        let key = problem.field.clone();
+        let key = key.as_str();
+        if key == "fault" {
+            // Rendered as "did you mean `faults` (written `[[faults]]`)?".
+            problem.suggestion = Some("faults` (written `[[faults]]`".to_owned());
+        } else if let Some((section, _)) = SECTIONS.iter().find(|(_, keys)| keys.contains(&key)) {
+            let _ = write!(
+                problem.message,
+                "; `{key}` belongs in the [{section}] table"
+            );
+            problem.suggestion = None;
+        }
+        return ScenarioError::single(ScenarioErrorKind::UnknownKey, problem);
+    }
+    if raw.starts_with("invalid type") {
+        return ScenarioError::single(ScenarioErrorKind::WrongType, problem);
+    }
+    // A syntax error: name the key of its line, and show how to quote a value with a unit.
+    if let Some(excerpt) = &problem.excerpt {
+        let key = excerpt.text.split_once('=').map(|(k, _)| k.trim());
+        let key = key.filter(|k| !k.is_empty() && !k.starts_with(['[', '#']));
+        if let (Some(key), true) = (key, raw.contains("must be quoted")) {
+            let value = excerpt.text.chars().skip(excerpt.caret_offset);
+            let value: String = value.take(excerpt.caret_width).collect();
+            let value = value.trim();
+            let hint = format!("; to give a value with a unit, quote it: `{key} = \"{value}\"`");
+            problem.message.push_str(&hint);
+        }
+        problem.field = key.unwrap_or_default().to_owned();
+    }
+    ScenarioError::single(ScenarioErrorKind::Syntax, problem)
+}
 
-const ROOT_KEYS: &[&str] = &[
-    "name",
-    "description",
-    "duration",
-    "seed",
-    "sample_time",
-    "plant_step",
-    "wind",
-    "noise",
-    "aero",
-    "disturbances",
-    "stochastic",
-    "faults",
+/// A value as written. [`Check`] reads its type, so that a value of the wrong type is one
+/// problem among the others, named by its field.
+#[derive(Debug)]
+enum Val {
+    Int(i64),
+    Float(f64),
+    Str(String),
+    Bool(bool),
+    Array(Vec<V>),
+    /// A table or a date-time, named for messages.
+    Other(&'static str),
+}
+
+type V = Spanned<Val>;
+type Opt = Option<V>;
+
+impl<'de> Deserialize<'de> for Val {
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        deserializer.deserialize_any(ValVisitor)
+    }
+}
+
+struct ValVisitor;
+
+impl<'de> Visitor<'de> for ValVisitor {
+    type Value = Val;
+
+    fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str("a TOML value")
+    }
+
+    fn visit_bool<E: de::Error>(self, b: bool) -> Result<Val, E> {
+        Ok(Val::Bool(b))
+    }
+
+    fn visit_i64<E: de::Error>(self, n: i64) -> Result<Val, E> {
+        Ok(Val::Int(n))
+    }
+
+    fn visit_u64<E: de::Error>(self, n: u64) -> Result<Val, E> {
+        Ok(i64::try_from(n).map_or(Val::Float(n as f64), Val::Int))
+    }
+
+    fn visit_f64<E: de::Error>(self, x: f64) -> Result<Val, E> {
+        Ok(Val::Float(x))
+    }
+
+    fn visit_str<E: de::Error>(self, s: &str) -> Result<Val, E> {
+        Ok(Val::Str(s.to_owned()))
+    }
+
+    fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Val, A::Error> {
+        let mut items = Vec::new();
+        while let Some(item) = seq.next_element()? {
+            items.push(item);
+        }
+        Ok(Val::Array(items))
+    }
+
+    fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Val, A::Error> {
+        // toml hands a date-time over as a map with one private key.
+        let mut what = "a table";
+        if let Some(key) = map.next_key::<String>()? {
+            if key.contains("datetime") {
+                what = "a date-time";
+            }
+            map.next_value::<IgnoredAny>()?;
+        }
+        while map.next_entry::<IgnoredAny, IgnoredAny>()?.is_some() {}
+        Ok(Val::Other(what))
+    }
+}
+
+/// A scenario file as written.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct File {
+    name: Opt,
+    description: Opt,
+    duration: Opt,
+    seed: Opt,
+    sample_time: Opt,
+    plant_step: Opt,
+    wind: Option<Spanned<WindFile>>,
+    noise: Option<Spanned<NoiseFile>>,
+    aero: Option<Spanned<AeroFile>>,
+    disturbances: Option<Spanned<DisturbancesFile>>,
+    stochastic: Option<Spanned<StochasticFile>>,
+    #[serde(default)]
+    faults: Vec<Spanned<FaultFile>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct WindFile {
+    kind: Opt,
+    speed: Opt,
+    before: Opt,
+    after: Opt,
+    at: Opt,
+    points: Opt,
+    shear_exponent: Opt,
+    tower_shadow: Opt,
+    turbulence: Option<Spanned<TurbulenceFile>>,
+    gusts: Option<Spanned<GustsFile>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct TurbulenceFile {
+    intensity: Opt,
+    length_scale: Opt,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct GustsFile {
+    count: Opt,
+    amplitude: Opt,
+    duration: Opt,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct NoiseFile {
+    enabled: Opt,
+    anemometer_bias: Opt,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct AeroFile {
+    model: Opt,
+    table: Opt,
+    quantity: Opt,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct DisturbancesFile {
+    preset: Opt,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct StochasticFile {
+    diffusion: Opt,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FaultFile {
+    name: Opt,
+    kind: Opt,
+    target: Opt,
+    start: Opt,
+    end: Opt,
+    ramp: Opt,
+    value: Opt,
+    gain: Opt,
+    offset: Opt,
+    rate: Opt,
+    loss: Opt,
+    natural_frequency: Opt,
+    damping_ratio: Opt,
+    efficiency: Opt,
+}
+
+impl WindFile {
+    /// The keys that one wind kind takes and the others do not, with their values.
+    fn kind_keys(&self) -> [(&'static str, Option<&V>); 5] {
+        let Self {
+            speed,
+            before,
+            after,
+            at,
+            points,
+            ..
+        } = self;
+        [
+            ("speed", speed.as_ref()),
+            ("before", before.as_ref()),
+            ("after", after.as_ref()),
+            ("at", at.as_ref()),
+            ("points", points.as_ref()),
+        ]
+    }
+}
+
+impl FaultFile {
+    /// `target` and the parameters, which some fault kinds take and others do not.
+    fn kind_keys(&self) -> [(&'static str, Option<&V>); 9] {
+        [
+            ("target", self.target.as_ref()),
+            ("value", self.value.as_ref()),
+            ("gain", self.gain.as_ref()),
+            ("offset", self.offset.as_ref()),
+            ("rate", self.rate.as_ref()),
+            ("loss", self.loss.as_ref()),
+            ("natural_frequency", self.natural_frequency.as_ref()),
+            ("damping_ratio", self.damping_ratio.as_ref()),
+            ("efficiency", self.efficiency.as_ref()),
+        ]
+    }
+}
+
+/// Keys of the tables, for a hint when one is written at the top level.
+const SECTIONS: [(&str, &[&str]); 5] = [
+    ("wind", &WIND_KEYS),
+    ("noise", &["enabled", "anemometer_bias"]),
+    ("aero", &["model", "table", "quantity"]),
+    ("disturbances", &["preset"]),
+    ("stochastic", &["diffusion"]),
 ];
-const WIND_COMMON_KEYS: &[&str] = &[
+const WIND_KEYS: [&str; 10] = [
     "kind",
     "shear_exponent",
     "tower_shadow",
     "turbulence",
     "gusts",
+    "speed",
+    "before",
+    "after",
+    "at",
+    "points",
 ];
+/// Each wind kind with its own keys (added to the first five of [`WIND_KEYS`]).
 const WIND_KINDS: [(&str, &[&str]); 3] = [
     ("constant", &["speed"]),
     ("step", &["before", "after", "at"]),
     ("profile", &["points"]),
 ];
-const TURBULENCE_KEYS: &[&str] = &["intensity", "length_scale"];
-const GUST_KEYS: &[&str] = &["count", "amplitude", "duration"];
-const NOISE_KEYS: &[&str] = &["enabled", "anemometer_bias"];
-const AERO_KEYS: &[&str] = &["model", "table", "quantity"];
-const DISTURBANCE_KEYS: &[&str] = &["preset"];
-const STOCHASTIC_KEYS: &[&str] = &["diffusion"];
-const FAULT_COMMON_KEYS: &[&str] = &["name", "kind", "target", "start", "end", "ramp"];
-const ACTUATOR_NAMES: [&str; 4] = ["generator_torque", "pitch1", "pitch2", "pitch3"];
-
-const DURATION_RANGE: Interval = Interval::open_closed(0.0, 1e6);
-const SAMPLE_TIME_RANGE: Interval = Interval::open_closed(0.0, 1.0);
-const WIND_SPEED_RANGE: Interval = Interval::open_closed(0.0, 50.0);
-
-/// Fault kinds as written in files.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum KindName {
-    SensorFixed,
-    SensorGain,
-    SensorOffset,
-    SensorDrift,
-    ActuatorLoss,
-    ActuatorOffset,
-    PitchDynamics,
-    DrivetrainEfficiency,
-}
-
-const FAULT_KINDS: [(&str, KindName, &[&str]); 8] = [
-    ("sensor_fixed", KindName::SensorFixed, &["value"]),
-    ("sensor_gain", KindName::SensorGain, &["gain"]),
-    ("sensor_offset", KindName::SensorOffset, &["offset"]),
-    ("sensor_drift", KindName::SensorDrift, &["rate"]),
-    ("actuator_loss", KindName::ActuatorLoss, &["loss"]),
-    ("actuator_offset", KindName::ActuatorOffset, &["offset"]),
+const FAULT_COMMON_KEYS: [&str; 5] = ["name", "kind", "start", "end", "ramp"];
+/// Each fault kind with its own keys: its target (`drivetrain_efficiency` takes none) and its
+/// parameters.
+const FAULT_KINDS: [(&str, &[&str]); 8] = [
+    ("sensor_fixed", &["target", "value"]),
+    ("sensor_gain", &["target", "gain"]),
+    ("sensor_offset", &["target", "offset"]),
+    ("sensor_drift", &["target", "rate"]),
+    ("actuator_loss", &["target", "loss"]),
+    ("actuator_offset", &["target", "offset"]),
     (
         "pitch_dynamics",
-        KindName::PitchDynamics,
-        &["natural_frequency", "damping_ratio"],
+        &["target", "natural_frequency", "damping_ratio"],
     ),
-    (
-        "drivetrain_efficiency",
-        KindName::DrivetrainEfficiency,
-        &["efficiency"],
-    ),
+    ("drivetrain_efficiency", &["efficiency"]),
+];
+const ACTUATORS: [ActuatorId; 4] = [
+    ActuatorId::GeneratorTorque,
+    ActuatorId::Pitch(1),
+    ActuatorId::Pitch(2),
+    ActuatorId::Pitch(3),
+];
+const PRESETS: [(&str, Disturbances); 3] = [
+    ("none", Disturbances::None),
+    ("thesis-7.3", Disturbances::Thesis73),
+    ("thesis-7.4", Disturbances::Thesis74),
 ];
 
-/// Hint for an unknown top-level key that belongs to a section.
-fn root_hint(key: &str) -> Option<String> {
-    let sections: [(&str, Vec<&str>); 5] = [
-        (
-            "wind",
-            WIND_COMMON_KEYS
-                .iter()
-                .chain(WIND_KINDS.iter().flat_map(|(_, keys)| keys.iter()))
-                .copied()
-                .collect(),
-        ),
-        ("noise", NOISE_KEYS.to_vec()),
-        ("aero", AERO_KEYS.to_vec()),
-        ("disturbances", DISTURBANCE_KEYS.to_vec()),
-        ("stochastic", STOCHASTIC_KEYS.to_vec()),
-    ];
-    if key == "fault" {
-        return Some("did you mean `faults` (written `[[faults]]`)?".to_owned());
-    }
-    sections
-        .iter()
-        .find(|(_, keys)| keys.contains(&key))
-        .map(|(section, _)| format!("`{key}` belongs in the [{section}] table"))
+/// Allowed values: a closed, open or half-open interval, or a half-line.
+type Interval = (Bound<f64>, Bound<f64>);
+
+const fn closed(lo: f64, hi: f64) -> Interval {
+    (Included(lo), Included(hi))
 }
 
-/// A closed, open or half-open interval of allowed values (the upper end may be infinite).
-#[derive(Debug, Clone, Copy)]
-struct Interval {
-    lo: f64,
-    lo_open: bool,
-    hi: f64,
-    hi_open: bool,
+const fn open_closed(lo: f64, hi: f64) -> Interval {
+    (Excluded(lo), Included(hi))
 }
 
-impl Interval {
-    const fn closed(lo: f64, hi: f64) -> Self {
-        Self {
-            lo,
-            lo_open: false,
-            hi,
-            hi_open: false,
-        }
-    }
+const POSITIVE: Interval = (Excluded(0.0), Unbounded);
+const RATIO: Interval = closed(0.0, 1.0);
+const DURATION_RANGE: Interval = open_closed(0.0, 1e6);
+const SAMPLE_TIME_RANGE: Interval = open_closed(0.0, 1.0);
+const WIND_SPEED_RANGE: Interval = open_closed(0.0, 50.0);
 
-    const fn open_closed(lo: f64, hi: f64) -> Self {
-        Self {
-            lo,
-            lo_open: true,
-            hi,
-            hi_open: false,
-        }
-    }
-
-    const fn closed_open(lo: f64, hi: f64) -> Self {
-        Self {
-            lo,
-            lo_open: false,
-            hi,
-            hi_open: true,
-        }
-    }
-
-    const fn at_least(lo: f64) -> Self {
-        Self::closed(lo, f64::INFINITY)
-    }
-
-    const fn positive() -> Self {
-        Self::open_closed(0.0, f64::INFINITY)
-    }
-
-    const fn any() -> Self {
-        Self::closed(f64::NEG_INFINITY, f64::INFINITY)
-    }
-
-    fn contains(self, x: f64) -> bool {
-        let above = if self.lo_open {
-            x > self.lo
-        } else {
-            x >= self.lo
-        };
-        let below = if self.hi_open {
-            x < self.hi
-        } else {
-            x <= self.hi
-        };
-        above && below
-    }
-
-    /// `"in (0, 50] m/s"`, `"> 0 m"` or `"≥ 0 s"`.
-    fn describe(self, suffix: &str) -> String {
-        if self.hi.is_infinite() {
-            let op = if self.lo_open { ">" } else { "≥" };
-            format!("{op} {}{suffix}", Num(self.lo))
-        } else {
-            let open = if self.lo_open { '(' } else { '[' };
-            let close = if self.hi_open { ')' } else { ']' };
-            format!("in {open}{}, {}{close}{suffix}", Num(self.lo), Num(self.hi))
-        }
+/// `"in (0, 50] m/s"`, `"> 0 m"` or `"≥ 0 s"`.
+fn describe(range: Interval, unit: &str) -> String {
+    let (open, lo) = match range.0 {
+        Included(lo) => ("[", lo),
+        Excluded(lo) => ("(", lo),
+        Unbounded => ("(", f64::NEG_INFINITY),
+    };
+    let (lo, op) = (Num(lo), if open == "(" { ">" } else { "≥" });
+    match range.1 {
+        Unbounded => format!("{op} {lo}{unit}"),
+        Included(hi) => format!("in {open}{lo}, {}]{unit}", Num(hi)),
+        Excluded(hi) => format!("in {open}{lo}, {}){unit}", Num(hi)),
     }
 }
 
-/// Where a table sits, to name its fields in messages.
-#[derive(Debug, Clone)]
-enum Scope {
-    /// The top level.
-    Root,
-    /// A section such as `wind` or `wind.gusts`.
-    Section(&'static str),
-    /// A fault: ``fault `name` `` or `fault #2`.
-    Fault(String),
-}
-
-/// A TOML table being read.
-struct Tab<'t, 'i> {
-    map: &'t DeTable<'i>,
-    span: Range<usize>,
-    scope: Scope,
-}
-
-impl<'t, 'i> Tab<'t, 'i> {
-    fn get(&self, key: &str) -> Option<&'t Value<'i>> {
-        self.map
-            .iter()
-            .find(|(k, _)| k.get_ref().as_ref() == key)
-            .map(|(_, v)| v)
-    }
-
-    /// Keys with their spans, in file order.
-    fn keys_in_order(&self) -> Vec<(&'t str, Range<usize>)> {
-        let mut keys: Vec<_> = self
-            .map
-            .iter()
-            .map(|(k, _)| (k.get_ref().as_ref(), k.span()))
-            .collect();
-        keys.sort_by_key(|(_, span)| span.start);
-        keys
-    }
-
-    /// The field `key` of this table, quoted for messages.
-    fn field(&self, key: &str) -> String {
-        match &self.scope {
-            Scope::Root => format!("`{key}`"),
-            Scope::Section(path) => format!("`{path}.{key}`"),
-            Scope::Fault(label) => format!("`{key}` of {label}"),
-        }
-    }
-
-    /// Message for a missing required key.
-    fn missing(&self, key: &str) -> String {
-        match &self.scope {
-            Scope::Root => format!("missing required key `{key}`"),
-            Scope::Section(path) => format!("missing required key `{key}` in [{path}]"),
-            Scope::Fault(label) => format!("{label} is missing required key `{key}`"),
+/// The plausible range of a fixed value of `dimension` (e.g. a stuck sensor), in its canonical
+/// unit; an offset may be up to its width either way.
+fn plausible(dimension: Dimension) -> (f64, f64) {
+    match dimension {
+        Dimension::Speed => (0.0, 60.0),
+        Dimension::AngularSpeed => (-10.0, 500.0),
+        Dimension::Angle => (-90.0, 180.0),
+        Dimension::Torque => (-1e5, 1e5),
+        Dimension::Power => (-1e7, 1e7),
+        Dimension::Ratio | Dimension::Time | Dimension::Frequency => {
+            (f64::NEG_INFINITY, f64::INFINITY)
         }
     }
 }
@@ -576,91 +525,47 @@ impl Signal {
     }
 }
 
-/// A parsed fault with the spans needed by the cross-fault checks.
-struct ParsedFault {
-    spec: FaultSpec,
-    signal: Signal,
-    name_span: Range<usize>,
-    start_span: Range<usize>,
-}
-
-/// Plausible range of a fixed sensor value, by dimension, in the canonical unit.
-fn plausible(dimension: Dimension) -> Interval {
-    match dimension {
-        Dimension::Speed => Interval::closed(0.0, 60.0),
-        Dimension::AngularSpeed => Interval::closed(-10.0, 500.0),
-        Dimension::Angle => Interval::closed(-90.0, 180.0),
-        Dimension::Torque => Interval::closed(-1e5, 1e5),
-        Dimension::Power => Interval::closed(-1e7, 1e7),
-        Dimension::Ratio | Dimension::Time | Dimension::Frequency => Interval::any(),
-    }
-}
-
-/// Plausible range of an offset: ± the span of [`plausible`].
-fn plausible_offset(dimension: Dimension) -> Interval {
-    let range = plausible(dimension);
-    let span = range.hi - range.lo;
-    Interval::closed(-span, span)
-}
-
-/// Dimension of an actuator's input.
-fn actuator_dimension(actuator: ActuatorId) -> Dimension {
-    match actuator {
-        ActuatorId::GeneratorTorque => Dimension::Torque,
-        ActuatorId::Pitch(_) => Dimension::Angle,
-    }
-}
-
-fn actuator_from_name(name: &str) -> Option<ActuatorId> {
-    match name {
-        "generator_torque" => Some(ActuatorId::GeneratorTorque),
-        "pitch1" => Some(ActuatorId::Pitch(1)),
-        "pitch2" => Some(ActuatorId::Pitch(2)),
-        "pitch3" => Some(ActuatorId::Pitch(3)),
-        _ => None,
-    }
-}
-
 /// The TOML type of a value with an article, for messages.
-fn type_name(value: &DeValue<'_>) -> &'static str {
+fn type_name(value: &Val) -> &'static str {
     match value {
-        DeValue::String(_) => "a string",
-        DeValue::Integer(_) => "an integer",
-        DeValue::Float(_) => "a float",
-        DeValue::Boolean(_) => "a boolean",
-        DeValue::Datetime(_) => "a date-time",
-        DeValue::Array(_) => "an array",
-        DeValue::Table(_) => "a table",
-    }
-}
-
-/// The numeric value of an integer or float.
-fn de_number(value: &DeValue<'_>) -> Option<f64> {
-    match value {
-        DeValue::Integer(i) if i.radix() == 10 => i.as_str().parse().ok(),
-        DeValue::Integer(i) => i64::from_str_radix(i.as_str(), i.radix())
-            .ok()
-            .map(|n| n as f64),
-        DeValue::Float(f) => f.as_str().parse().ok(),
-        _ => None,
+        Val::Str(_) => "a string",
+        Val::Int(_) => "an integer",
+        Val::Float(_) => "a float",
+        Val::Bool(_) => "a boolean",
+        Val::Array(_) => "an array",
+        Val::Other(what) => what,
     }
 }
 
 /// Quoted, comma-separated list for messages.
 fn list(items: &[&str]) -> String {
-    items
-        .iter()
-        .map(|s| format!("`{s}`"))
-        .collect::<Vec<_>>()
-        .join(", ")
+    let items: Vec<String> = items.iter().map(|s| format!("`{s}`")).collect();
+    items.join(", ")
+}
+
+/// `parent.key`, or `key` at the top level.
+fn path(parent: &str, key: &str) -> String {
+    if parent.is_empty() {
+        key.to_owned()
+    } else {
+        format!("{parent}.{key}")
+    }
+}
+
+fn on_sensor(sensor: SensorId, mode: SensorFault) -> FaultKind {
+    FaultKind::Sensor { sensor, mode }
+}
+
+fn on_actuator(actuator: ActuatorId, mode: ActuatorFault) -> FaultKind {
+    FaultKind::Actuator { actuator, mode }
 }
 
 /// A number for messages: at most 9 significant digits, no trailing zeros (`55.5555556`, `4400`).
 #[derive(Debug, Clone, Copy)]
 struct Num(f64);
 
-impl std::fmt::Display for Num {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+impl fmt::Display for Num {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let x = self.0;
         if !x.is_finite() || x == 0.0 {
             return write!(f, "{x}");
@@ -680,1040 +585,893 @@ impl std::fmt::Display for Num {
     }
 }
 
-/// The text being parsed and its origin.
-struct Doc<'a> {
-    text: &'a str,
-    origin: &'a str,
+/// A table being checked: its place and its field path (empty at the top level).
+type Table<'a> = (&'a Range<usize>, &'a str);
+
+/// A required quantity of a table: its value, key, quantity and allowed range.
+type Spec<'a> = (Option<&'a V>, &'a str, (Quantity, Interval));
+
+/// A fault that passed its own checks, for the checks across faults.
+struct Read {
+    spec: FaultSpec,
+    signal: Signal,
+    start_span: Range<usize>,
 }
 
-impl Doc<'_> {
-    fn err(&self, span: Range<usize>, kind: ScenarioErrorKind, message: String) -> ScenarioError {
-        ScenarioError::at(self.text, self.origin, span, kind, message)
+/// The validation pass: each check reports what is wrong and yields `None`, and checking goes
+/// on with the next value.
+struct Check<'t> {
+    problems: Problems<'t>,
+    kinds: Vec<ScenarioErrorKind>,
+    /// ``" (fault `name`)"`` while a fault is checked, added to its problems.
+    within: String,
+}
+
+impl Check<'_> {
+    fn report<T>(
+        &mut self,
+        span: Range<usize>,
+        kind: ScenarioErrorKind,
+        field: &str,
+        message: String,
+    ) -> Option<T> {
+        self.problems.at(span, field, message + &self.within);
+        self.kinds.push(kind);
+        None
     }
 
-    fn line_of(&self, span: &Range<usize>) -> usize {
-        let start = floor_char_boundary(self.text, span.start);
-        self.text[..start].matches('\n').count() + 1
-    }
-
-    fn syntax_error(&self, error: &toml::de::Error) -> ScenarioError {
-        let span = error.span().unwrap_or(0..0);
-        let start = floor_char_boundary(self.text, span.start);
-        let line_start = self.text[..start].rfind('\n').map_or(0, |i| i + 1);
-        let line_end = self.text[start..]
-            .find('\n')
-            .map_or(self.text.len(), |i| start + i);
-        let line = &self.text[line_start..line_end];
-        let key = line
-            .split_once('=')
-            .map(|(k, _)| k.trim())
-            .filter(|k| !k.is_empty() && !k.starts_with(['[', '#']));
-        let mut message = match key {
-            Some(key) => format!("TOML syntax error in `{key}`: {}", error.message()),
-            None => format!("TOML syntax error: {}", error.message()),
-        };
-        if error.message().contains("must be quoted") {
-            let end = floor_char_boundary(self.text, span.end.clamp(start, line_end));
-            let value = self.text[start..end].trim();
-            let _ = write!(
+    /// `value`, or a problem at `table` that lacks `key`.
+    fn required<'v>(&mut self, value: Option<&'v V>, table: Table, key: &str) -> Option<&'v V> {
+        if value.is_none() {
+            let message = format!("missing required key `{key}`");
+            self.report::<()>(
+                table.0.clone(),
+                ScenarioErrorKind::MissingKey,
+                table.1,
                 message,
-                "; to give a value with a unit, quote it: `{} = \"{value}\"`",
-                key.unwrap_or("key")
             );
         }
-        self.err(span, ScenarioErrorKind::Syntax, message)
+        value
     }
 
-    /// Rejects keys of `tab` not in `allowed`, in file order.
-    fn check_keys(
-        &self,
-        tab: &Tab<'_, '_>,
-        allowed: &[&str],
-        context: &str,
-        hint: &dyn Fn(&str) -> Option<String>,
-    ) -> Res<()> {
-        for (key, span) in tab.keys_in_order() {
-            if allowed.contains(&key) {
-                continue;
-            }
-            let mut message = format!("unknown key `{key}` {context}");
-            if let Some(hint) = hint(key) {
-                let _ = write!(message, "; {hint}");
-            } else if let Some(close) = closest(key, allowed.iter().copied()) {
-                let _ = write!(message, "; did you mean `{close}`?");
-            }
-            let _ = write!(message, " (expected one of: {})", list(allowed));
-            return Err(self.err(span, ScenarioErrorKind::UnknownKey, message));
-        }
-        Ok(())
+    fn wrong_type<T>(&mut self, value: &V, field: &str, expected: &str) -> Option<T> {
+        let message = format!("must be {expected}, found {}", type_name(value.get_ref()));
+        self.report(value.span(), ScenarioErrorKind::WrongType, field, message)
     }
 
-    fn required<'t, 'i>(&self, tab: &Tab<'t, 'i>, key: &str) -> Res<&'t Value<'i>> {
-        tab.get(key).ok_or_else(|| {
-            self.err(
-                tab.span.clone(),
-                ScenarioErrorKind::MissingKey,
-                tab.missing(key),
-            )
-        })
-    }
-
-    fn wrong_type(&self, value: &Value<'_>, field: &str, expected: &str) -> ScenarioError {
-        self.err(
-            value.span(),
-            ScenarioErrorKind::WrongType,
-            format!(
-                "{field} must be {expected}, found {}",
-                type_name(value.get_ref())
-            ),
-        )
-    }
-
-    fn string<'v>(&self, value: &'v Value<'_>, field: &str) -> Res<&'v str> {
+    fn string<'v>(&mut self, value: &'v V, field: &str) -> Option<&'v str> {
         match value.get_ref() {
-            DeValue::String(s) => Ok(s.as_ref()),
-            _ => Err(self.wrong_type(value, field, "a string")),
+            Val::Str(s) => Some(s),
+            _ => self.wrong_type(value, field, "a string"),
         }
     }
 
-    fn non_empty_string<'v>(&self, value: &'v Value<'_>, field: &str) -> Res<&'v str> {
+    fn non_empty<'v>(&mut self, value: &'v V, field: &str) -> Option<&'v str> {
         let s = self.string(value, field)?;
         if s.trim().is_empty() {
-            return Err(self.err(
+            let message = "must not be empty".to_owned();
+            return self.report(
                 value.span(),
                 ScenarioErrorKind::InvalidValue,
-                format!("{field} must not be empty"),
-            ));
+                field,
+                message,
+            );
         }
-        Ok(s)
+        Some(s)
     }
 
-    fn boolean(&self, value: &Value<'_>, field: &str) -> Res<bool> {
-        match value.get_ref() {
-            DeValue::Boolean(b) => Ok(*b),
-            _ => Err(self.wrong_type(value, field, "a boolean (true or false)")),
-        }
-    }
-
-    fn integer(&self, value: &Value<'_>, field: &str) -> Res<i128> {
-        match value.get_ref() {
-            DeValue::Integer(i) => i128::from_str_radix(i.as_str(), i.radix()).map_err(|_| {
-                self.err(
-                    value.span(),
-                    ScenarioErrorKind::OutOfRange,
-                    format!("{field} is too large, found {i}"),
-                )
-            }),
-            _ => Err(self.wrong_type(value, field, "an integer")),
-        }
-    }
-
-    fn sub_table<'t, 'i>(
-        &self,
-        value: &'t Value<'i>,
+    /// One of `names`, else a problem with a did-you-mean; `expected` describes them.
+    fn one_of<'n>(
+        &mut self,
+        value: &V,
         field: &str,
-        scope: Scope,
-    ) -> Res<Tab<'t, 'i>> {
-        match value.get_ref() {
-            DeValue::Table(map) => Ok(Tab {
-                map,
-                span: value.span(),
-                scope,
-            }),
-            _ => Err(self.wrong_type(value, field, "a table")),
+        names: &[&'n str],
+        expected: &str,
+    ) -> Option<&'n str> {
+        let given = self.string(value, field)?;
+        if let Some(name) = names.iter().find(|n| **n == given) {
+            return Some(name);
+        }
+        let message = format!("must be {expected}, found `{given}`{}", self.within);
+        let problem = Problem::new("", field, message)
+            .located(self.problems.text(), &value.span())
+            .suggesting(closest(given, names.iter().copied()));
+        self.problems.push(problem);
+        self.kinds.push(ScenarioErrorKind::InvalidValue);
+        None
+    }
+
+    fn boolean(&mut self, value: Option<&V>, field: &str, default: bool) -> Option<bool> {
+        match value {
+            None => Some(default),
+            Some(v) => match v.get_ref() {
+                Val::Bool(b) => Some(*b),
+                _ => self.wrong_type(v, field, "a boolean (true or false)"),
+            },
         }
     }
 
-    fn array<'t, 'i>(&self, value: &'t Value<'i>, field: &str) -> Res<&'t [Value<'i>]> {
-        match value.get_ref() {
-            DeValue::Array(items) => Ok(items),
-            _ => Err(self.wrong_type(value, field, "an array")),
-        }
-    }
-
-    fn finite(&self, value: &Value<'_>, field: &str) -> Res<f64> {
-        match de_number(value.get_ref()) {
-            Some(x) if x.is_finite() => Ok(x),
-            _ => Err(self.err(
-                value.span(),
-                ScenarioErrorKind::OutOfRange,
-                format!("{field} must be a finite number"),
-            )),
-        }
-    }
-
-    /// A number without units (strings are type errors); `what` describes it.
-    fn plain(&self, value: &Value<'_>, field: &str, what: &str) -> Res<f64> {
-        match value.get_ref() {
-            DeValue::Integer(_) | DeValue::Float(_) => self.finite(value, field),
-            _ => Err(self.wrong_type(value, field, what)),
-        }
-    }
-
-    /// A number in `quantity`'s canonical unit, or a `"<number> <unit>"` string.
-    fn quantity(&self, value: &Value<'_>, field: &str, quantity: Quantity) -> Res<f64> {
-        match value.get_ref() {
-            DeValue::Integer(_) | DeValue::Float(_) => self.finite(value, field),
-            DeValue::String(text) => parse_quantity(text, quantity)
-                .map_err(|e| self.unit_error(value, field, quantity, &e)),
+    /// An integer in `[0, max]`.
+    fn count(&mut self, value: &V, field: &str, max: u64) -> Option<u64> {
+        let Val::Int(n) = value.get_ref() else {
+            return self.wrong_type(value, field, "an integer");
+        };
+        match u64::try_from(*n) {
+            Ok(count) if count <= max => Some(count),
             _ => {
-                let expected = match quantity {
-                    Quantity::Ratio => format!(
-                        "a ratio (a number, or a string such as \"{}\")",
-                        quantity.example()
-                    ),
-                    _ => format!(
-                        "{} (a number in {}, or a string such as \"{}\")",
-                        quantity.noun(),
-                        quantity.canonical_unit(),
-                        quantity.example()
-                    ),
-                };
-                Err(self.wrong_type(value, field, &expected))
+                let message = format!("must be in [0, {max}], found {n}");
+                self.report(value.span(), ScenarioErrorKind::OutOfRange, field, message)
             }
         }
     }
 
-    fn unit_error(
-        &self,
-        value: &Value<'_>,
-        field: &str,
-        quantity: Quantity,
-        error: &UnitError,
-    ) -> ScenarioError {
-        let mut message = format!(
-            "{field} must be {}, found {}",
-            quantity.describe(),
-            error.found()
-        );
-        if matches!(error, UnitError::NotANumber { .. }) {
-            let _ = write!(
-                message,
-                "; write a number in {} or a string such as \"{}\"",
-                quantity.canonical_unit(),
-                quantity.example()
-            );
-        }
-        self.err(value.span(), ScenarioErrorKind::WrongUnit, message)
-    }
-
-    fn check_range(
-        &self,
-        span: Range<usize>,
-        field: &str,
-        x: f64,
-        range: Interval,
-        suffix: &str,
-    ) -> Res<f64> {
-        if range.contains(x) {
-            Ok(x)
-        } else {
-            Err(self.err(
-                span,
-                ScenarioErrorKind::OutOfRange,
-                format!(
-                    "{field} must be {}, found {}{suffix}",
-                    range.describe(suffix),
-                    Num(x)
-                ),
-            ))
+    /// An array, of `len` values when given.
+    fn array<'v>(&mut self, value: &'v V, field: &str, len: Option<usize>) -> Option<&'v [V]> {
+        match (value.get_ref(), len) {
+            (Val::Array(items), None) => Some(items),
+            (Val::Array(items), Some(n)) if items.len() == n => Some(items),
+            (Val::Array(items), Some(n)) => {
+                let message = format!("must hold {n} values, found {}", items.len());
+                self.report(value.span(), ScenarioErrorKind::WrongType, field, message)
+            }
+            _ => self.wrong_type(value, field, "an array"),
         }
     }
 
-    /// A quantity checked against `range`.
+    /// A number in `quantity`'s canonical unit, or a `"<number> <unit>"` string; a plain number
+    /// only when `quantity` is `None`.
+    fn quantity(&mut self, value: &V, field: &str, quantity: Option<Quantity>) -> Option<f64> {
+        let x = match (value.get_ref(), quantity) {
+            (Val::Int(n), _) => *n as f64,
+            (Val::Float(x), _) => *x,
+            (Val::Str(text), Some(quantity)) => match parse_quantity(text, quantity) {
+                Ok(x) => x,
+                Err(error) => {
+                    let mut message =
+                        format!("must be {}, found {}", quantity.describe(), error.found());
+                    if matches!(error, UnitError::NotANumber { .. }) {
+                        let unit = quantity.canonical_unit();
+                        let example = quantity.example();
+                        let _ = write!(
+                            message,
+                            "; write a number in {unit} or a string such as \"{example}\""
+                        );
+                    }
+                    return self.report(value.span(), ScenarioErrorKind::WrongUnit, field, message);
+                }
+            },
+            (_, None) => return self.wrong_type(value, field, "a number"),
+            (_, Some(quantity)) => {
+                let example = quantity.example();
+                let expected = match quantity {
+                    Quantity::Ratio => {
+                        format!("a ratio (a number, or a string such as \"{example}\")")
+                    }
+                    _ => format!(
+                        "{} (a number in {}, or a string such as \"{example}\")",
+                        quantity.noun(),
+                        quantity.canonical_unit()
+                    ),
+                };
+                return self.wrong_type(value, field, &expected);
+            }
+        };
+        if x.is_finite() {
+            return Some(x);
+        }
+        let message = "must be a finite number".to_owned();
+        self.report(value.span(), ScenarioErrorKind::OutOfRange, field, message)
+    }
+
+    /// A quantity (a plain number when `None`) in `range`.
     fn ranged(
-        &self,
-        value: &Value<'_>,
+        &mut self,
+        value: &V,
         field: &str,
-        quantity: Quantity,
+        quantity: Option<Quantity>,
         range: Interval,
-    ) -> Res<f64> {
+    ) -> Option<f64> {
         let x = self.quantity(value, field, quantity)?;
-        self.check_range(value.span(), field, x, range, &quantity.unit_suffix())
+        if range.contains(&x) {
+            return Some(x);
+        }
+        let unit = quantity.map(Quantity::unit_suffix).unwrap_or_default();
+        let message = format!("must be {}, found {}{unit}", describe(range, &unit), Num(x));
+        self.report(value.span(), ScenarioErrorKind::OutOfRange, field, message)
     }
 
-    fn required_quantity(
-        &self,
-        tab: &Tab<'_, '_>,
-        key: &str,
-        quantity: Quantity,
+    /// An optional quantity in `range`, `default` when absent.
+    fn optional(
+        &mut self,
+        value: Option<&V>,
+        field: &str,
+        quantity: Option<Quantity>,
         range: Interval,
-    ) -> Res<f64> {
-        let value = self.required(tab, key)?;
-        self.ranged(value, &tab.field(key), quantity, range)
+        default: f64,
+    ) -> Option<f64> {
+        value.map_or(Some(default), |v| self.ranged(v, field, quantity, range))
     }
 
-    fn optional_quantity(
-        &self,
-        tab: &Tab<'_, '_>,
-        key: &str,
-        quantity: Quantity,
-        range: Interval,
-    ) -> Res<Option<(f64, Range<usize>)>> {
-        tab.get(key)
-            .map(|value| {
-                self.ranged(value, &tab.field(key), quantity, range)
-                    .map(|x| (x, value.span()))
-            })
-            .transpose()
+    /// The required quantities of `table`, each with its key, quantity and range.
+    fn quantities(&mut self, table: Table, specs: &[Spec]) -> Option<Vec<f64>> {
+        let mut values = Vec::with_capacity(specs.len());
+        for &(value, key, (quantity, range)) in specs {
+            let value = self.required(value, table, key);
+            let field = path(table.1, key);
+            values.push(value.and_then(|v| self.ranged(v, &field, Some(quantity), range)));
+        }
+        values.into_iter().collect()
+    }
+
+    /// [`Check::quantities`] of a fixed number.
+    fn values<const N: usize>(&mut self, table: Table, specs: [Spec; N]) -> Option<[f64; N]> {
+        self.quantities(table, &specs)?.try_into().ok()
     }
 
     /// A `[min, max]` pair of quantities, each in `range`, with `min ≤ max`.
     fn pair(
-        &self,
-        value: &Value<'_>,
+        &mut self,
+        value: &V,
         field: &str,
         quantity: Quantity,
         range: Interval,
-    ) -> Res<(f64, f64)> {
-        let items = self.array(value, field)?;
-        let [lo, hi] = items else {
-            return Err(self.err(
-                value.span(),
-                ScenarioErrorKind::WrongType,
-                format!(
-                    "{field} must be a [min, max] pair, found an array of {} values",
-                    items.len()
-                ),
-            ));
+    ) -> Option<(f64, f64)> {
+        let [lo, hi] = self.array(value, field, Some(2))? else {
+            return None;
         };
-        let suffix = quantity.unit_suffix();
-        let min = self.ranged(lo, &format!("the minimum of {field}"), quantity, range)?;
-        let max = self.ranged(hi, &format!("the maximum of {field}"), quantity, range)?;
+        let min = self.ranged(lo, &format!("{field}[1]"), Some(quantity), range);
+        let max = self.ranged(hi, &format!("{field}[2]"), Some(quantity), range);
+        let (min, max) = (min?, max?);
         if min > max {
+            let unit = quantity.unit_suffix();
             let (min, max) = (Num(min), Num(max));
-            return Err(self.err(
+            let message =
+                format!("must be [min, max] with min ≤ max, found [{min}{unit}, {max}{unit}]");
+            return self.report(
                 value.span(),
                 ScenarioErrorKind::InvalidValue,
-                format!("{field} must be [min, max] with min ≤ max, found [{min}{suffix}, {max}{suffix}]"),
-            ));
-        }
-        Ok((min, max))
-    }
-
-    fn check_step_ratio(
-        &self,
-        tab: &Tab<'_, '_>,
-        sample_time_s: f64,
-        plant_step_s: f64,
-    ) -> Res<()> {
-        let (sample, step) = (Num(sample_time_s), Num(plant_step_s));
-        let at = tab
-            .get("plant_step")
-            .or_else(|| tab.get("sample_time"))
-            .map_or(0..0, Spanned::span);
-        if plant_step_s > sample_time_s {
-            return Err(self.err(
-                at,
-                ScenarioErrorKind::OutOfRange,
-                format!("`sample_time` ({sample} s) must be at least `plant_step` ({step} s)"),
-            ));
-        }
-        let ratio = sample_time_s / plant_step_s;
-        if (ratio - ratio.round()).abs() > 1e-9 * ratio {
-            return Err(self.err(
-                at,
-                ScenarioErrorKind::InvalidValue,
-                format!(
-                    "`sample_time` ({sample} s) must be an integer multiple of `plant_step` \
-                     ({step} s), found a ratio of {}",
-                    Num(ratio)
-                ),
-            ));
-        }
-        Ok(())
-    }
-
-    fn wind(&self, root: &Tab<'_, '_>, duration_s: f64) -> Res<WindSpec> {
-        let value = root.get("wind").ok_or_else(|| {
-            self.err(
-                0..0,
-                ScenarioErrorKind::MissingKey,
-                "missing required table `[wind]`".to_owned(),
-            )
-        })?;
-        let tab = self.sub_table(value, "`wind`", Scope::Section("wind"))?;
-        let kind_value = self.required(&tab, "kind")?;
-        let kind_field = tab.field("kind");
-        let kind = self.string(kind_value, &kind_field)?;
-        let Some((kind, kind_keys)) = WIND_KINDS.iter().find(|(name, _)| *name == kind) else {
-            let names: Vec<&str> = WIND_KINDS.iter().map(|(name, _)| *name).collect();
-            let mut message = format!(
-                "{kind_field} must be one of {}, found `{kind}`",
-                list(&names)
+                field,
+                message,
             );
-            if let Some(close) = closest(kind, names.iter().copied()) {
-                let _ = write!(message, "; did you mean `{close}`?");
-            }
-            return Err(self.err(kind_value.span(), ScenarioErrorKind::InvalidValue, message));
-        };
-        let allowed: Vec<&str> = WIND_COMMON_KEYS
-            .iter()
-            .chain(kind_keys.iter())
-            .copied()
-            .collect();
-        let hint = |key: &str| {
-            WIND_KINDS
-                .iter()
-                .find(|(_, keys)| keys.contains(&key))
-                .map(|(other, _)| format!("`{key}` is used by wind kind `{other}`"))
-        };
-        self.check_keys(
-            &tab,
-            &allowed,
-            &format!("in [wind] for wind kind `{kind}`"),
-            &hint,
-        )?;
+        }
+        Some((min, max))
+    }
 
-        let speed = Quantity::Speed;
-        let mean = match *kind {
-            "constant" => MeanWind::Constant {
-                speed_m_s: self.required_quantity(&tab, "speed", speed, WIND_SPEED_RANGE)?,
-            },
-            "step" => MeanWind::Step {
-                before_m_s: self.required_quantity(&tab, "before", speed, WIND_SPEED_RANGE)?,
-                after_m_s: self.required_quantity(&tab, "after", speed, WIND_SPEED_RANGE)?,
-                at_s: self.required_quantity(
-                    &tab,
-                    "at",
-                    Quantity::Time,
-                    Interval::closed(0.0, duration_s),
-                )?,
-            },
-            _ => MeanWind::Profile {
-                points: self.profile(&tab)?,
-            },
+    /// Reports each key of `keys` present but not `allowed` in `table` for the chosen kind,
+    /// explained by `owner` (which kinds take it).
+    fn kind_keys(
+        &mut self,
+        keys: &[(&str, Option<&V>)],
+        (table, context): (&str, &str),
+        allowed: &[&str],
+        owner: &dyn Fn(&str) -> String,
+    ) {
+        for &(key, value) in keys {
+            let Some(value) = value.filter(|_| !allowed.contains(&key)) else {
+                continue;
+            };
+            let message = format!(
+                "unknown key `{key}` {context} (expected one of: {}); {}",
+                list(allowed),
+                owner(key)
+            );
+            let field = path(table, key);
+            self.report::<()>(value.span(), ScenarioErrorKind::UnknownKey, &field, message);
+        }
+    }
+
+    fn scenario(&mut self, file: &File, origin: &str, base_dir: Option<&Path>) -> Option<Scenario> {
+        let name = match &file.name {
+            Some(v) => self.non_empty(v, "name").map(str::to_owned),
+            None => Some(Path::new(origin).file_stem().map_or_else(
+                || "scenario".to_owned(),
+                |s| s.to_string_lossy().into_owned(),
+            )),
         };
-        let shear_exponent = match tab.get("shear_exponent") {
-            Some(v) => {
-                let field = tab.field("shear_exponent");
-                let x = self.plain(v, &field, "a number")?;
-                self.check_range(v.span(), &field, x, Interval::closed_open(0.0, 1.0), "")?
+        let description = match &file.description {
+            Some(v) => self.string(v, "description").map(str::to_owned),
+            None => Some(String::new()),
+        };
+        let time = Quantity::Time;
+        let root = (&(0..0), "");
+        let duration = self.values(
+            root,
+            [(file.duration.as_ref(), "duration", (time, DURATION_RANGE))],
+        );
+        let duration_s = duration.map(|[d]| d);
+        let seed = file
+            .seed
+            .as_ref()
+            .map_or(Some(1), |v| self.count(v, "seed", u64::MAX));
+        let sample_time = file.sample_time.as_ref();
+        let sample_time_s = self.optional(
+            sample_time,
+            "sample_time",
+            Some(time),
+            SAMPLE_TIME_RANGE,
+            0.01,
+        );
+        let step_range = open_closed(0.0, sample_time_s.unwrap_or(1.0));
+        let plant_step = file.plant_step.as_ref();
+        let plant_step_s = self.optional(plant_step, "plant_step", Some(time), step_range, 0.001);
+        if let (Some(sample), Some(step)) = (sample_time_s, plant_step_s) {
+            let ratio = sample / step;
+            if (ratio - ratio.round()).abs() > 1e-9 * ratio {
+                let at = plant_step.or(sample_time).map_or(0..0, Spanned::span);
+                let message = format!(
+                    "`sample_time` ({} s) must be an integer multiple of `plant_step` ({} s), \
+                     found a ratio of {}",
+                    Num(sample),
+                    Num(step),
+                    Num(ratio)
+                );
+                self.report::<()>(at, ScenarioErrorKind::InvalidValue, "plant_step", message);
             }
-            None => 0.1,
+        }
+        let wind = match &file.wind {
+            Some(wind) => self.wind(wind, duration_s),
+            None => {
+                let message = "missing required table `[wind]`".to_owned();
+                self.report(0..0, ScenarioErrorKind::MissingKey, "wind", message)
+            }
         };
-        let tower_shadow = match tab.get("tower_shadow") {
-            Some(v) => self.boolean(v, &tab.field("tower_shadow"))?,
-            None => true,
+        let noise = match &file.noise {
+            Some(noise) => {
+                let n = noise.get_ref();
+                let enabled = self.boolean(n.enabled.as_ref(), "noise.enabled", true);
+                let bias = n.anemometer_bias.as_ref();
+                let range = closed(-20.0, 20.0);
+                let field = "noise.anemometer_bias";
+                let bias = self.optional(bias, field, Some(Quantity::Speed), range, 1.5);
+                enabled.zip(bias)
+            }
+            None => Some((true, 1.5)),
         };
-        let turbulence = tab
-            .get("turbulence")
-            .map(|v| self.turbulence(v, &tab.field("turbulence")))
-            .transpose()?;
-        let gusts = tab
-            .get("gusts")
-            .map(|v| self.gusts(v, &tab.field("gusts")))
-            .transpose()?;
-        Ok(WindSpec {
-            mean,
-            turbulence,
-            gusts,
-            shear_exponent,
-            tower_shadow,
+        let aero = match &file.aero {
+            Some(aero) => self.aero(aero, base_dir),
+            None => Some(AeroSpec::Analytic),
+        };
+        let disturbances = match &file.disturbances {
+            Some(d) => {
+                let names = PRESETS.map(|(name, _)| name);
+                let expected = format!("one of {}", list(&names));
+                let preset = self.required(
+                    d.get_ref().preset.as_ref(),
+                    (&d.span(), "disturbances"),
+                    "preset",
+                );
+                let preset =
+                    preset.and_then(|v| self.one_of(v, "disturbances.preset", &names, &expected));
+                let preset = preset.and_then(|name| PRESETS.iter().find(|(n, _)| *n == name));
+                preset.map(|(_, preset)| *preset)
+            }
+            None => Some(Disturbances::None),
+        };
+        let stochastic = match &file.stochastic {
+            Some(s) => self.stochastic(s).map(Some),
+            None => Some(None),
+        };
+        let faults = self.faults(&file.faults, duration_s);
+        let (enabled, anemometer_bias_m_s) = noise?;
+        Some(Scenario {
+            name: name?,
+            description: description?,
+            duration_s: duration_s?,
+            seed: seed?,
+            sample_time_s: sample_time_s?,
+            plant_step_s: plant_step_s?,
+            wind: wind?,
+            noise: NoiseSpec {
+                enabled,
+                anemometer_bias_m_s,
+            },
+            aero: aero?,
+            disturbances: disturbances?,
+            stochastic: stochastic?,
+            faults: faults?,
+            source_text: String::new(),
         })
     }
 
-    fn profile(&self, tab: &Tab<'_, '_>) -> Res<Vec<(f64, f64)>> {
-        let value = self.required(tab, "points")?;
-        let field = tab.field("points");
-        let items = self.array(value, &field)?;
+    fn wind(&mut self, wind: &Spanned<WindFile>, duration_s: Option<f64>) -> Option<WindSpec> {
+        let (w, span) = (wind.get_ref(), &wind.span());
+        let table = (span, "wind");
+        let names = WIND_KINDS.map(|(name, _)| name);
+        let expected = format!("one of {}", list(&names));
+        let kind = self.required(w.kind.as_ref(), table, "kind");
+        let kind = kind.and_then(|v| self.one_of(v, "wind.kind", &names, &expected));
+        let speed = (Quantity::Speed, WIND_SPEED_RANGE);
+        let mean = kind.and_then(|kind| {
+            let own = WIND_KINDS
+                .iter()
+                .find(|(n, _)| *n == kind)
+                .map_or(&[][..], |k| k.1);
+            let allowed: Vec<&str> = WIND_KEYS[..5].iter().chain(own).copied().collect();
+            let owner = |key: &str| {
+                let other = WIND_KINDS.iter().find(|(_, keys)| keys.contains(&key));
+                format!(
+                    "`{key}` is used by wind kind `{}`",
+                    other.map_or("", |k| k.0)
+                )
+            };
+            let context = format!("in [wind] for wind kind `{kind}`");
+            self.kind_keys(&w.kind_keys(), ("wind", &context), &allowed, &owner);
+            match kind {
+                "constant" => {
+                    let [speed_m_s] = self.values(table, [(w.speed.as_ref(), "speed", speed)])?;
+                    Some(MeanWind::Constant { speed_m_s })
+                }
+                "step" => {
+                    let at = closed(0.0, duration_s.unwrap_or(f64::INFINITY));
+                    let [before_m_s, after_m_s, at_s] = self.values(
+                        table,
+                        [
+                            (w.before.as_ref(), "before", speed),
+                            (w.after.as_ref(), "after", speed),
+                            (w.at.as_ref(), "at", (Quantity::Time, at)),
+                        ],
+                    )?;
+                    Some(MeanWind::Step {
+                        before_m_s,
+                        after_m_s,
+                        at_s,
+                    })
+                }
+                _ => {
+                    let points = self.required(w.points.as_ref(), table, "points")?;
+                    let points = self.profile(points)?;
+                    Some(MeanWind::Profile { points })
+                }
+            }
+        });
+        let shear = w.shear_exponent.as_ref();
+        let shear_range = (Included(0.0), Excluded(1.0));
+        let shear_exponent = self.optional(shear, "wind.shear_exponent", None, shear_range, 0.1);
+        let tower_shadow = self.boolean(w.tower_shadow.as_ref(), "wind.tower_shadow", true);
+        let turbulence = match &w.turbulence {
+            Some(t) => {
+                let (span, t) = (t.span(), t.get_ref());
+                let values = self.values(
+                    (&span, "wind.turbulence"),
+                    [
+                        (t.intensity.as_ref(), "intensity", (Quantity::Ratio, RATIO)),
+                        (
+                            t.length_scale.as_ref(),
+                            "length_scale",
+                            (Quantity::Length, POSITIVE),
+                        ),
+                    ],
+                );
+                values.map(|[intensity, length_scale_m]| {
+                    Some(TurbulenceSpec {
+                        intensity,
+                        length_scale_m,
+                    })
+                })
+            }
+            None => Some(None),
+        };
+        let gusts = match &w.gusts {
+            Some(g) => self.gusts(g).map(Some),
+            None => Some(None),
+        };
+        Some(WindSpec {
+            mean: mean?,
+            turbulence: turbulence?,
+            gusts: gusts?,
+            shear_exponent: shear_exponent?,
+            tower_shadow: tower_shadow?,
+        })
+    }
+
+    /// The `[time, speed]` points of a wind profile.
+    fn profile(&mut self, value: &V) -> Option<Vec<(f64, f64)>> {
+        let field = "wind.points";
+        let items = self.array(value, field, None)?;
         if items.is_empty() {
-            return Err(self.err(
+            let message = "must hold at least one [time, speed] point".to_owned();
+            return self.report(
                 value.span(),
                 ScenarioErrorKind::InvalidValue,
-                format!("{field} must hold at least one [time, speed] point"),
-            ));
+                field,
+                message,
+            );
         }
-        let mut points: Vec<(f64, f64)> = Vec::with_capacity(items.len());
+        let mut points = Vec::with_capacity(items.len());
+        let mut previous: Option<f64> = None;
         for (i, item) in items.iter().enumerate() {
-            let point_field = format!("point {} of {field}", i + 1);
-            let pair = self.array(item, &point_field)?;
-            let [t, v] = pair else {
-                return Err(self.err(
-                    item.span(),
-                    ScenarioErrorKind::WrongType,
-                    format!(
-                        "{point_field} must be a [time, speed] pair, found an array of {} values",
-                        pair.len()
-                    ),
-                ));
+            let point = format!("{field}[{}]", i + 1);
+            let Some([t, v]) = self.array(item, &point, Some(2)) else {
+                continue;
             };
-            let time_field = format!("the time of {point_field}");
-            let time = self.quantity(t, &time_field, Quantity::Time)?;
-            match points.last() {
-                None if time != 0.0 => {
-                    let time = Num(time);
-                    return Err(self.err(
-                        t.span(),
-                        ScenarioErrorKind::InvalidValue,
-                        format!("the first point of {field} must be at time 0 s, found {time} s"),
-                    ));
+            let time = self.quantity(t, &format!("{point}[1]"), Some(Quantity::Time));
+            let message = match (time, previous) {
+                (Some(time), None) if time != 0.0 => {
+                    format!("the first point must be at time 0 s, found {} s", Num(time))
                 }
-                Some(&(previous, _)) if time <= previous => {
-                    let (time, previous) = (Num(time), Num(previous));
-                    return Err(self.err(
-                        t.span(),
-                        ScenarioErrorKind::InvalidValue,
-                        format!(
-                            "times in {field} must strictly increase: {point_field} is at \
-                             {time} s, after a point at {previous} s"
-                        ),
-                    ));
-                }
-                _ => {}
-            }
-            let speed = self.ranged(
-                v,
-                &format!("the speed of {point_field}"),
-                Quantity::Speed,
-                WIND_SPEED_RANGE,
-            )?;
-            points.push((time, speed));
+                (Some(time), Some(before)) if time <= before => format!(
+                    "times must strictly increase: this point is at {} s, after a point at {} s",
+                    Num(time),
+                    Num(before)
+                ),
+                _ => String::new(),
+            };
+            previous = time.or(previous);
+            let time = if message.is_empty() {
+                time
+            } else {
+                self.report(t.span(), ScenarioErrorKind::InvalidValue, &point, message)
+            };
+            let speed = Some(Quantity::Speed);
+            let speed = self.ranged(v, &format!("{point}[2]"), speed, WIND_SPEED_RANGE);
+            points.extend(time.zip(speed));
         }
-        Ok(points)
+        (points.len() == items.len()).then_some(points)
     }
 
-    fn turbulence(&self, value: &Value<'_>, field: &str) -> Res<TurbulenceSpec> {
-        let tab = self.sub_table(value, field, Scope::Section("wind.turbulence"))?;
-        self.check_keys(&tab, TURBULENCE_KEYS, "in [wind.turbulence]", &|_| None)?;
-        Ok(TurbulenceSpec {
-            intensity: self.required_quantity(
-                &tab,
-                "intensity",
-                Quantity::Ratio,
-                Interval::closed(0.0, 1.0),
-            )?,
-            length_scale_m: self.required_quantity(
-                &tab,
-                "length_scale",
-                Quantity::Length,
-                Interval::positive(),
-            )?,
+    fn gusts(&mut self, gusts: &Spanned<GustsFile>) -> Option<GustSpec> {
+        let (g, span) = (gusts.get_ref(), &gusts.span());
+        let table = (span, "wind.gusts");
+        let count = self.required(g.count.as_ref(), table, "count");
+        let count = count.and_then(|v| self.count(v, "wind.gusts.count", 1000));
+        let amplitude = self.required(g.amplitude.as_ref(), table, "amplitude");
+        let amplitude = amplitude.and_then(|v| {
+            self.pair(
+                v,
+                "wind.gusts.amplitude",
+                Quantity::Speed,
+                closed(0.0, 30.0),
+            )
+        });
+        let duration = self.required(g.duration.as_ref(), table, "duration");
+        let duration =
+            duration.and_then(|v| self.pair(v, "wind.gusts.duration", Quantity::Time, POSITIVE));
+        Some(GustSpec {
+            count: u32::try_from(count?).ok()?,
+            amplitude_m_s: amplitude?,
+            duration_s: duration?,
         })
     }
 
-    fn gusts(&self, value: &Value<'_>, field: &str) -> Res<GustSpec> {
-        let tab = self.sub_table(value, field, Scope::Section("wind.gusts"))?;
-        self.check_keys(&tab, GUST_KEYS, "in [wind.gusts]", &|_| None)?;
-        let count_value = self.required(&tab, "count")?;
-        let count_field = tab.field("count");
-        let count = self.integer(count_value, &count_field)?;
-        let count = u32::try_from(count)
-            .ok()
-            .filter(|c| *c <= 1000)
-            .ok_or_else(|| {
-                self.err(
-                    count_value.span(),
-                    ScenarioErrorKind::OutOfRange,
-                    format!("{count_field} must be in [0, 1000], found {count}"),
-                )
-            })?;
-        let amplitude_m_s = self.pair(
-            self.required(&tab, "amplitude")?,
-            &tab.field("amplitude"),
-            Quantity::Speed,
-            Interval::closed(0.0, 30.0),
-        )?;
-        let duration_s = self.pair(
-            self.required(&tab, "duration")?,
-            &tab.field("duration"),
-            Quantity::Time,
-            Interval::positive(),
-        )?;
-        Ok(GustSpec {
-            count,
-            amplitude_m_s,
-            duration_s,
-        })
-    }
-
-    fn noise(&self, root: &Tab<'_, '_>) -> Res<NoiseSpec> {
-        let Some(value) = root.get("noise") else {
-            return Ok(NoiseSpec {
-                enabled: true,
-                anemometer_bias_m_s: 1.5,
-            });
-        };
-        let tab = self.sub_table(value, "`noise`", Scope::Section("noise"))?;
-        self.check_keys(&tab, NOISE_KEYS, "in [noise]", &|_| None)?;
-        let enabled = match tab.get("enabled") {
-            Some(v) => self.boolean(v, &tab.field("enabled"))?,
-            None => true,
-        };
-        let bias = self.optional_quantity(
-            &tab,
-            "anemometer_bias",
-            Quantity::Speed,
-            Interval::closed(-20.0, 20.0),
-        )?;
-        Ok(NoiseSpec {
-            enabled,
-            anemometer_bias_m_s: bias.map_or(1.5, |(x, _)| x),
-        })
-    }
-
-    fn aero(&self, root: &Tab<'_, '_>, base_dir: Option<&Path>) -> Res<AeroSpec> {
-        let Some(value) = root.get("aero") else {
-            return Ok(AeroSpec::Analytic);
-        };
-        let tab = self.sub_table(value, "`aero`", Scope::Section("aero"))?;
-        self.check_keys(&tab, AERO_KEYS, "in [aero]", &|_| None)?;
-        let model = match tab.get("model") {
-            Some(v) => {
-                let field = tab.field("model");
-                match self.string(v, &field)? {
-                    "analytic" => Some(false),
-                    "table" => Some(true),
-                    other => {
-                        return Err(self.err(
-                            v.span(),
-                            ScenarioErrorKind::InvalidValue,
-                            format!("{field} must be `analytic` or `table`, found `{other}`"),
-                        ));
-                    }
-                }
-            }
+    fn aero(&mut self, aero: &Spanned<AeroFile>, base_dir: Option<&Path>) -> Option<AeroSpec> {
+        let a = aero.get_ref();
+        let names = ["analytic", "table"];
+        let model = match &a.model {
+            Some(v) => Some(self.one_of(v, "aero.model", &names, "`analytic` or `table`")?),
             None => None,
         };
-        let table = tab.get("table");
-        let quantity = tab.get("quantity");
-        match (model, table) {
-            (Some(false), Some(t)) => Err(self.err(
-                t.span(),
-                ScenarioErrorKind::InvalidValue,
-                "`aero.table` cannot be combined with `aero.model = \"analytic\"`".to_owned(),
-            )),
-            (Some(true), None) => Err(self.err(
-                tab.span.clone(),
-                ScenarioErrorKind::MissingKey,
-                "`aero.model = \"table\"` needs the key `table` (path of the CSV file) in [aero]"
-                    .to_owned(),
-            )),
-            (_, None) => match quantity {
-                Some(q) => Err(self.err(
-                    q.span(),
-                    ScenarioErrorKind::InvalidValue,
-                    "`aero.quantity` applies only to a table; add `table = \"<file>.csv\"`"
-                        .to_owned(),
-                )),
-                None => Ok(AeroSpec::Analytic),
+        let invalid = ScenarioErrorKind::InvalidValue;
+        let table = match (model, &a.table, &a.quantity) {
+            (Some("analytic"), Some(t), _) => {
+                let message = "cannot be combined with `aero.model = \"analytic\"`".to_owned();
+                return self.report(t.span(), invalid, "aero.table", message);
+            }
+            (Some("table"), None, _) => {
+                let message =
+                    "`aero.model = \"table\"` needs the key `table` (path of the CSV file)";
+                let missing = ScenarioErrorKind::MissingKey;
+                return self.report(aero.span(), missing, "aero", message.to_owned());
+            }
+            (_, None, Some(q)) => {
+                let message = "applies only to a table; add `table = \"<file>.csv\"`".to_owned();
+                return self.report(q.span(), invalid, "aero.quantity", message);
+            }
+            (_, None, None) => return Some(AeroSpec::Analytic),
+            (_, Some(t), _) => t,
+        };
+        let kind = match &a.quantity {
+            Some(q) => match self
+                .string(q, "aero.quantity")?
+                .to_ascii_lowercase()
+                .as_str()
+            {
+                "cq" => Some(CoefficientKind::Cq),
+                "cp" => Some(CoefficientKind::Cp),
+                other => {
+                    let message = format!("must be `cq` or `cp`, found `{other}`");
+                    return self.report(q.span(), invalid, "aero.quantity", message);
+                }
             },
-            (_, Some(t)) => {
-                let field = tab.field("table");
-                let given = PathBuf::from(self.non_empty_string(t, &field)?);
-                let path = match base_dir {
-                    Some(dir) if given.is_relative() => dir.join(&given),
-                    _ => given,
-                };
-                if !path.is_file() {
-                    return Err(self.err(
-                        t.span(),
-                        ScenarioErrorKind::InvalidValue,
-                        format!("{field}: no such file `{}`", path.display()),
-                    ));
-                }
-                let kind = match quantity {
-                    Some(q) => {
-                        let field = tab.field("quantity");
-                        match self.string(q, &field)?.to_ascii_lowercase().as_str() {
-                            "cq" => Some(CoefficientKind::Cq),
-                            "cp" => Some(CoefficientKind::Cp),
-                            other => {
-                                return Err(self.err(
-                                    q.span(),
-                                    ScenarioErrorKind::InvalidValue,
-                                    format!("{field} must be `cq` or `cp`, found `{other}`"),
-                                ));
-                            }
-                        }
-                    }
-                    None => None,
-                };
-                Ok(AeroSpec::Table { path, kind })
+            None => None,
+        };
+        let given = PathBuf::from(self.non_empty(table, "aero.table")?);
+        let path = match base_dir {
+            Some(dir) if given.is_relative() => dir.join(&given),
+            _ => given,
+        };
+        if !path.is_file() {
+            let message = format!("no such file `{}`", path.display());
+            return self.report(table.span(), invalid, "aero.table", message);
+        }
+        Some(AeroSpec::Table { path, kind })
+    }
+
+    fn stochastic(&mut self, stochastic: &Spanned<StochasticFile>) -> Option<StochasticSpec> {
+        let field = "stochastic.diffusion";
+        let table = (&stochastic.span(), "stochastic");
+        let value = self.required(stochastic.get_ref().diffusion.as_ref(), table, "diffusion")?;
+        let items = self.array(value, field, Some(3))?;
+        let mut diffusion = [0.0; 3];
+        let mut valid = true;
+        for (i, (slot, item)) in diffusion.iter_mut().zip(items).enumerate() {
+            match self.ranged(item, &format!("{field}[{}]", i + 1), None, RATIO) {
+                Some(x) => *slot = x,
+                None => valid = false,
             }
         }
+        valid.then_some(StochasticSpec { diffusion })
     }
 
-    fn disturbances(&self, root: &Tab<'_, '_>) -> Res<Disturbances> {
-        let Some(value) = root.get("disturbances") else {
-            return Ok(Disturbances::None);
-        };
-        let tab = self.sub_table(value, "`disturbances`", Scope::Section("disturbances"))?;
-        self.check_keys(&tab, DISTURBANCE_KEYS, "in [disturbances]", &|_| None)?;
-        let preset = self.required(&tab, "preset")?;
-        let field = tab.field("preset");
-        const PRESETS: [&str; 3] = ["none", "thesis-7.3", "thesis-7.4"];
-        match self.string(preset, &field)? {
-            "none" => Ok(Disturbances::None),
-            "thesis-7.3" => Ok(Disturbances::Thesis73),
-            "thesis-7.4" => Ok(Disturbances::Thesis74),
-            other => {
-                let mut message =
-                    format!("{field} must be one of {}, found `{other}`", list(&PRESETS));
-                if let Some(close) = closest(other, PRESETS) {
-                    let _ = write!(message, "; did you mean `{close}`?");
-                }
-                Err(self.err(preset.span(), ScenarioErrorKind::InvalidValue, message))
-            }
-        }
-    }
-
-    fn stochastic(&self, root: &Tab<'_, '_>) -> Res<Option<StochasticSpec>> {
-        let Some(value) = root.get("stochastic") else {
-            return Ok(None);
-        };
-        let tab = self.sub_table(value, "`stochastic`", Scope::Section("stochastic"))?;
-        self.check_keys(&tab, STOCHASTIC_KEYS, "in [stochastic]", &|_| None)?;
-        let diffusion = self.required(&tab, "diffusion")?;
-        let field = tab.field("diffusion");
-        let items = self.array(diffusion, &field)?;
-        let [a, b, c] = items else {
-            return Err(self.err(
-                diffusion.span(),
-                ScenarioErrorKind::WrongType,
-                format!(
-                    "{field} must hold 3 numbers (for ω_r, ω_g, θ_Δ), found {}",
-                    items.len()
-                ),
-            ));
-        };
-        let mut out = [0.0; 3];
-        for (slot, (item, state)) in out.iter_mut().zip([(a, "ω_r"), (b, "ω_g"), (c, "θ_Δ")]) {
-            let item_field = format!("the {state} entry of {field}");
-            let x = self.plain(item, &item_field, "a number (1/√s)")?;
-            *slot = self.check_range(
-                item.span(),
-                &item_field,
-                x,
-                Interval::closed(0.0, 1.0),
-                " 1/√s",
-            )?;
-        }
-        Ok(Some(StochasticSpec { diffusion: out }))
-    }
-
-    fn faults(&self, root: &Tab<'_, '_>, duration_s: f64) -> Res<Vec<FaultSpec>> {
-        let Some(value) = root.get("faults") else {
-            return Ok(Vec::new());
-        };
-        let items = self.array(value, "`faults` (written as [[faults]] tables)")?;
-        let mut parsed: Vec<ParsedFault> = Vec::with_capacity(items.len());
-        for (index, item) in items.iter().enumerate() {
-            let fault = self.fault(item, index, duration_s, &parsed)?;
-            parsed.push(fault);
-        }
-        for (j, second) in parsed.iter().enumerate() {
-            let conflict = parsed[..j].iter().find(|first| {
-                first.signal == second.signal && first.spec.window.overlaps(&second.spec.window)
+    fn faults(
+        &mut self,
+        faults: &[Spanned<FaultFile>],
+        duration_s: Option<f64>,
+    ) -> Option<Vec<FaultSpec>> {
+        let mut read: Vec<Option<Read>> = Vec::with_capacity(faults.len());
+        let mut names: Vec<(&str, usize)> = Vec::new();
+        for (index, fault) in faults.iter().enumerate() {
+            let table = format!("faults[{}]", index + 1);
+            let (f, span) = (fault.get_ref(), fault.span());
+            let name_field = path(&table, "name");
+            let name = self.required(f.name.as_ref(), (&span, table.as_str()), "name");
+            let name = name.and_then(|v| Some((self.non_empty(v, &name_field)?, v.span())));
+            let label = name.as_ref().map(|(name, _)| format!(" (fault `{name}`)"));
+            let name = name.and_then(|(name, at)| {
+                let line = locate(self.problems.text(), at.start).line;
+                let Some((_, first)) = names.iter().find(|(n, _)| *n == name) else {
+                    names.push((name, line));
+                    return Some(name);
+                };
+                let message = format!(
+                    "duplicate fault `name` `{name}`: {table} uses the name of the fault on line \
+                     {first}; fault names must be unique"
+                );
+                self.report(at, ScenarioErrorKind::DuplicateName, &name_field, message)
             });
-            if let Some(first) = conflict {
-                let (a, b) = (&first.spec.window, &second.spec.window);
-                return Err(self.err(
-                    second.start_span.clone(),
-                    ScenarioErrorKind::Overlap,
-                    format!(
-                        "the window (`start`–`end`) of fault `{}` ({}–{} s) overlaps fault `{}` \
-                         ({}–{} s, line {}) on {}; faults on one signal must not overlap",
-                        second.spec.name,
-                        Num(b.start_s),
-                        Num(b.end_s),
-                        first.spec.name,
-                        Num(a.start_s),
-                        Num(a.end_s),
-                        self.line_of(&first.name_span),
-                        second.signal.describe()
-                    ),
-                ));
-            }
+            self.within = label.unwrap_or_default();
+            let fault = self.fault(f, (&span, table.as_str()), duration_s);
+            self.within.clear();
+            read.push(
+                fault
+                    .zip(name)
+                    .map(|((window, kind, signal, start_span), name)| Read {
+                        spec: FaultSpec {
+                            name: name.to_owned(),
+                            window,
+                            kind,
+                        },
+                        signal,
+                        start_span,
+                    }),
+            );
         }
-        Ok(parsed.into_iter().map(|f| f.spec).collect())
+        for (j, second) in read.iter().enumerate() {
+            let Some(b) = second else { continue };
+            let mut earlier = read.iter().take(j).flatten();
+            let overlapping =
+                |a: &&Read| a.signal == b.signal && a.spec.window.overlaps(&b.spec.window);
+            let Some(a) = earlier.find(overlapping) else {
+                continue;
+            };
+            let line = names
+                .iter()
+                .find(|(n, _)| *n == a.spec.name)
+                .map_or(0, |(_, l)| *l);
+            let (wa, wb) = (&a.spec.window, &b.spec.window);
+            let message = format!(
+                "the window (`start`–`end`) of fault `{}` ({}–{} s) overlaps fault `{}` ({}–{} s, \
+                 line {line}) on {}; faults on one signal must not overlap",
+                b.spec.name,
+                Num(wb.start_s),
+                Num(wb.end_s),
+                a.spec.name,
+                Num(wa.start_s),
+                Num(wa.end_s),
+                b.signal.describe()
+            );
+            let field = format!("faults[{}].start", j + 1);
+            self.report::<()>(
+                b.start_span.clone(),
+                ScenarioErrorKind::Overlap,
+                &field,
+                message,
+            );
+        }
+        read.into_iter().map(|f| f.map(|f| f.spec)).collect()
     }
 
+    /// A fault's window, kind, signal and the place of its `start`.
     fn fault(
-        &self,
-        value: &Value<'_>,
-        index: usize,
-        duration_s: f64,
-        earlier: &[ParsedFault],
-    ) -> Res<ParsedFault> {
-        let numbered = format!("fault #{}", index + 1);
-        let mut tab = self.sub_table(
-            value,
-            &format!("{numbered} in `faults`"),
-            Scope::Fault(numbered.clone()),
-        )?;
-
-        // Name first, so later messages can use it.
-        let name_value = self.required(&tab, "name")?;
-        let name = self
-            .non_empty_string(name_value, &tab.field("name"))?
-            .to_owned();
-        if let Some(first) = earlier.iter().find(|f| f.spec.name == name) {
-            return Err(self.err(
-                name_value.span(),
-                ScenarioErrorKind::DuplicateName,
+        &mut self,
+        f: &FaultFile,
+        table: Table,
+        duration_s: Option<f64>,
+    ) -> Option<(FaultWindow, FaultKind, Signal, Range<usize>)> {
+        let kinds = FAULT_KINDS.map(|(kind, _)| kind);
+        let expected = format!("one of {}", list(&kinds));
+        let kind = self.required(f.kind.as_ref(), table, "kind");
+        let kind = kind.and_then(|v| self.one_of(v, &path(table.1, "kind"), &kinds, &expected));
+        let kind = kind.and_then(|kind| FAULT_KINDS.iter().find(|(name, _)| *name == kind));
+        let signal = kind.and_then(|&(kind, own)| {
+            let allowed: Vec<&str> = FAULT_COMMON_KEYS.iter().chain(own).copied().collect();
+            let takes: Vec<&str> = own.iter().filter(|p| **p != "target").copied().collect();
+            let owner = |key: &str| {
+                if key == "target" {
+                    return format!("kind `{kind}` acts on the drive train and takes no target");
+                }
+                let owners: Vec<&str> = FAULT_KINDS
+                    .iter()
+                    .filter(|(_, keys)| keys.contains(&key))
+                    .map(|(name, _)| *name)
+                    .collect();
                 format!(
-                    "duplicate fault `name` `{name}`: {numbered} uses the name of the fault on \
-                     line {}; fault names must be unique",
-                    self.line_of(&first.name_span)
-                ),
-            ));
-        }
-        let label = format!("fault `{name}`");
-        tab.scope = Scope::Fault(label.clone());
-
-        let kind_value = self.required(&tab, "kind")?;
-        let kind_field = tab.field("kind");
-        let kind_text = self.string(kind_value, &kind_field)?;
-        let Some(&(kind_text, kind, params)) = FAULT_KINDS.iter().find(|(n, _, _)| *n == kind_text)
-        else {
-            let names: Vec<&str> = FAULT_KINDS.iter().map(|(n, _, _)| *n).collect();
-            let mut message = format!(
-                "{kind_field} must be one of {}, found `{kind_text}`",
-                list(&names)
-            );
-            if let Some(close) = closest(kind_text, names.iter().copied()) {
-                let _ = write!(message, "; did you mean `{close}`?");
-            }
-            return Err(self.err(kind_value.span(), ScenarioErrorKind::InvalidValue, message));
-        };
-
-        let allowed: Vec<&str> = FAULT_COMMON_KEYS
-            .iter()
-            .filter(|k| kind != KindName::DrivetrainEfficiency || **k != "target")
-            .chain(params.iter())
-            .copied()
-            .collect();
-        let hint = |key: &str| {
-            if key == "target" {
-                return Some(format!(
-                    "kind `{kind_text}` acts on the drive train and takes no target"
-                ));
-            }
-            let owners: Vec<&str> = FAULT_KINDS
-                .iter()
-                .filter(|(_, _, p)| p.contains(&key))
-                .map(|(n, _, _)| *n)
-                .collect();
-            (!owners.is_empty()).then(|| {
-                format!(
-                    "`{key}` is a parameter of kind {}; kind `{kind_text}` takes {}",
+                    "`{key}` is a parameter of kind {}; kind `{kind}` takes {}",
                     list(&owners),
-                    list(params)
+                    list(&takes)
                 )
-            })
-        };
-        self.check_keys(
-            &tab,
-            &allowed,
-            &format!("for kind `{kind_text}` of {label}"),
-            &hint,
-        )?;
+            };
+            let context = format!("for kind `{kind}`");
+            self.kind_keys(&f.kind_keys(), (table.1, &context), &allowed, &owner);
+            self.target(f, table, kind)
+        });
 
-        // Target.
-        let signal = match kind {
-            KindName::DrivetrainEfficiency => Signal::DriveTrain,
-            _ => {
-                let target_value = self.required(&tab, "target")?;
-                let field = tab.field("target");
-                let target = self.string(target_value, &field)?;
-                let (valid, what): (Vec<&str>, &str) = match kind {
-                    KindName::SensorFixed
-                    | KindName::SensorGain
-                    | KindName::SensorOffset
-                    | KindName::SensorDrift => {
-                        (SensorId::ALL.iter().map(|s| s.name()).collect(), "a sensor")
-                    }
-                    KindName::PitchDynamics => (ACTUATOR_NAMES[1..].to_vec(), "a pitch actuator"),
-                    _ => (ACTUATOR_NAMES.to_vec(), "an actuator"),
-                };
-                let signal = match kind {
-                    KindName::SensorFixed
-                    | KindName::SensorGain
-                    | KindName::SensorOffset
-                    | KindName::SensorDrift => SensorId::from_name(target).map(Signal::Sensor),
-                    _ => actuator_from_name(target)
-                        .filter(|_| valid.contains(&target))
-                        .map(Signal::Actuator),
-                };
-                match signal {
-                    Some(signal) => signal,
-                    None => {
-                        let mut message = format!(
-                            "{field} must be {what} for kind `{kind_text}`, found `{target}`"
-                        );
-                        if let Some(close) = closest(target, valid.iter().copied()) {
-                            let _ = write!(message, "; did you mean `{close}`?");
-                        }
-                        let _ = write!(message, " (valid targets: {})", list(&valid));
-                        return Err(self.err(
-                            target_value.span(),
-                            ScenarioErrorKind::InvalidValue,
-                            message,
-                        ));
-                    }
+        // The window.
+        let time = Quantity::Time;
+        let field = |key: &str| path(table.1, key);
+        let start = self.required(f.start.as_ref(), table, "start");
+        let start_range = (Included(0.0), Unbounded);
+        let start_s = start.and_then(|v| self.ranged(v, &field("start"), Some(time), start_range));
+        let end = self.required(f.end.as_ref(), table, "end");
+        let end_s = end.and_then(|v| {
+            let end_s = self.quantity(v, &field("end"), Some(time))?;
+            let message = match (start_s, duration_s) {
+                (Some(start_s), _) if end_s <= start_s => {
+                    format!(
+                        "must be after `start` ({} s), found {} s",
+                        Num(start_s),
+                        Num(end_s)
+                    )
                 }
-            }
-        };
-
-        // Window.
-        let start_value = self.required(&tab, "start")?;
-        let start_s = self.ranged(
-            start_value,
-            &tab.field("start"),
-            Quantity::Time,
-            Interval::at_least(0.0),
-        )?;
-        let end_value = self.required(&tab, "end")?;
-        let end_field = tab.field("end");
-        let end_s = self.quantity(end_value, &end_field, Quantity::Time)?;
-        if end_s <= start_s {
-            let (start_s, end_s) = (Num(start_s), Num(end_s));
-            return Err(self.err(
-                end_value.span(),
-                ScenarioErrorKind::OutOfRange,
-                format!("{end_field} must be after `start` ({start_s} s), found {end_s} s"),
-            ));
-        }
-        if end_s > duration_s {
-            let (end_s, duration_s) = (Num(end_s), Num(duration_s));
-            return Err(self.err(
-                end_value.span(),
-                ScenarioErrorKind::OutOfRange,
-                format!(
-                    "{end_field} is {end_s} s, after the end of the run (`duration` = \
-                     {duration_s} s); the window must end by then"
+                (_, Some(duration_s)) if end_s > duration_s => format!(
+                    "{} s is after the end of the run (`duration` = {} s); the window must end by \
+                     then",
+                    Num(end_s),
+                    Num(duration_s)
                 ),
-            ));
-        }
-        let half = (end_s - start_s) / 2.0;
-        let ramp_s = match tab.get("ramp") {
-            Some(v) => {
-                let field = tab.field("ramp");
-                let x = self.quantity(v, &field, Quantity::Time)?;
-                if (0.0..=half).contains(&x) {
+                _ => return Some(end_s),
+            };
+            self.report(
+                v.span(),
+                ScenarioErrorKind::OutOfRange,
+                &field("end"),
+                message,
+            )
+        });
+        let window = start_s.zip(end_s).and_then(|(start_s, end_s)| {
+            let half = (end_s - start_s) / 2.0;
+            let ramp_s = match &f.ramp {
+                Some(v) => {
+                    let x = self.quantity(v, &field("ramp"), Some(time))?;
+                    if !(0.0..=half).contains(&x) {
+                        let message = format!(
+                            "must be in [0, {}] s (at most half the window), found {} s",
+                            Num(half),
+                            Num(x)
+                        );
+                        let kind = ScenarioErrorKind::OutOfRange;
+                        return self.report(v.span(), kind, &field("ramp"), message);
+                    }
                     x
-                } else {
-                    let (half, x) = (Num(half), Num(x));
-                    return Err(self.err(
-                        v.span(),
-                        ScenarioErrorKind::OutOfRange,
-                        format!(
-                            "{field} must be in [0, {half}] s (at most half the window), \
-                             found {x} s"
-                        ),
-                    ));
                 }
-            }
-            None => 0.0,
-        };
-        let window = FaultWindow {
-            start_s,
-            end_s,
-            ramp_s,
-        };
+                None => 0.0,
+            };
+            Some(FaultWindow {
+                start_s,
+                end_s,
+                ramp_s,
+            })
+        });
 
-        // Parameters.
-        let param = |key: &str, quantity: Quantity, range: Interval| {
-            self.required_quantity(&tab, key, quantity, range)
+        // The parameters, with the unit of the signal.
+        let (kind, signal) = (kind?, signal?);
+        let d = match signal {
+            Signal::Sensor(sensor) => sensor.dimension(),
+            Signal::Actuator(ActuatorId::GeneratorTorque) => Dimension::Torque,
+            Signal::Actuator(ActuatorId::Pitch(_)) => Dimension::Angle,
+            Signal::DriveTrain => Dimension::Ratio,
         };
-        let fault_kind = match (kind, signal) {
-            (KindName::SensorFixed, Signal::Sensor(sensor)) => {
-                let d = sensor.dimension();
-                FaultKind::Sensor {
-                    sensor,
-                    mode: SensorFault::FixedValue(param("value", d.into(), plausible(d))?),
-                }
+        let (lo, hi) = plausible(d);
+        let (w, ratio) = (hi - lo, Quantity::Ratio);
+        let given = f.kind_keys();
+        let specs: Vec<Spec> = (kind.1.iter().filter(|key| **key != "target"))
+            .map(|&key| {
+                let value = given.iter().find(|(k, _)| *k == key).and_then(|(_, v)| *v);
+                let spec = match key {
+                    "value" => (d.into(), closed(lo, hi)),
+                    "gain" => (ratio, open_closed(0.0, 10.0)),
+                    "offset" => (d.into(), closed(-w, w)),
+                    "rate" => (Quantity::Rate(d), (Unbounded, Unbounded)),
+                    "loss" => (ratio, RATIO),
+                    "natural_frequency" => (Quantity::Frequency, open_closed(0.0, 100.0)),
+                    "damping_ratio" => (ratio, open_closed(0.0, 5.0)),
+                    _ => (ratio, open_closed(0.0, 1.0)),
+                };
+                (value, key, spec)
+            })
+            .collect();
+        let values = self.quantities(table, &specs)?;
+        let fault_kind = match (kind.0, signal, values.as_slice()) {
+            ("sensor_fixed", Signal::Sensor(s), &[x]) => on_sensor(s, SensorFault::FixedValue(x)),
+            ("sensor_gain", Signal::Sensor(s), &[x]) => on_sensor(s, SensorFault::Gain(x)),
+            ("sensor_offset", Signal::Sensor(s), &[x]) => on_sensor(s, SensorFault::Offset(x)),
+            ("sensor_drift", Signal::Sensor(s), &[rate_per_s]) => {
+                on_sensor(s, SensorFault::Drift { rate_per_s })
             }
-            (KindName::SensorGain, Signal::Sensor(sensor)) => FaultKind::Sensor {
-                sensor,
-                mode: SensorFault::Gain(param(
-                    "gain",
-                    Quantity::Ratio,
-                    Interval::open_closed(0.0, 10.0),
-                )?),
+            ("actuator_loss", Signal::Actuator(a), &[loss]) => {
+                on_actuator(a, ActuatorFault::LossOfEffectiveness { loss })
+            }
+            ("actuator_offset", Signal::Actuator(a), &[x]) => {
+                on_actuator(a, ActuatorFault::Offset(x))
+            }
+            (
+                "pitch_dynamics",
+                Signal::Actuator(ActuatorId::Pitch(blade)),
+                &[frequency, damping],
+            ) => FaultKind::PitchDynamics {
+                blade,
+                natural_frequency_rad_s: frequency,
+                damping_ratio: damping,
             },
-            (KindName::SensorOffset, Signal::Sensor(sensor)) => {
-                let d = sensor.dimension();
-                FaultKind::Sensor {
-                    sensor,
-                    mode: SensorFault::Offset(param("offset", d.into(), plausible_offset(d))?),
-                }
-            }
-            (KindName::SensorDrift, Signal::Sensor(sensor)) => {
-                let d = sensor.dimension();
-                let span = plausible_offset(d).hi;
-                let limit = span / (end_s - start_s);
-                let quantity = Quantity::Rate(d);
-                let rate_value = self.required(&tab, "rate")?;
-                let field = tab.field("rate");
-                let rate = self.quantity(rate_value, &field, quantity)?;
-                if rate.abs() > limit {
-                    let (limit, span, rate) = (Num(limit), Num(span), Num(rate));
-                    return Err(self.err(
-                        rate_value.span(),
-                        ScenarioErrorKind::OutOfRange,
-                        format!(
-                            "{field} must be in [-{limit}, {limit}] {} (the drift over the window \
-                             must stay within ±{span} {}), found {rate} {}",
-                            quantity.canonical_unit(),
-                            Quantity::from(d).canonical_unit(),
-                            quantity.canonical_unit()
-                        ),
-                    ));
-                }
-                FaultKind::Sensor {
-                    sensor,
-                    mode: SensorFault::Drift { rate_per_s: rate },
-                }
-            }
-            (KindName::ActuatorLoss, Signal::Actuator(actuator)) => FaultKind::Actuator {
-                actuator,
-                mode: ActuatorFault::LossOfEffectiveness {
-                    loss: param("loss", Quantity::Ratio, Interval::closed(0.0, 1.0))?,
-                },
-            },
-            (KindName::ActuatorOffset, Signal::Actuator(actuator)) => {
-                let d = actuator_dimension(actuator);
-                FaultKind::Actuator {
-                    actuator,
-                    mode: ActuatorFault::Offset(param("offset", d.into(), plausible_offset(d))?),
-                }
-            }
-            (KindName::PitchDynamics, Signal::Actuator(ActuatorId::Pitch(blade))) => {
-                FaultKind::PitchDynamics {
-                    blade,
-                    natural_frequency_rad_s: param(
-                        "natural_frequency",
-                        Quantity::Frequency,
-                        Interval::open_closed(0.0, 100.0),
-                    )?,
-                    damping_ratio: param(
-                        "damping_ratio",
-                        Quantity::Ratio,
-                        Interval::open_closed(0.0, 5.0),
-                    )?,
-                }
-            }
-            _ => FaultKind::DriveTrainEfficiency {
-                efficiency: param(
-                    "efficiency",
-                    Quantity::Ratio,
-                    Interval::open_closed(0.0, 1.0),
-                )?,
-            },
+            (_, _, &[efficiency]) => FaultKind::DriveTrainEfficiency { efficiency },
+            _ => return None,
         };
+        let window = window?;
+        if let (
+            FaultKind::Sensor {
+                mode: SensorFault::Drift { rate_per_s },
+                ..
+            },
+            Some(rate),
+        ) = (fault_kind, &f.rate)
+        {
+            let limit = w / (window.end_s - window.start_s);
+            if rate_per_s.abs() > limit {
+                let unit = Quantity::Rate(d).canonical_unit();
+                let message = format!(
+                    "must be in [-{limit}, {limit}] {unit} (the drift over the window must stay \
+                     within ±{} {}), found {} {unit}",
+                    Num(w),
+                    Quantity::from(d).canonical_unit(),
+                    Num(rate_per_s),
+                    limit = Num(limit),
+                );
+                let kind = ScenarioErrorKind::OutOfRange;
+                return self.report(rate.span(), kind, &field("rate"), message);
+            }
+        }
+        Some((window, fault_kind, signal, start?.span()))
+    }
 
-        Ok(ParsedFault {
-            spec: FaultSpec {
-                name,
-                window,
-                kind: fault_kind,
-            },
-            signal,
-            name_span: name_value.span(),
-            start_span: start_value.span(),
-        })
+    /// The signal a fault of `kind` acts on, from its `target`.
+    fn target(&mut self, f: &FaultFile, table: Table, kind: &str) -> Option<Signal> {
+        let sensors = SensorId::ALL.map(SensorId::name);
+        let actuators = ACTUATORS.map(ActuatorId::name);
+        let (valid, what): (&[&str], &str) = match kind {
+            "drivetrain_efficiency" => return Some(Signal::DriveTrain),
+            "pitch_dynamics" => (&actuators[1..], "a pitch actuator"),
+            _ if kind.starts_with("sensor") => (&sensors, "a sensor"),
+            _ => (&actuators, "an actuator"),
+        };
+        let value = self.required(f.target.as_ref(), table, "target")?;
+        let expected = format!("{what} for kind `{kind}` (valid targets: {})", list(valid));
+        let name = self.one_of(value, &path(table.1, "target"), valid, &expected)?;
+        match SensorId::from_name(name) {
+            Some(sensor) if what == "a sensor" => Some(Signal::Sensor(sensor)),
+            _ => ACTUATORS
+                .into_iter()
+                .find(|a| a.name() == name)
+                .map(Signal::Actuator),
+        }
     }
 }
 
@@ -1750,15 +1508,15 @@ mod tests {
     fn error_display_has_position_and_caret() {
         let text = format!("seed = -3\n{MINIMAL}");
         let err = parse_scenario(&text, "a.toml", None).unwrap_err();
-        assert_eq!(err.kind, ScenarioErrorKind::OutOfRange);
-        assert_eq!((err.line, err.column), (1, 8));
+        assert_eq!(err.kind(), ScenarioErrorKind::OutOfRange);
+        assert_eq!((err.line(), err.column()), (1, 8));
         let shown = err.to_string();
         assert!(
-            shown.starts_with("a.toml:1:8: `seed` must be in [0, "),
+            shown.starts_with("a.toml:1:8: seed: must be in [0, "),
             "{shown}"
         );
         assert!(
-            shown.ends_with("\n  |\n1 | seed = -3\n  |        ^^"),
+            shown.ends_with("\n  1 | seed = -3\n    |        ^^"),
             "{shown}"
         );
     }
@@ -1785,8 +1543,8 @@ mod tests {
     fn sample_time_must_be_a_multiple_of_the_plant_step() {
         let text = format!("sample_time = 0.01\nplant_step = 0.003\n{MINIMAL}");
         let err = parse_scenario(&text, "x.toml", None).unwrap_err();
-        assert_eq!(err.line, 2);
-        assert!(err.message.contains("integer multiple of `plant_step`"));
+        assert_eq!(err.line(), 2);
+        assert!(err.to_string().contains("integer multiple of `plant_step`"));
         let text = format!("sample_time = 0.01\nplant_step = 0.0025\n{MINIMAL}");
         assert!(parse_scenario(&text, "x.toml", None).is_ok());
     }
@@ -1799,22 +1557,6 @@ mod tests {
         assert_eq!(Num(-1e5).to_string(), "-100000");
         assert_eq!(Num(0.1 + 0.2).to_string(), "0.3");
         assert_eq!(Num(1e-9).to_string(), "1e-9");
-    }
-
-    #[test]
-    fn closest_suggests_only_obvious_typos() {
-        assert_eq!(
-            closest("duraton", ROOT_KEYS.iter().copied()),
-            Some("duration")
-        );
-        assert_eq!(closest("xyz", ROOT_KEYS.iter().copied()), None);
-        assert_eq!(closest("valeu", ["value", "gain"]), Some("value"));
-        assert_eq!(
-            closest("shear", WIND_COMMON_KEYS.iter().copied()),
-            Some("shear_exponent")
-        );
-        assert_eq!(edit_distance("kitten", "sitting"), 3);
-        assert_eq!(edit_distance("ab", "ba"), 1);
     }
 
     #[test]
@@ -1832,7 +1574,7 @@ mod tests {
             }
         );
         let err = parse_scenario(&text, "x.toml", Some(Path::new("/nonexistent"))).unwrap_err();
-        assert!(err.message.contains("no such file"), "{err}");
+        assert!(err.to_string().contains("no such file"), "{err}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }
