@@ -15,7 +15,6 @@ use std::ops::{Range, RangeBounds as _};
 use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
-use serde::de::{self, Deserializer, IgnoredAny, MapAccess, SeqAccess, Visitor};
 use textfile::{FileError, Problem, Problems, Spanned, closest, locate};
 use turbine::CoefficientKind;
 
@@ -25,6 +24,10 @@ use super::{
     MeanWind, NoiseSpec, Scenario, SensorFault, StochasticSpec, TurbulenceSpec, WindSpec,
 };
 use crate::sensors::{Dimension, SensorId};
+use ScenarioErrorKind::{
+    DuplicateName, InvalidValue, MissingKey, OutOfRange, Overlap, Syntax, UnknownKey, WrongType,
+    WrongUnit,
+};
 
 /// The class of a problem of a [`ScenarioError`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -96,7 +99,7 @@ impl ScenarioError {
     /// The class of the first problem.
     pub fn kind(&self) -> ScenarioErrorKind {
         let first = self.kinds.first().copied();
-        first.unwrap_or(ScenarioErrorKind::InvalidValue)
+        first.unwrap_or(InvalidValue)
     }
 
     /// The 1-based line of the first problem; 0 when it has no place.
@@ -151,10 +154,7 @@ pub fn parse_scenario(
         // Not reached: a check that yields nothing reports why.
         (Ok(()), None) => {
             let problem = Problem::new(origin, "", "not a valid scenario");
-            Err(ScenarioError::single(
-                ScenarioErrorKind::InvalidValue,
-                problem,
-            ))
+            Err(ScenarioError::single(InvalidValue, problem))
         }
     }
 }
@@ -167,8 +167,9 @@ fn read_error(text: &str, origin: &str, error: &toml::de::Error) -> ScenarioErro
         let key = problem.field.clone();
         let key = key.as_str();
         if key == "fault" {
-            // Rendered as "did you mean `faults` (written `[[faults]]`)?".
-            problem.suggestion = Some("faults` (written `[[faults]]`".to_owned());
+            problem
+                .message
+                .push_str("; faults are written `[[faults]]`");
         } else if let Some((section, _)) = SECTIONS.iter().find(|(_, keys)| keys.contains(&key)) {
             let _ = write!(
                 problem.message,
@@ -176,10 +177,10 @@ fn read_error(text: &str, origin: &str, error: &toml::de::Error) -> ScenarioErro
             );
             problem.suggestion = None;
         }
-        return ScenarioError::single(ScenarioErrorKind::UnknownKey, problem);
+        return ScenarioError::single(UnknownKey, problem);
     }
     if raw.starts_with("invalid type") {
-        return ScenarioError::single(ScenarioErrorKind::WrongType, problem);
+        return ScenarioError::single(WrongType, problem);
     }
     // A syntax error: name the key of its line, and show how to quote a value with a unit.
     if let Some(excerpt) = &problem.excerpt {
@@ -194,81 +195,24 @@ fn read_error(text: &str, origin: &str, error: &toml::de::Error) -> ScenarioErro
         }
         problem.field = key.unwrap_or_default().to_owned();
     }
-    ScenarioError::single(ScenarioErrorKind::Syntax, problem)
+    ScenarioError::single(Syntax, problem)
 }
 
 /// A value as written. [`Check`] reads its type, so that a value of the wrong type is one
 /// problem among the others, named by its field.
-#[derive(Debug)]
+#[derive(Debug, Deserialize)]
+#[serde(untagged)]
 enum Val {
+    Bool(bool),
     Int(i64),
     Float(f64),
     Str(String),
-    Bool(bool),
-    Array(Vec<V>),
-    /// A table or a date-time, named for messages.
-    Other(&'static str),
+    /// An array, a table or a date-time.
+    Other(toml::Value),
 }
 
 type V = Spanned<Val>;
 type Opt = Option<V>;
-
-impl<'de> Deserialize<'de> for Val {
-    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
-        deserializer.deserialize_any(ValVisitor)
-    }
-}
-
-struct ValVisitor;
-
-impl<'de> Visitor<'de> for ValVisitor {
-    type Value = Val;
-
-    fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str("a TOML value")
-    }
-
-    fn visit_bool<E: de::Error>(self, b: bool) -> Result<Val, E> {
-        Ok(Val::Bool(b))
-    }
-
-    fn visit_i64<E: de::Error>(self, n: i64) -> Result<Val, E> {
-        Ok(Val::Int(n))
-    }
-
-    fn visit_u64<E: de::Error>(self, n: u64) -> Result<Val, E> {
-        Ok(i64::try_from(n).map_or(Val::Float(n as f64), Val::Int))
-    }
-
-    fn visit_f64<E: de::Error>(self, x: f64) -> Result<Val, E> {
-        Ok(Val::Float(x))
-    }
-
-    fn visit_str<E: de::Error>(self, s: &str) -> Result<Val, E> {
-        Ok(Val::Str(s.to_owned()))
-    }
-
-    fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Val, A::Error> {
-        let mut items = Vec::new();
-        while let Some(item) = seq.next_element()? {
-            items.push(item);
-        }
-        Ok(Val::Array(items))
-    }
-
-    fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Val, A::Error> {
-        // toml hands a date-time over as a map with one private key.
-        let mut what = "a table";
-        if let Some(key) = map.next_key::<String>()? {
-            if key.contains("datetime") {
-                what = "a date-time";
-            }
-            map.next_value::<IgnoredAny>()?;
-        }
-        while map.next_entry::<IgnoredAny, IgnoredAny>()?.is_some() {}
-        Ok(Val::Other(what))
-    }
-}
 
 /// A scenario file as written.
 #[derive(Debug, Deserialize)]
@@ -297,7 +241,7 @@ struct WindFile {
     before: Opt,
     after: Opt,
     at: Opt,
-    points: Opt,
+    points: Option<Spanned<Vec<Spanned<Vec<V>>>>>,
     shear_exponent: Opt,
     tower_shadow: Opt,
     turbulence: Option<Spanned<TurbulenceFile>>,
@@ -315,8 +259,8 @@ struct TurbulenceFile {
 #[serde(deny_unknown_fields)]
 struct GustsFile {
     count: Opt,
-    amplitude: Opt,
-    duration: Opt,
+    amplitude: Option<Spanned<Vec<V>>>,
+    duration: Option<Spanned<Vec<V>>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -343,7 +287,7 @@ struct DisturbancesFile {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct StochasticFile {
-    diffusion: Opt,
+    diffusion: Option<Spanned<Vec<V>>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -367,21 +311,14 @@ struct FaultFile {
 
 impl WindFile {
     /// The keys that one wind kind takes and the others do not, with their values.
-    fn kind_keys(&self) -> [(&'static str, Option<&V>); 5] {
-        let Self {
-            speed,
-            before,
-            after,
-            at,
-            points,
-            ..
-        } = self;
+    fn kind_keys(&self) -> [(&'static str, Option<Range<usize>>); 5] {
+        let span = |value: &Opt| value.as_ref().map(Spanned::span);
         [
-            ("speed", speed.as_ref()),
-            ("before", before.as_ref()),
-            ("after", after.as_ref()),
-            ("at", at.as_ref()),
-            ("points", points.as_ref()),
+            ("speed", span(&self.speed)),
+            ("before", span(&self.before)),
+            ("after", span(&self.after)),
+            ("at", span(&self.at)),
+            ("points", self.points.as_ref().map(Spanned::span)),
         ]
     }
 }
@@ -532,8 +469,9 @@ fn type_name(value: &Val) -> &'static str {
         Val::Int(_) => "an integer",
         Val::Float(_) => "a float",
         Val::Bool(_) => "a boolean",
-        Val::Array(_) => "an array",
-        Val::Other(what) => what,
+        Val::Other(toml::Value::Array(_)) => "an array",
+        Val::Other(toml::Value::Datetime(_)) => "a date-time",
+        Val::Other(_) => "a table",
     }
 }
 
@@ -613,30 +551,36 @@ impl Check<'_> {
         span: Range<usize>,
         kind: ScenarioErrorKind,
         field: &str,
-        message: String,
+        message: impl Into<String>,
     ) -> Option<T> {
-        self.problems.at(span, field, message + &self.within);
+        self.problems.at(span, field, message.into() + &self.within);
         self.kinds.push(kind);
         None
     }
 
+    /// A problem at `value`.
+    fn at<T>(
+        &mut self,
+        value: &V,
+        kind: ScenarioErrorKind,
+        field: &str,
+        message: impl Into<String>,
+    ) -> Option<T> {
+        self.report(value.span(), kind, field, message)
+    }
+
     /// `value`, or a problem at `table` that lacks `key`.
-    fn required<'v>(&mut self, value: Option<&'v V>, table: Table, key: &str) -> Option<&'v V> {
+    fn required<'v, T>(&mut self, value: Option<&'v T>, table: Table, key: &str) -> Option<&'v T> {
         if value.is_none() {
             let message = format!("missing required key `{key}`");
-            self.report::<()>(
-                table.0.clone(),
-                ScenarioErrorKind::MissingKey,
-                table.1,
-                message,
-            );
+            self.report::<()>(table.0.clone(), MissingKey, table.1, message);
         }
         value
     }
 
     fn wrong_type<T>(&mut self, value: &V, field: &str, expected: &str) -> Option<T> {
         let message = format!("must be {expected}, found {}", type_name(value.get_ref()));
-        self.report(value.span(), ScenarioErrorKind::WrongType, field, message)
+        self.at(value, WrongType, field, message)
     }
 
     fn string<'v>(&mut self, value: &'v V, field: &str) -> Option<&'v str> {
@@ -649,13 +593,8 @@ impl Check<'_> {
     fn non_empty<'v>(&mut self, value: &'v V, field: &str) -> Option<&'v str> {
         let s = self.string(value, field)?;
         if s.trim().is_empty() {
-            let message = "must not be empty".to_owned();
-            return self.report(
-                value.span(),
-                ScenarioErrorKind::InvalidValue,
-                field,
-                message,
-            );
+            let message = "must not be empty";
+            return self.at(value, InvalidValue, field, message);
         }
         Some(s)
     }
@@ -677,7 +616,7 @@ impl Check<'_> {
             .located(self.problems.text(), &value.span())
             .suggesting(closest(given, names.iter().copied()));
         self.problems.push(problem);
-        self.kinds.push(ScenarioErrorKind::InvalidValue);
+        self.kinds.push(InvalidValue);
         None
     }
 
@@ -700,22 +639,23 @@ impl Check<'_> {
             Ok(count) if count <= max => Some(count),
             _ => {
                 let message = format!("must be in [0, {max}], found {n}");
-                self.report(value.span(), ScenarioErrorKind::OutOfRange, field, message)
+                self.at(value, OutOfRange, field, message)
             }
         }
     }
 
-    /// An array, of `len` values when given.
-    fn array<'v>(&mut self, value: &'v V, field: &str, len: Option<usize>) -> Option<&'v [V]> {
-        match (value.get_ref(), len) {
-            (Val::Array(items), None) => Some(items),
-            (Val::Array(items), Some(n)) if items.len() == n => Some(items),
-            (Val::Array(items), Some(n)) => {
-                let message = format!("must hold {n} values, found {}", items.len());
-                self.report(value.span(), ScenarioErrorKind::WrongType, field, message)
-            }
-            _ => self.wrong_type(value, field, "an array"),
+    /// The `N` values of an array.
+    fn items<'v, const N: usize>(
+        &mut self,
+        value: &'v Spanned<Vec<V>>,
+        field: &str,
+    ) -> Option<&'v [V; N]> {
+        let items = value.get_ref().as_slice();
+        if let Ok(items) = items.try_into() {
+            return Some(items);
         }
+        let message = format!("must hold {N} values, found {}", items.len());
+        self.report(value.span(), WrongType, field, message)
     }
 
     /// A number in `quantity`'s canonical unit, or a `"<number> <unit>"` string; a plain number
@@ -737,7 +677,7 @@ impl Check<'_> {
                             "; write a number in {unit} or a string such as \"{example}\""
                         );
                     }
-                    return self.report(value.span(), ScenarioErrorKind::WrongUnit, field, message);
+                    return self.at(value, WrongUnit, field, message);
                 }
             },
             (_, None) => return self.wrong_type(value, field, "a number"),
@@ -759,8 +699,8 @@ impl Check<'_> {
         if x.is_finite() {
             return Some(x);
         }
-        let message = "must be a finite number".to_owned();
-        self.report(value.span(), ScenarioErrorKind::OutOfRange, field, message)
+        let message = "must be a finite number";
+        self.at(value, OutOfRange, field, message)
     }
 
     /// A quantity (a plain number when `None`) in `range`.
@@ -777,7 +717,7 @@ impl Check<'_> {
         }
         let unit = quantity.map(Quantity::unit_suffix).unwrap_or_default();
         let message = format!("must be {}, found {}{unit}", describe(range, &unit), Num(x));
-        self.report(value.span(), ScenarioErrorKind::OutOfRange, field, message)
+        self.at(value, OutOfRange, field, message)
     }
 
     /// An optional quantity in `range`, `default` when absent.
@@ -811,14 +751,12 @@ impl Check<'_> {
     /// A `[min, max]` pair of quantities, each in `range`, with `min ≤ max`.
     fn pair(
         &mut self,
-        value: &V,
+        value: &Spanned<Vec<V>>,
         field: &str,
         quantity: Quantity,
         range: Interval,
     ) -> Option<(f64, f64)> {
-        let [lo, hi] = self.array(value, field, Some(2))? else {
-            return None;
-        };
+        let [lo, hi] = self.items(value, field)?;
         let min = self.ranged(lo, &format!("{field}[1]"), Some(quantity), range);
         let max = self.ranged(hi, &format!("{field}[2]"), Some(quantity), range);
         let (min, max) = (min?, max?);
@@ -827,12 +765,7 @@ impl Check<'_> {
             let (min, max) = (Num(min), Num(max));
             let message =
                 format!("must be [min, max] with min ≤ max, found [{min}{unit}, {max}{unit}]");
-            return self.report(
-                value.span(),
-                ScenarioErrorKind::InvalidValue,
-                field,
-                message,
-            );
+            return self.report(value.span(), InvalidValue, field, message);
         }
         Some((min, max))
     }
@@ -841,13 +774,13 @@ impl Check<'_> {
     /// explained by `owner` (which kinds take it).
     fn kind_keys(
         &mut self,
-        keys: &[(&str, Option<&V>)],
+        keys: &[(&str, Option<Range<usize>>)],
         (table, context): (&str, &str),
         allowed: &[&str],
         owner: &dyn Fn(&str) -> String,
     ) {
-        for &(key, value) in keys {
-            let Some(value) = value.filter(|_| !allowed.contains(&key)) else {
+        for (key, span) in keys {
+            let Some(span) = span.clone().filter(|_| !allowed.contains(key)) else {
                 continue;
             };
             let message = format!(
@@ -856,7 +789,7 @@ impl Check<'_> {
                 owner(key)
             );
             let field = path(table, key);
-            self.report::<()>(value.span(), ScenarioErrorKind::UnknownKey, &field, message);
+            self.report::<()>(span, UnknownKey, &field, message);
         }
     }
 
@@ -905,14 +838,14 @@ impl Check<'_> {
                     Num(step),
                     Num(ratio)
                 );
-                self.report::<()>(at, ScenarioErrorKind::InvalidValue, "plant_step", message);
+                self.report::<()>(at, InvalidValue, "plant_step", message);
             }
         }
         let wind = match &file.wind {
             Some(wind) => self.wind(wind, duration_s),
             None => {
-                let message = "missing required table `[wind]`".to_owned();
-                self.report(0..0, ScenarioErrorKind::MissingKey, "wind", message)
+                let message = "missing required table `[wind]`";
+                self.report(0..0, MissingKey, "wind", message)
             }
         };
         let noise = match &file.noise {
@@ -1065,23 +998,17 @@ impl Check<'_> {
     }
 
     /// The `[time, speed]` points of a wind profile.
-    fn profile(&mut self, value: &V) -> Option<Vec<(f64, f64)>> {
-        let field = "wind.points";
-        let items = self.array(value, field, None)?;
+    fn profile(&mut self, value: &Spanned<Vec<Spanned<Vec<V>>>>) -> Option<Vec<(f64, f64)>> {
+        let (field, items) = ("wind.points", value.get_ref());
         if items.is_empty() {
-            let message = "must hold at least one [time, speed] point".to_owned();
-            return self.report(
-                value.span(),
-                ScenarioErrorKind::InvalidValue,
-                field,
-                message,
-            );
+            let message = "must hold at least one [time, speed] point";
+            return self.report(value.span(), InvalidValue, field, message);
         }
         let mut points = Vec::with_capacity(items.len());
         let mut previous: Option<f64> = None;
         for (i, item) in items.iter().enumerate() {
             let point = format!("{field}[{}]", i + 1);
-            let Some([t, v]) = self.array(item, &point, Some(2)) else {
+            let Some([t, v]) = self.items(item, &point) else {
                 continue;
             };
             let time = self.quantity(t, &format!("{point}[1]"), Some(Quantity::Time));
@@ -1100,7 +1027,7 @@ impl Check<'_> {
             let time = if message.is_empty() {
                 time
             } else {
-                self.report(t.span(), ScenarioErrorKind::InvalidValue, &point, message)
+                self.at(t, InvalidValue, &point, message)
             };
             let speed = Some(Quantity::Speed);
             let speed = self.ranged(v, &format!("{point}[2]"), speed, WIND_SPEED_RANGE);
@@ -1140,21 +1067,19 @@ impl Check<'_> {
             Some(v) => Some(self.one_of(v, "aero.model", &names, "`analytic` or `table`")?),
             None => None,
         };
-        let invalid = ScenarioErrorKind::InvalidValue;
         let table = match (model, &a.table, &a.quantity) {
             (Some("analytic"), Some(t), _) => {
                 let message = "cannot be combined with `aero.model = \"analytic\"`".to_owned();
-                return self.report(t.span(), invalid, "aero.table", message);
+                return self.at(t, InvalidValue, "aero.table", message);
             }
             (Some("table"), None, _) => {
                 let message =
                     "`aero.model = \"table\"` needs the key `table` (path of the CSV file)";
-                let missing = ScenarioErrorKind::MissingKey;
-                return self.report(aero.span(), missing, "aero", message.to_owned());
+                return self.report(aero.span(), MissingKey, "aero", message);
             }
             (_, None, Some(q)) => {
                 let message = "applies only to a table; add `table = \"<file>.csv\"`".to_owned();
-                return self.report(q.span(), invalid, "aero.quantity", message);
+                return self.at(q, InvalidValue, "aero.quantity", message);
             }
             (_, None, None) => return Some(AeroSpec::Analytic),
             (_, Some(t), _) => t,
@@ -1169,7 +1094,7 @@ impl Check<'_> {
                 "cp" => Some(CoefficientKind::Cp),
                 other => {
                     let message = format!("must be `cq` or `cp`, found `{other}`");
-                    return self.report(q.span(), invalid, "aero.quantity", message);
+                    return self.at(q, InvalidValue, "aero.quantity", message);
                 }
             },
             None => None,
@@ -1181,7 +1106,7 @@ impl Check<'_> {
         };
         if !path.is_file() {
             let message = format!("no such file `{}`", path.display());
-            return self.report(table.span(), invalid, "aero.table", message);
+            return self.at(table, InvalidValue, "aero.table", message);
         }
         Some(AeroSpec::Table { path, kind })
     }
@@ -1190,9 +1115,9 @@ impl Check<'_> {
         let field = "stochastic.diffusion";
         let table = (&stochastic.span(), "stochastic");
         let value = self.required(stochastic.get_ref().diffusion.as_ref(), table, "diffusion")?;
-        let items = self.array(value, field, Some(3))?;
         let mut diffusion = [0.0; 3];
         let mut valid = true;
+        let items: &[V; 3] = self.items(value, field)?;
         for (i, (slot, item)) in diffusion.iter_mut().zip(items).enumerate() {
             match self.ranged(item, &format!("{field}[{}]", i + 1), None, RATIO) {
                 Some(x) => *slot = x,
@@ -1226,7 +1151,7 @@ impl Check<'_> {
                     "duplicate fault `name` `{name}`: {table} uses the name of the fault on line \
                      {first}; fault names must be unique"
                 );
-                self.report(at, ScenarioErrorKind::DuplicateName, &name_field, message)
+                self.report(at, DuplicateName, &name_field, message)
             });
             self.within = label.unwrap_or_default();
             let fault = self.fault(f, (&span, table.as_str()), duration_s);
@@ -1270,12 +1195,7 @@ impl Check<'_> {
                 b.signal.describe()
             );
             let field = format!("faults[{}].start", j + 1);
-            self.report::<()>(
-                b.start_span.clone(),
-                ScenarioErrorKind::Overlap,
-                &field,
-                message,
-            );
+            self.report::<()>(b.start_span.clone(), Overlap, &field, message);
         }
         read.into_iter().map(|f| f.map(|f| f.spec)).collect()
     }
@@ -1311,7 +1231,10 @@ impl Check<'_> {
                 )
             };
             let context = format!("for kind `{kind}`");
-            self.kind_keys(&f.kind_keys(), (table.1, &context), &allowed, &owner);
+            let keys = f
+                .kind_keys()
+                .map(|(key, value)| (key, value.map(Spanned::span)));
+            self.kind_keys(&keys, (table.1, &context), &allowed, &owner);
             self.target(f, table, kind)
         });
 
@@ -1340,12 +1263,7 @@ impl Check<'_> {
                 ),
                 _ => return Some(end_s),
             };
-            self.report(
-                v.span(),
-                ScenarioErrorKind::OutOfRange,
-                &field("end"),
-                message,
-            )
+            self.at(v, OutOfRange, &field("end"), message)
         });
         let window = start_s.zip(end_s).and_then(|(start_s, end_s)| {
             let half = (end_s - start_s) / 2.0;
@@ -1358,8 +1276,7 @@ impl Check<'_> {
                             Num(half),
                             Num(x)
                         );
-                        let kind = ScenarioErrorKind::OutOfRange;
-                        return self.report(v.span(), kind, &field("ramp"), message);
+                        return self.at(v, OutOfRange, &field("ramp"), message);
                     }
                     x
                 }
@@ -1445,8 +1362,7 @@ impl Check<'_> {
                     Num(rate_per_s),
                     limit = Num(limit),
                 );
-                let kind = ScenarioErrorKind::OutOfRange;
-                return self.report(rate.span(), kind, &field("rate"), message);
+                return self.at(rate, OutOfRange, &field("rate"), message);
             }
         }
         Some((window, fault_kind, signal, start?.span()))
@@ -1508,7 +1424,7 @@ mod tests {
     fn error_display_has_position_and_caret() {
         let text = format!("seed = -3\n{MINIMAL}");
         let err = parse_scenario(&text, "a.toml", None).unwrap_err();
-        assert_eq!(err.kind(), ScenarioErrorKind::OutOfRange);
+        assert_eq!(err.kind(), OutOfRange);
         assert_eq!((err.line(), err.column()), (1, 8));
         let shown = err.to_string();
         assert!(
