@@ -5,7 +5,7 @@ use std::ops::Range;
 use serde::de::DeserializeOwned;
 use toml::de::{DeTable, DeValue};
 
-use crate::problem::{FileError, Problem};
+use crate::problem::{FileError, Problem, Problems};
 use crate::suggest::closest;
 
 /// Reads TOML `text` (named `file` in messages) into `T`.
@@ -16,6 +16,63 @@ use crate::suggest::closest;
 /// with its field path.
 pub fn from_toml<T: DeserializeOwned>(text: &str, file: &str) -> Result<T, FileError> {
     toml::from_str(text).map_err(|e| FileError::single(toml_problem(text, file, &e)))
+}
+
+/// How many unknown keys [`Problems::read_toml`] reports before it gives up.
+const MAX_UNKNOWN_KEYS: usize = 100;
+
+impl Problems<'_> {
+    /// Reads the text into `T` as [`from_toml`] does, but an unknown key does not stop the
+    /// reading: it is pushed as a problem (with its did-you-mean) and left out, and the rest is
+    /// read, so that a validation pass over the value can report the other problems too.
+    /// `None` (with the problem pushed) when anything else stops it: invalid syntax, a value of
+    /// the wrong type, a missing key.
+    pub fn read_toml<T: DeserializeOwned>(&mut self) -> Option<T> {
+        let (text, file) = (self.text(), self.file().to_owned());
+        let mut doc = match DeTable::parse(text) {
+            Ok(doc) => doc,
+            Err(e) => {
+                self.push(toml_problem(text, &file, &e));
+                return None;
+            }
+        };
+        for _ in 0..MAX_UNKNOWN_KEYS {
+            let error = match T::deserialize(toml::de::Deserializer::from(doc.clone())) {
+                Ok(value) => return Some(value),
+                Err(error) => error,
+            };
+            self.push(toml_problem(text, &file, &error));
+            let unknown = error.message().starts_with("unknown field ");
+            let dropped = error
+                .span()
+                .is_some_and(|span| unknown && drop_key(doc.get_mut(), &span));
+            if !dropped {
+                return None;
+            }
+        }
+        None
+    }
+}
+
+/// Removes the key whose name is written at `span` from `table` or a table inside it.
+fn drop_key(table: &mut DeTable<'_>, span: &Range<usize>) -> bool {
+    let hit = table.keys().find(|key| key.span() == *span).cloned();
+    if let Some(key) = hit {
+        return table.remove(&key).is_some();
+    }
+    table
+        .iter_mut()
+        .any(|(_, value)| drop_in_value(value.get_mut(), span))
+}
+
+fn drop_in_value(value: &mut DeValue<'_>, span: &Range<usize>) -> bool {
+    match value {
+        DeValue::Table(table) => drop_key(table, span),
+        DeValue::Array(items) => items
+            .iter_mut()
+            .any(|item| drop_in_value(item.get_mut(), span)),
+        _ => false,
+    }
 }
 
 /// The [`Problem`] of a toml error on `text`: located by its span, with the field path of that
@@ -295,6 +352,30 @@ mod tests {
         let shown = headline("[bus]\ninterface = [1, 2\n");
         assert!(shown.starts_with("f.toml:2:"), "{shown}");
         assert!(shown.contains("not valid TOML"), "{shown}");
+    }
+
+    #[test]
+    fn read_toml_reports_every_unknown_key_and_goes_on() {
+        let text = "[bus]\ninterfce = \"x\"\ninterface = \"can0\"\nmod = \"raw\"\n\
+                    [[faults]]\nstart = 1.0\nstrat = 2.0\n";
+        let mut problems = Problems::new(text, "f.toml");
+        let doc: Option<Doc> = problems.read_toml();
+        assert_eq!(doc.map(|d| d.faults.len()), Some(1));
+        let shown: Vec<String> = problems.as_slice().iter().map(Problem::headline).collect();
+        assert_eq!(shown.len(), 3, "{shown:#?}");
+        assert!(
+            shown[0].starts_with("f.toml:2:1: bus.interfce: unknown key"),
+            "{shown:#?}"
+        );
+        assert!(shown[1].ends_with("did you mean `mode`?"), "{shown:#?}");
+        assert!(
+            shown[2].starts_with("f.toml:7:1: faults[1].strat:"),
+            "{shown:#?}"
+        );
+        // Anything else stops the reading.
+        let mut problems = Problems::new("[bus]\ninterface = 3\n", "f.toml");
+        assert!(problems.read_toml::<Doc>().is_none());
+        assert_eq!(problems.len(), 1);
     }
 
     #[test]
