@@ -256,6 +256,16 @@ impl<'a> Problems<'a> {
         &self.list
     }
 
+    /// Every problem found as one error (for a reading that cannot go on; see
+    /// [`Problems::finish`] for the end of a pass).
+    #[must_use]
+    pub fn into_error(self) -> FileError {
+        FileError {
+            file: self.file,
+            problems: self.list,
+        }
+    }
+
     /// `Ok` when nothing was found, else every problem as one error.
     ///
     /// # Errors
@@ -264,10 +274,7 @@ impl<'a> Problems<'a> {
         if self.list.is_empty() {
             Ok(())
         } else {
-            Err(FileError {
-                file: self.file,
-                problems: self.list,
-            })
+            Err(self.into_error())
         }
     }
 }
