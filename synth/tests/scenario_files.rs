@@ -779,3 +779,33 @@ fn every_value_problem_is_reported_in_file_order() {
         );
     }
 }
+
+#[test]
+fn unknown_keys_are_reported_with_the_value_problems() {
+    let text = BASE
+        .replace("duration = 4400", "duration = 4400\nspeed = 3")
+        .replace("kind = \"constant\"", "kind = \"constant\"\nshear = 0.2")
+        .replace("value = \"5 deg\"", "value = \"500 deg\"");
+    let err = load_error("keys.toml", &text);
+    assert_eq!(
+        err.kinds,
+        [
+            ScenarioErrorKind::UnknownKey,
+            ScenarioErrorKind::UnknownKey,
+            ScenarioErrorKind::OutOfRange,
+        ]
+    );
+    let shown = err.to_string();
+    for fragment in [
+        "keys.toml:3:1: speed: unknown key `speed`",
+        "`speed` belongs in the [wind] table",
+        "keys.toml:7:1: wind.shear: unknown key `shear`",
+        "did you mean `shear_exponent`?",
+        "keys.toml:17:9: faults[1].value: must be in [-90, 180] deg",
+    ] {
+        assert!(
+            shown.contains(fragment),
+            "`{fragment}` missing from:\n{shown}"
+        );
+    }
+}

@@ -1,13 +1,13 @@
 //! Reading scenario TOML into a validated [`Scenario`] (the format is documented in
 //! `synth/SCENARIOS.md`), in the two passes of the workspace's reading layer ([`textfile`]):
 //!
-//! 1. serde reads the text into [`File`], the file as written: its tables and keys are derived
-//!    (`deny_unknown_fields`), every value is kept [`Spanned`] and as written ([`Val`]). A syntax
-//!    error, an unknown key or a value where a table belongs stops reading there.
-//! 2. [`Check`] validates every value (type, unit, range, the keys of each wind and fault kind,
+//! 1. serde reads the text into `File`, the file as written: its tables and keys are derived
+//!    (`deny_unknown_fields`), every value is kept [`Spanned`] and as written (`Val`). An
+//!    unknown key is reported and left out ([`Problems::read_toml`]); a syntax error or a value
+//!    where a table belongs stops reading there.
+//! 2. `Check` validates every value (type, unit, range, the keys of each wind and fault kind,
 //!    the relations between fields and between faults) and reports every problem it finds, each
-//!    at the value's place with its field path, in file-section order: the top level, `[wind]`,
-//!    `[noise]`, `[aero]`, `[disturbances]`, `[stochastic]`, each fault, then overlaps.
+//!    at the value's place with its field path, in file order.
 
 use std::fmt::{self, Write as _};
 use std::ops::Bound::{self, Excluded, Included, Unbounded};
@@ -130,13 +130,19 @@ pub fn parse_scenario(
     origin: &str,
     base_dir: Option<&Path>,
 ) -> Result<Scenario, ScenarioError> {
-    let file: File = toml::from_str(text).map_err(|e| read_error(text, origin, &e))?;
+    // Unknown keys are reported and left out, so that the values are checked too.
+    let mut reading = Problems::new(text, origin);
+    let file: Option<File> = reading.read_toml();
     let mut check = Check {
         problems: Problems::new(text, origin),
         kinds: Vec::new(),
         within: String::new(),
+        misspelt_in: Vec::new(),
     };
-    let scenario = check.scenario(&file, origin, base_dir);
+    for problem in reading.as_slice() {
+        check.read_problem(problem.clone());
+    }
+    let scenario = file.and_then(|file| check.scenario(&file, origin, base_dir));
     let kinds = check.kinds;
     match (check.problems.finish(), scenario) {
         (Ok(()), Some(scenario)) => Ok(Scenario {
@@ -157,45 +163,6 @@ pub fn parse_scenario(
             Err(ScenarioError::single(InvalidValue, problem))
         }
     }
-}
-
-/// The problem serde stopped at, classed, with the scenario's own hints.
-fn read_error(text: &str, origin: &str, error: &toml::de::Error) -> ScenarioError {
-    let mut problem = textfile::toml_problem(text, origin, error);
-    let raw = error.message();
-    if raw.starts_with("unknown field") {
-        let key = problem.field.clone();
-        let key = key.as_str();
-        if key == "fault" {
-            problem
-                .message
-                .push_str("; faults are written `[[faults]]`");
-        } else if let Some((section, _)) = SECTIONS.iter().find(|(_, keys)| keys.contains(&key)) {
-            let _ = write!(
-                problem.message,
-                "; `{key}` belongs in the [{section}] table"
-            );
-            problem.suggestion = None;
-        }
-        return ScenarioError::single(UnknownKey, problem);
-    }
-    if raw.starts_with("invalid type") {
-        return ScenarioError::single(WrongType, problem);
-    }
-    // A syntax error: name the key of its line, and show how to quote a value with a unit.
-    if let Some(excerpt) = &problem.excerpt {
-        let key = excerpt.text.split_once('=').map(|(k, _)| k.trim());
-        let key = key.filter(|k| !k.is_empty() && !k.starts_with(['[', '#']));
-        if let (Some(key), true) = (key, raw.contains("must be quoted")) {
-            let value = excerpt.text.chars().skip(excerpt.caret_offset);
-            let value: String = value.take(excerpt.caret_width).collect();
-            let value = value.trim();
-            let hint = format!("; to give a value with a unit, quote it: `{key} = \"{value}\"`");
-            problem.message.push_str(&hint);
-        }
-        problem.field = key.unwrap_or_default().to_owned();
-    }
-    ScenarioError::single(Syntax, problem)
 }
 
 /// A value as written. [`Check`] reads its type, so that a value of the wrong type is one
@@ -543,6 +510,9 @@ struct Check<'t> {
     kinds: Vec<ScenarioErrorKind>,
     /// ``" (fault `name`)"`` while a fault is checked, added to its problems.
     within: String,
+    /// The tables with an unknown key: a missing key there is not reported (it is most
+    /// likely the unknown one, misspelt).
+    misspelt_in: Vec<String>,
 }
 
 impl Check<'_> {
@@ -558,6 +528,48 @@ impl Check<'_> {
         None
     }
 
+    /// A problem of reading the text, classed, with the scenario's own hints.
+    fn read_problem(&mut self, mut problem: Problem) {
+        let kind = if problem.message.starts_with("unknown key") {
+            let key = problem.field.clone();
+            let table = key.rsplit_once('.').map_or("", |(table, _)| table);
+            self.misspelt_in.push(table.to_owned());
+            let key = key.as_str();
+            if key == "fault" {
+                problem
+                    .message
+                    .push_str("; faults are written `[[faults]]`");
+            } else if let Some((section, _)) = SECTIONS.iter().find(|(_, k)| k.contains(&key)) {
+                let _ = write!(
+                    problem.message,
+                    "; `{key}` belongs in the [{section}] table"
+                );
+                problem.suggestion = None;
+            }
+            UnknownKey
+        } else if problem.message.starts_with("not valid TOML") {
+            // Name the key of the line, and show how to quote a value with a unit.
+            if let Some(excerpt) = &problem.excerpt {
+                let key = excerpt.text.split_once('=').map(|(k, _)| k.trim());
+                let key = key.filter(|k| !k.is_empty() && !k.starts_with(['[', '#']));
+                if let (Some(key), true) = (key, problem.message.contains("must be quoted")) {
+                    let value = excerpt.text.chars().skip(excerpt.caret_offset);
+                    let value: String = value.take(excerpt.caret_width).collect();
+                    let value = value.trim();
+                    let hint =
+                        format!("; to give a value with a unit, quote it: `{key} = \"{value}\"`");
+                    problem.message.push_str(&hint);
+                }
+                problem.field = key.unwrap_or_default().to_owned();
+            }
+            Syntax
+        } else {
+            WrongType
+        };
+        self.problems.push(problem);
+        self.kinds.push(kind);
+    }
+
     /// A problem at `value`.
     fn at<T>(
         &mut self,
@@ -571,7 +583,7 @@ impl Check<'_> {
 
     /// `value`, or a problem at `table` that lacks `key`.
     fn required<'v, T>(&mut self, value: Option<&'v T>, table: Table, key: &str) -> Option<&'v T> {
-        if value.is_none() {
+        if value.is_none() && !self.misspelt_in.iter().any(|t| t == table.1) {
             let message = format!("missing required key `{key}`");
             self.report::<()>(table.0.clone(), MissingKey, table.1, message);
         }
@@ -843,6 +855,7 @@ impl Check<'_> {
         }
         let wind = match &file.wind {
             Some(wind) => self.wind(wind, duration_s),
+            None if self.misspelt_in.iter().any(String::is_empty) => None,
             None => {
                 let message = "missing required table `[wind]`";
                 self.report(0..0, MissingKey, "wind", message)
