@@ -611,19 +611,23 @@ impl Check<'_> {
         Some(s)
     }
 
-    /// One of `names`, else a problem with a did-you-mean; `expected` describes them.
+    /// One of `names`, else a problem with a did-you-mean; `what` describes them.
     fn one_of<'n>(
         &mut self,
         value: &V,
         field: &str,
         names: &[&'n str],
-        expected: &str,
+        what: Option<&str>,
     ) -> Option<&'n str> {
         let given = self.string(value, field)?;
         if let Some(name) = names.iter().find(|n| **n == given) {
             return Some(name);
         }
-        let message = format!("must be {expected}, found `{given}`{}", self.within);
+        let (names_list, within) = (list(names), &self.within);
+        let message = match what {
+            Some(what) => format!("must be {what}: one of {names_list}, found `{given}`{within}"),
+            None => format!("must be one of {names_list}, found `{given}`{within}"),
+        };
         let problem = Problem::new("", field, message)
             .located(self.problems.text(), &value.span())
             .suggesting(closest(given, names.iter().copied()));
@@ -880,14 +884,13 @@ impl Check<'_> {
         let disturbances = match &file.disturbances {
             Some(d) => {
                 let names = PRESETS.map(|(name, _)| name);
-                let expected = format!("one of {}", list(&names));
                 let preset = self.required(
                     d.get_ref().preset.as_ref(),
                     (&d.span(), "disturbances"),
                     "preset",
                 );
                 let preset =
-                    preset.and_then(|v| self.one_of(v, "disturbances.preset", &names, &expected));
+                    preset.and_then(|v| self.one_of(v, "disturbances.preset", &names, None));
                 let preset = preset.and_then(|name| PRESETS.iter().find(|(n, _)| *n == name));
                 preset.map(|(_, preset)| *preset)
             }
@@ -923,9 +926,8 @@ impl Check<'_> {
         let (w, span) = (wind.get_ref(), &wind.span());
         let table = (span, "wind");
         let names = WIND_KINDS.map(|(name, _)| name);
-        let expected = format!("one of {}", list(&names));
         let kind = self.required(w.kind.as_ref(), table, "kind");
-        let kind = kind.and_then(|v| self.one_of(v, "wind.kind", &names, &expected));
+        let kind = kind.and_then(|v| self.one_of(v, "wind.kind", &names, None));
         let speed = (Quantity::Speed, WIND_SPEED_RANGE);
         let mean = kind.and_then(|kind| {
             let own = WIND_KINDS
@@ -1077,7 +1079,7 @@ impl Check<'_> {
         let a = aero.get_ref();
         let names = ["analytic", "table"];
         let model = match &a.model {
-            Some(v) => Some(self.one_of(v, "aero.model", &names, "`analytic` or `table`")?),
+            Some(v) => Some(self.one_of(v, "aero.model", &names, None)?),
             None => None,
         };
         let table = match (model, &a.table, &a.quantity) {
@@ -1221,9 +1223,8 @@ impl Check<'_> {
         duration_s: Option<f64>,
     ) -> Option<(FaultWindow, FaultKind, Signal, Range<usize>)> {
         let kinds = FAULT_KINDS.map(|(kind, _)| kind);
-        let expected = format!("one of {}", list(&kinds));
         let kind = self.required(f.kind.as_ref(), table, "kind");
-        let kind = kind.and_then(|v| self.one_of(v, &path(table.1, "kind"), &kinds, &expected));
+        let kind = kind.and_then(|v| self.one_of(v, &path(table.1, "kind"), &kinds, None));
         let kind = kind.and_then(|kind| FAULT_KINDS.iter().find(|(name, _)| *name == kind));
         let signal = kind.and_then(|&(kind, own)| {
             let allowed: Vec<&str> = FAULT_COMMON_KEYS.iter().chain(own).copied().collect();
@@ -1392,8 +1393,8 @@ impl Check<'_> {
             _ => (&actuators, "an actuator"),
         };
         let value = self.required(f.target.as_ref(), table, "target")?;
-        let expected = format!("{what} for kind `{kind}` (valid targets: {})", list(valid));
-        let name = self.one_of(value, &path(table.1, "target"), valid, &expected)?;
+        let expected = format!("{what} for kind `{kind}`");
+        let name = self.one_of(value, &path(table.1, "target"), valid, Some(&expected))?;
         match SensorId::from_name(name) {
             Some(sensor) if what == "a sensor" => Some(Signal::Sensor(sensor)),
             _ => ACTUATORS
