@@ -743,69 +743,52 @@ fn error_window_ends_after_duration() {
 }
 
 #[test]
-fn every_value_problem_is_reported_in_file_order() {
-    let text = BASE
-        .replace("speed = 12", "speed = \"200 km/h\"\ntower_shadow = \"yes\"")
-        .replace("end = 2100", "end = 5000")
-        .replace("value = \"5 deg\"", "value = \"5 m/s\"");
-    let err = load_error("many.toml", &text);
-    assert_eq!(
-        err.kinds,
-        [
-            ScenarioErrorKind::OutOfRange,
-            ScenarioErrorKind::WrongType,
-            ScenarioErrorKind::OutOfRange,
-            ScenarioErrorKind::WrongUnit,
-        ]
-    );
-    let lines: Vec<usize> = err
-        .error
-        .problems
-        .iter()
-        .filter_map(|p| p.location)
-        .map(|l| l.line)
-        .collect();
-    assert_eq!(lines, [6, 7, 15, 16]);
-    let shown = err.to_string();
-    for fragment in [
-        "wind.speed: ",
-        "wind.tower_shadow: ",
-        "faults[1].end: ",
-        "faults[1].value: ",
-    ] {
-        assert!(
-            shown.contains(fragment),
-            "`{fragment}` missing from:\n{shown}"
-        );
-    }
-}
-
-#[test]
-fn unknown_keys_are_reported_with_the_value_problems() {
-    let text = BASE
-        .replace("duration = 4400", "duration = 4400\nspeed = 3")
-        .replace("kind = \"constant\"", "kind = \"constant\"\nshear = 0.2")
-        .replace("value = \"5 deg\"", "value = \"500 deg\"");
-    let err = load_error("keys.toml", &text);
-    assert_eq!(
-        err.kinds,
-        [
-            ScenarioErrorKind::UnknownKey,
-            ScenarioErrorKind::UnknownKey,
-            ScenarioErrorKind::OutOfRange,
-        ]
-    );
-    let shown = err.to_string();
-    for fragment in [
-        "keys.toml:3:1: speed: unknown key `speed`",
-        "`speed` belongs in the [wind] table",
-        "keys.toml:7:1: wind.shear: unknown key `shear`",
-        "did you mean `shear_exponent`?",
-        "keys.toml:17:9: faults[1].value: must be in [-90, 180] deg",
-    ] {
-        assert!(
-            shown.contains(fragment),
-            "`{fragment}` missing from:\n{shown}"
-        );
+fn every_problem_is_reported_in_file_order() {
+    use ScenarioErrorKind::{OutOfRange, UnknownKey, WrongType, WrongUnit};
+    let cases: [(&[(&str, &str)], &[ScenarioErrorKind], &[&str]); 2] = [
+        (
+            &[
+                ("speed = 12", "speed = \"200 km/h\"\ntower_shadow = \"yes\""),
+                ("end = 2100", "end = 5000"),
+                ("value = \"5 deg\"", "value = \"5 m/s\""),
+            ],
+            &[OutOfRange, WrongType, OutOfRange, WrongUnit],
+            &[
+                "many.toml:6:9: wind.speed: ",
+                "many.toml:7:16: wind.tower_shadow: ",
+                "many.toml:15:7: faults[1].end: ",
+                "many.toml:16:9: faults[1].value: ",
+            ],
+        ),
+        // Unknown keys do not stop the reading.
+        (
+            &[
+                ("duration = 4400", "duration = 4400\nspeed = 3"),
+                ("kind = \"constant\"", "kind = \"constant\"\nshear = 0.2"),
+                ("value = \"5 deg\"", "value = \"500 deg\""),
+            ],
+            &[UnknownKey, UnknownKey, OutOfRange],
+            &[
+                "many.toml:3:1: speed: unknown key `speed`",
+                "`speed` belongs in the [wind] table",
+                "many.toml:7:1: wind.shear: unknown key `shear`",
+                "did you mean `shear_exponent`?",
+                "many.toml:17:9: faults[1].value: must be in [-90, 180] deg",
+            ],
+        ),
+    ];
+    for (edits, kinds, fragments) in cases {
+        let text = edits
+            .iter()
+            .fold(BASE.to_owned(), |text, (from, to)| text.replace(from, to));
+        let err = load_error("many.toml", &text);
+        let shown = err.to_string();
+        assert_eq!(err.kinds, kinds, "{shown}");
+        for fragment in fragments {
+            assert!(
+                shown.contains(fragment),
+                "`{fragment}` missing from:\n{shown}"
+            );
+        }
     }
 }
