@@ -745,7 +745,13 @@ fn error_window_ends_after_duration() {
 #[test]
 fn every_problem_is_reported_in_file_order() {
     use ScenarioErrorKind::{OutOfRange, UnknownKey, WrongType, WrongUnit};
-    let cases: [(&[(&str, &str)], &[ScenarioErrorKind], &[&str]); 2] = [
+    // Edits of BASE, the classes of the problems, fragments of the rendering.
+    type Case<'a> = (
+        &'a [(&'a str, &'a str)],
+        &'a [ScenarioErrorKind],
+        &'a [&'a str],
+    );
+    let cases: [Case; 2] = [
         (
             &[
                 ("speed = 12", "speed = \"200 km/h\"\ntower_shadow = \"yes\""),

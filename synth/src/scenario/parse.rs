@@ -1169,21 +1169,8 @@ impl Check<'_> {
                 self.report(at, DuplicateName, &name_field, message)
             });
             self.within = label.unwrap_or_default();
-            let fault = self.fault(f, (&span, table.as_str()), duration_s);
+            read.push(self.fault(f, (&span, table.as_str()), name, duration_s));
             self.within.clear();
-            read.push(
-                fault
-                    .zip(name)
-                    .map(|((window, kind, signal, start_span), name)| Read {
-                        spec: FaultSpec {
-                            name: name.to_owned(),
-                            window,
-                            kind,
-                        },
-                        signal,
-                        start_span,
-                    }),
-            );
         }
         for (j, second) in read.iter().enumerate() {
             let Some(b) = second else { continue };
@@ -1215,13 +1202,14 @@ impl Check<'_> {
         read.into_iter().map(|f| f.map(|f| f.spec)).collect()
     }
 
-    /// A fault's window, kind, signal and the place of its `start`.
+    /// The fault `name` (already checked) of `table`.
     fn fault(
         &mut self,
         f: &FaultFile,
         table: Table,
+        name: Option<&str>,
         duration_s: Option<f64>,
-    ) -> Option<(FaultWindow, FaultKind, Signal, Range<usize>)> {
+    ) -> Option<Read> {
         let kinds = FAULT_KINDS.map(|(kind, _)| kind);
         let kind = self.required(f.kind.as_ref(), table, "kind");
         let kind = kind.and_then(|v| self.one_of(v, &path(table.1, "kind"), &kinds, None));
@@ -1379,7 +1367,16 @@ impl Check<'_> {
                 return self.at(rate, OutOfRange, &field("rate"), message);
             }
         }
-        Some((window, fault_kind, signal, start?.span()))
+        let (name, start_span) = (name?.to_owned(), start?.span());
+        Some(Read {
+            spec: FaultSpec {
+                name,
+                window,
+                kind: fault_kind,
+            },
+            signal,
+            start_span,
+        })
     }
 
     /// The signal a fault of `kind` acts on, from its `target`.
