@@ -9,7 +9,7 @@
 //!    the relations between fields and between faults) and reports every problem it finds, each
 //!    at the value's place with its field path, in file order.
 
-use std::fmt::{self, Write as _};
+use std::fmt;
 use std::ops::Bound::{self, Excluded, Included, Unbounded};
 use std::ops::{Range, RangeBounds as _};
 use std::path::{Path, PathBuf};
@@ -540,10 +540,8 @@ impl Check<'_> {
                     .message
                     .push_str("; faults are written `[[faults]]`");
             } else if let Some((section, _)) = SECTIONS.iter().find(|(_, k)| k.contains(&key)) {
-                let _ = write!(
-                    problem.message,
-                    "; `{key}` belongs in the [{section}] table"
-                );
+                let hint = format!("; `{key}` belongs in the [{section}] table");
+                problem.message.push_str(&hint);
                 problem.suggestion = None;
             }
             UnknownKey
@@ -688,10 +686,9 @@ impl Check<'_> {
                     if matches!(error, UnitError::NotANumber { .. }) {
                         let unit = quantity.canonical_unit();
                         let example = quantity.example();
-                        let _ = write!(
-                            message,
-                            "; write a number in {unit} or a string such as \"{example}\""
-                        );
+                        let hint =
+                            format!("; write a number in {unit} or a string such as \"{example}\"");
+                        message.push_str(&hint);
                     }
                     return self.at(value, WrongUnit, field, message);
                 }
