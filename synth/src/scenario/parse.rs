@@ -516,6 +516,7 @@ struct Check<'t> {
 }
 
 impl Check<'_> {
+    /// A problem of `field` at `span` (while a fault is checked, naming it); yields nothing.
     fn report<T>(
         &mut self,
         span: Range<usize>,
@@ -1025,7 +1026,7 @@ impl Check<'_> {
             };
             let time = self.quantity(t, &format!("{point}[1]"), Some(Quantity::Time));
             let message = match (time, previous) {
-                (Some(time), None) if time != 0.0 => {
+                (Some(time), _) if i == 0 && time != 0.0 => {
                     format!("the first point must be at time 0 s, found {} s", Num(time))
                 }
                 (Some(time), Some(before)) if time <= before => format!(
