@@ -24,7 +24,7 @@ target=${CARGO_TARGET_DIR:-$repo/target}
 case "$target" in /*) ;; *) target=$repo/$target ;; esac
 
 # vcan-probe's median inside the VM on a day of normal speed [ms] (measured 2026-12-19).
-REFERENCE_PROBE_MS=${VCAN_REFERENCE_PROBE_MS:-REFERENCE_TBD}
+REFERENCE_PROBE_MS=${VCAN_REFERENCE_PROBE_MS:-100}
 hogs=${VCAN_HOGS:-0}
 
 echo "== vcan: building fdid, synth, can-echo, vcan-bench, vcan-probe and the vcan tests (release)"
