@@ -67,14 +67,18 @@
 //! R = […]  K_1 = […]  K_2 = […]  K = […]  TB = […]  Phi = […]  Gamma = […]
 //! ```
 //!
-//! Matrices are arrays of rows. [`GainsFile::from_toml_str`] checks the format name and
-//! version, every type, that every entry is finite and that the sizes agree with the header;
+//! Matrices are arrays of rows (the writer puts each on one line; a reader takes any layout).
+//! The text is read with serde (unknown keys refused) and written with the `toml` crate.
+//! [`GainsFile::from_toml_str`] checks the format name and version, every type, that every
+//! entry is finite and that the sizes agree with the header;
 //! [`GainsFile::check_model`] checks the sizes and the hash against a [`Model`].
 
 use std::collections::BTreeMap;
 use std::fmt::{self, Write as _};
 
 use nalgebra::DMatrix;
+use serde::{Deserialize, Serialize};
+use textfile::{FileError, Problem, Problems};
 
 use crate::discrete::DiscreteReport;
 use crate::gains::ObserverGains;
@@ -89,14 +93,9 @@ pub const FORMAT_VERSION: i64 = 1;
 /// Why a gains file cannot be written, read or used with a model.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum GainsFileError {
-    /// The text is not TOML.
-    #[error("{origin}: not valid TOML: {message}")]
-    Syntax {
-        /// File name (or label) of the text.
-        origin: String,
-        /// The TOML parser's message.
-        message: String,
-    },
+    /// The text is not TOML (located, with the source line).
+    #[error("{0}")]
+    Syntax(FileError),
     /// The `format` key is missing or names another format.
     #[error("{origin}: not an observer-gains file (format = {found:?}, expected {FORMAT_NAME:?})")]
     Format {
@@ -116,24 +115,11 @@ pub enum GainsFileError {
         /// The version in the file.
         found: i64,
     },
-    /// A required key is missing.
-    #[error("{origin}: missing `{key}`")]
-    Missing {
-        /// File name (or label).
-        origin: String,
-        /// The dotted key.
-        key: String,
-    },
-    /// A key has the wrong type or an unusable value.
-    #[error("{origin}: `{key}`: {message}")]
-    Invalid {
-        /// File name (or label).
-        origin: String,
-        /// The dotted key.
-        key: String,
-        /// What is wrong.
-        message: String,
-    },
+    /// Keys missing, unknown or of the wrong type, or values that cannot be used: every
+    /// problem found, each with its key (and its line and column when read from a text).
+    #[error("{0}")]
+    Invalid(FileError),
+
     /// A matrix entry is NaN or infinite.
     #[error("{origin}: `{matrix}` has a non-finite entry ({value}) at row {row}, column {column}")]
     NonFinite {
@@ -393,7 +379,8 @@ impl ModelInfo {
 }
 
 /// A design option or verification value as recorded in the file.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
 pub enum Value {
     /// A flag.
     Bool(bool),
@@ -403,6 +390,17 @@ pub enum Value {
     Text(String),
     /// A list of numbers (e.g. a disk's centre and radius).
     Numbers(Vec<f64>),
+}
+
+impl Value {
+    /// The numbers it holds (none for a flag or a text).
+    fn numbers(&self) -> Vec<f64> {
+        match self {
+            Self::Number(x) => vec![*x],
+            Self::Numbers(xs) => xs.clone(),
+            Self::Bool(_) | Self::Text(_) => Vec::new(),
+        }
+    }
 }
 
 /// Per-rule matrices of the observer.
@@ -536,27 +534,27 @@ impl GainsFile {
     /// Checks that every matrix is finite and of the size the header implies.
     fn check_self(&self, origin: &str) -> Result<(), GainsFileError> {
         if self.rules.len() != self.model.rules {
-            return Err(GainsFileError::Invalid {
-                origin: origin.to_owned(),
-                key: "rule".to_owned(),
-                message: format!(
+            return Err(invalid(
+                origin,
+                "rule",
+                format!(
                     "{} [[rule]] tables, but model.rules = {}",
                     self.rules.len(),
                     self.model.rules
                 ),
-            });
+            ));
         }
         if let Some(d) = &self.discrete {
             if d.spectral_radius.len() != self.rules.len() {
-                return Err(GainsFileError::Invalid {
-                    origin: origin.to_owned(),
-                    key: "discrete.spectral_radius".to_owned(),
-                    message: format!(
+                return Err(invalid(
+                    origin,
+                    "discrete.spectral_radius",
+                    format!(
                         "{} values for {} rules",
                         d.spectral_radius.len(),
                         self.rules.len()
                     ),
-                });
+                ));
             }
         }
         let (n, m, p, l_f) = (self.model.n, self.model.m, self.model.p, self.model.l_f);
@@ -625,117 +623,100 @@ impl GainsFile {
         Ok(())
     }
 
-    /// Renders the file as TOML (deterministic; floats in Rust's shortest round-trip form, so
-    /// [`GainsFile::from_toml_str`] gives back the same numbers bit for bit).
+    /// Renders the file as TOML with the `toml` crate (deterministic; floats in Rust's
+    /// shortest round-trip form, so [`GainsFile::from_toml_str`] gives back the same numbers
+    /// bit for bit). Each matrix is one array of rows.
     ///
     /// # Errors
     /// [`GainsFileError::NonFinite`] or [`GainsFileError::Size`] when a matrix is not finite
     /// or not of the size the header implies (`origin` = "(unsaved)"); nothing is rendered.
     pub fn to_toml_string(&self) -> Result<String, GainsFileError> {
-        self.check_self("(unsaved)")?;
-        let mut s = String::new();
-        let w = &mut s;
-        let _ = writeln!(
-            w,
+        self.check_self(UNSAVED)?;
+        let info = &self.model;
+        let units = [
+            ("time", "s"),
+            ("ts", "s"),
+            ("R", "1/s"),
+            (
+                "states",
+                "as the model file (x̄ = [x; ḟ; f]: ḟ in fault units per s)",
+            ),
+            ("inputs", "as the model file"),
+            ("outputs", "as the model file"),
+        ];
+        let wire = Wire {
+            format: FORMAT_NAME.to_owned(),
+            version: FORMAT_VERSION,
+            tool: self.tool.clone(),
+            model: WireModel {
+                hash: info.hash.to_string(),
+                name: info.name.clone(),
+                file: info.file.clone(),
+                class: info.class.clone(),
+                n: info.n,
+                m: info.m,
+                p: info.p,
+                l_f: info.l_f,
+                n_bar: Some(info.n_bar()),
+                rules: info.rules,
+            },
+            units: units
+                .iter()
+                .map(|(k, v)| ((*k).to_owned(), (*v).to_owned()))
+                .collect(),
+            design: WireDesign {
+                method: self.method.clone(),
+                gamma: self.gamma,
+                time_constants_s: self.time_constants_s.map(|(slow, fast)| vec![slow, fast]),
+                options: self.options.clone(),
+            },
+            verification: self.verification.clone(),
+            discrete: self.discrete.as_ref().map(|d| WireDiscrete {
+                ts: d.ts,
+                spectral_radius: d.spectral_radius.clone(),
+            }),
+            gains: WireGains {
+                h: rows(&self.h),
+                t: rows(&self.t),
+            },
+            rule: self
+                .rules
+                .iter()
+                .map(|r| WireRule {
+                    r: rows(&r.r),
+                    k_1: rows(&r.k1),
+                    k_2: rows(&r.k2),
+                    k: rows(&r.k),
+                    tb: rows(&r.t_b),
+                    phi: r.phi.as_ref().map(rows),
+                    gamma: r.gamma.as_ref().map(rows),
+                })
+                .collect(),
+        };
+        let body = toml::to_string(&wire)
+            .map_err(|e| invalid(UNSAVED, "", format!("cannot be written as TOML: {e}")))?;
+        Ok(format!(
             "# Observer gains for the unknown-input observer (3-4)/(4-4) of Liu 2017:\n\
              #   ż = R_i z + TB_i u + K_i y,  x̂ = z + H y  (blended by the T-S weights);\n\
              #   discretised: z[k+1] = Phi_i z[k] + Gamma_i [u[k]; y[k]] (zero-order hold).\n\
-             # x̄ = [x; ḟ; f] (3-2). Matrices are arrays of rows. Written by {}; do not edit.",
+             # x̄ = [x; ḟ; f] (3-2). Matrices are arrays of rows. Written by {}; do not edit.\n\
+             {body}",
             self.tool.replace(['\n', '\r'], " ")
-        );
-        let _ = writeln!(w, "format = {}", toml_str(FORMAT_NAME));
-        let _ = writeln!(w, "version = {FORMAT_VERSION}");
-        let _ = writeln!(w, "tool = {}", toml_str(&self.tool));
-        let info = &self.model;
-        let _ = writeln!(w, "\n[model]");
-        let _ = writeln!(w, "hash = {}", toml_str(&info.hash.to_string()));
-        if let Some(name) = &info.name {
-            let _ = writeln!(w, "name = {}", toml_str(name));
-        }
-        let _ = writeln!(w, "file = {}", toml_str(&info.file));
-        let _ = writeln!(w, "class = {}", toml_str(&info.class));
-        for (k, v) in [
-            ("n", info.n),
-            ("m", info.m),
-            ("p", info.p),
-            ("l_f", info.l_f),
-            ("n_bar", info.n_bar()),
-            ("rules", info.rules),
-        ] {
-            let _ = writeln!(w, "{k} = {v}");
-        }
-        let _ = writeln!(w, "\n[units]");
-        let _ = writeln!(w, "time = \"s\"");
-        let _ = writeln!(w, "ts = \"s\"");
-        let _ = writeln!(w, "R = \"1/s\"");
-        let _ = writeln!(
-            w,
-            "states = \"as the model file (x̄ = [x; ḟ; f]: ḟ in fault units per s)\""
-        );
-        let _ = writeln!(w, "inputs = \"as the model file\"");
-        let _ = writeln!(w, "outputs = \"as the model file\"");
-        let _ = writeln!(w, "\n[design]");
-        let _ = writeln!(w, "method = {}", toml_str(&self.method));
-        if let Some(g) = self.gamma {
-            let _ = writeln!(w, "gamma = {}", toml_f64(g));
-        }
-        if let Some((slow, fast)) = self.time_constants_s {
-            let _ = writeln!(
-                w,
-                "time_constants_s = [{}, {}]   # slowest, fastest",
-                toml_f64(slow),
-                toml_f64(fast)
-            );
-        }
-        let _ = writeln!(w, "\n[design.options]");
-        write_values(w, &self.options);
-        let _ = writeln!(w, "\n[verification]");
-        write_values(w, &self.verification);
-        if let Some(d) = &self.discrete {
-            let _ = writeln!(w, "\n[discrete]");
-            let _ = writeln!(w, "ts = {}", toml_f64(d.ts));
-            let _ = writeln!(
-                w,
-                "spectral_radius = {}   # ρ(Phi_i) per rule",
-                toml_list(&d.spectral_radius)
-            );
-        }
-        let _ = writeln!(w, "\n[gains]");
-        write_matrix(w, "H", &self.h);
-        write_matrix(w, "T", &self.t);
-        for (i, rule) in self.rules.iter().enumerate() {
-            let _ = writeln!(w, "\n[[rule]]   # rule {}", i + 1);
-            write_matrix(w, "R", &rule.r);
-            write_matrix(w, "K_1", &rule.k1);
-            write_matrix(w, "K_2", &rule.k2);
-            write_matrix(w, "K", &rule.k);
-            write_matrix(w, "TB", &rule.t_b);
-            if let Some(phi) = &rule.phi {
-                write_matrix(w, "Phi", phi);
-            }
-            if let Some(gamma) = &rule.gamma {
-                write_matrix(w, "Gamma", gamma);
-            }
-        }
-        Ok(s)
+        ))
     }
 
     /// Parses a gains file. `origin` names the text in messages (normally its path).
     ///
     /// # Errors
     /// [`GainsFileError::Syntax`], [`GainsFileError::Format`], [`GainsFileError::Version`]
-    /// (checked first, before anything else is read), [`GainsFileError::Missing`],
-    /// [`GainsFileError::Invalid`], [`GainsFileError::NonFinite`] (NaN and infinities are
-    /// refused), [`GainsFileError::Size`] when a matrix disagrees with the header.
+    /// (checked first, before anything else is read), [`GainsFileError::Invalid`] (every
+    /// problem of the layout or of a header value, located), [`GainsFileError::NonFinite`]
+    /// (NaN and infinities are refused), [`GainsFileError::Size`] when a matrix disagrees
+    /// with the header.
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, GainsFileError> {
-        let root: toml::Table =
-            text.parse()
-                .map_err(|e: toml::de::Error| GainsFileError::Syntax {
-                    origin: origin.to_owned(),
-                    message: e.message().trim().to_owned(),
-                })?;
-        let r = Reader { origin };
-        match root.get("format").and_then(toml::Value::as_str) {
+        let header: toml::Table =
+            textfile::from_toml(text, origin).map_err(GainsFileError::Syntax)?;
+        match header.get("format").and_then(toml::Value::as_str) {
             Some(FORMAT_NAME) => {}
             other => {
                 return Err(GainsFileError::Format {
@@ -744,123 +725,125 @@ impl GainsFile {
                 });
             }
         }
-        let version = r.integer(&root, "", "version")?;
-        if version != FORMAT_VERSION {
-            return Err(GainsFileError::Version {
-                origin: origin.to_owned(),
-                found: version,
-            });
+        if let Some(found) = header.get("version").and_then(toml::Value::as_integer) {
+            if found != FORMAT_VERSION {
+                return Err(GainsFileError::Version {
+                    origin: origin.to_owned(),
+                    found,
+                });
+            }
         }
-        let tool = r.string(&root, "", "tool")?;
-        let model_table = r.table(&root, "", "model")?;
-        let hash_text = r.string(model_table, "model", "hash")?;
-        let hash = hash_text
+        let wire: Wire = textfile::from_toml(text, origin).map_err(GainsFileError::Invalid)?;
+        let mut problems = Problems::new(text, origin);
+        let hash = wire
+            .model
+            .hash
             .parse::<ModelHash>()
-            .map_err(|message| r.invalid("model.hash", message))?;
+            .unwrap_or_else(|message| {
+                problems.key("model.hash", message);
+                ModelHash(0)
+            });
         let model = ModelInfo {
             hash,
-            name: r.optional_string(model_table, "model", "name")?,
-            file: r.string(model_table, "model", "file")?,
-            class: r.string(model_table, "model", "class")?,
-            n: r.count(model_table, "model", "n")?,
-            m: r.count(model_table, "model", "m")?,
-            p: r.count(model_table, "model", "p")?,
-            l_f: r.count(model_table, "model", "l_f")?,
-            rules: r.count(model_table, "model", "rules")?,
+            name: wire.model.name,
+            file: wire.model.file,
+            class: wire.model.class,
+            n: wire.model.n,
+            m: wire.model.m,
+            p: wire.model.p,
+            l_f: wire.model.l_f,
+            rules: wire.model.rules,
         };
-        if let Some(n_bar) = model_table.get("n_bar") {
-            if n_bar.as_integer() != i64::try_from(model.n_bar()).ok() {
-                return Err(r.invalid(
-                    "model.n_bar",
-                    format!("{n_bar} but n + 2·l_f = {}", model.n_bar()),
-                ));
-            }
+        if let Some(n_bar) = wire.model.n_bar.filter(|&n_bar| n_bar != model.n_bar()) {
+            problems.key(
+                "model.n_bar",
+                format!("{n_bar} but n + 2·l_f = {}", model.n_bar()),
+            );
         }
-        let design = r.table(&root, "", "design")?;
-        let method = r.string(design, "design", "method")?;
-        let gamma = r.optional_number(design, "design", "gamma")?;
-        let time_constants_s = match design.get("time_constants_s") {
+        let design = wire.design;
+        let time_constants_s = match design.time_constants_s.as_deref() {
             None => None,
-            Some(v) => match r.numbers(v, "design.time_constants_s")?.as_slice() {
-                &[slow, fast] => Some((slow, fast)),
-                other => {
-                    return Err(r.invalid(
-                        "design.time_constants_s",
-                        format!("{} numbers, expected 2 (slowest, fastest)", other.len()),
-                    ));
-                }
-            },
-        };
-        let options = match design.get("options") {
-            None => BTreeMap::new(),
-            Some(v) => r.values(v, "design.options")?,
-        };
-        let verification = match root.get("verification") {
-            None => BTreeMap::new(),
-            Some(v) => r.values(v, "verification")?,
-        };
-        let discrete = match root.get("discrete") {
-            None => None,
-            Some(v) => {
-                let t = v
-                    .as_table()
-                    .ok_or_else(|| r.invalid("discrete", "not a table".to_owned()))?;
-                let ts = r
-                    .optional_number(t, "discrete", "ts")?
-                    .ok_or_else(|| r.missing("discrete.ts"))?;
-                if !(ts.is_finite() && ts > 0.0) {
-                    return Err(
-                        r.invalid("discrete.ts", format!("{ts} s is not positive and finite"))
-                    );
-                }
-                let radius = t
-                    .get("spectral_radius")
-                    .ok_or_else(|| r.missing("discrete.spectral_radius"))?;
-                Some(DiscreteInfo {
-                    ts,
-                    spectral_radius: r.numbers(radius, "discrete.spectral_radius")?,
-                })
+            Some(&[slow, fast]) => Some((slow, fast)),
+            Some(other) => {
+                problems.key(
+                    "design.time_constants_s",
+                    format!("{} numbers, expected 2 (slowest, fastest)", other.len()),
+                );
+                None
             }
         };
-        let gains = r.table(&root, "", "gains")?;
-        let h = r.matrix(gains, "gains", "H")?;
-        let t = r.matrix(gains, "gains", "T")?;
-        let rule_values = match root.get("rule") {
-            None => return Err(r.missing("rule")),
-            Some(toml::Value::Array(rules)) => rules,
-            Some(_) => return Err(r.invalid("rule", "not an array of tables".to_owned())),
-        };
-        let mut rules = Vec::with_capacity(rule_values.len());
-        for (i, value) in rule_values.iter().enumerate() {
-            let prefix = format!("rule[{}]", i + 1);
-            let table = value
-                .as_table()
-                .ok_or_else(|| r.invalid(&prefix, "not a table".to_owned()))?;
-            let optional = |key: &str| -> Result<Option<DMatrix<f64>>, GainsFileError> {
-                table
-                    .get(key)
-                    .map(|_| r.matrix(table, &prefix, key))
-                    .transpose()
-            };
-            rules.push(RuleMatrices {
-                r: r.matrix(table, &prefix, "R")?,
-                k1: r.matrix(table, &prefix, "K_1")?,
-                k2: r.matrix(table, &prefix, "K_2")?,
-                k: r.matrix(table, &prefix, "K")?,
-                t_b: r.matrix(table, &prefix, "TB")?,
-                phi: optional("Phi")?,
-                gamma: optional("Gamma")?,
-            });
+        // Metadata may be infinite (a time constant of a marginal mode); never NaN.
+        let numbers = [
+            (
+                "design.gamma".to_owned(),
+                design.gamma.into_iter().collect(),
+            ),
+            (
+                "design.time_constants_s".to_owned(),
+                design.time_constants_s.clone().unwrap_or_default(),
+            ),
+        ];
+        let values = (design
+            .options
+            .iter()
+            .map(|(k, v)| (format!("design.options.{k}"), v)))
+        .chain(
+            wire.verification
+                .iter()
+                .map(|(k, v)| (format!("verification.{k}"), v)),
+        )
+        .map(|(key, v)| (key, v.numbers()));
+        for (key, xs) in numbers.into_iter().chain(values) {
+            if xs.iter().any(|x| x.is_nan()) {
+                problems.key(&key, "NaN is not a value");
+            }
         }
+        if let Some(d) = &wire.discrete {
+            if !(d.ts.is_finite() && d.ts > 0.0) {
+                problems.key(
+                    "discrete.ts",
+                    format!("{} s is not positive and finite", d.ts),
+                );
+            }
+        }
+        let mut matrix = |key: String, rows: Vec<Vec<f64>>| {
+            matrix_of(rows).unwrap_or_else(|message| {
+                problems.key(&key, message);
+                DMatrix::zeros(0, 0)
+            })
+        };
+        let h = matrix("gains.H".to_owned(), wire.gains.h);
+        let t = matrix("gains.T".to_owned(), wire.gains.t);
+        let rules = wire
+            .rule
+            .into_iter()
+            .enumerate()
+            .map(|(i, r)| {
+                let key = |name: &str| format!("rule[{}].{name}", i + 1);
+                RuleMatrices {
+                    r: matrix(key("R"), r.r),
+                    k1: matrix(key("K_1"), r.k_1),
+                    k2: matrix(key("K_2"), r.k_2),
+                    k: matrix(key("K"), r.k),
+                    t_b: matrix(key("TB"), r.tb),
+                    phi: r.phi.map(|m| matrix(key("Phi"), m)),
+                    gamma: r.gamma.map(|m| matrix(key("Gamma"), m)),
+                }
+            })
+            .collect();
+        problems.finish().map_err(GainsFileError::Invalid)?;
         let file = Self {
-            tool,
+            tool: wire.tool,
             model,
-            method,
-            gamma,
+            method: design.method,
+            gamma: design.gamma,
             time_constants_s,
-            options,
-            verification,
-            discrete,
+            options: design.options,
+            verification: wire.verification,
+            discrete: wire.discrete.map(|d| DiscreteInfo {
+                ts: d.ts,
+                spectral_radius: d.spectral_radius,
+            }),
             h,
             t,
             rules,
@@ -881,289 +864,119 @@ impl GainsFile {
     }
 }
 
-fn toml_str(s: &str) -> String {
-    let mut out = String::with_capacity(s.len() + 2);
-    out.push('"');
-    for ch in s.chars() {
-        match ch {
-            '"' => out.push_str("\\\""),
-            '\\' => out.push_str("\\\\"),
-            '\n' => out.push_str("\\n"),
-            '\r' => out.push_str("\\r"),
-            '\t' => out.push_str("\\t"),
-            c if c.is_control() => {
-                let _ = write!(out, "\\u{:04x}", u32::from(c));
-            }
-            c => out.push(c),
-        }
-    }
-    out.push('"');
-    out
+/// The origin of a file not written yet, in messages.
+const UNSAVED: &str = "(unsaved)";
+
+/// An [`GainsFileError::Invalid`] of `key`, not located.
+fn invalid(origin: &str, key: &str, message: String) -> GainsFileError {
+    GainsFileError::Invalid(FileError::single(Problem::new(origin, key, message)))
 }
 
-/// A finite f64 as a TOML float that parses back to the same bits (`{:?}` is Rust's shortest
-/// round-trip form and always has a `.` or an exponent). Non-finite values never reach here
-/// for matrices; for metadata they are written as TOML's `nan`/`inf`.
-fn toml_f64(v: f64) -> String {
-    if v.is_nan() {
-        "nan".to_owned()
-    } else if v.is_infinite() {
-        if v > 0.0 { "inf" } else { "-inf" }.to_owned()
-    } else {
-        format!("{v:?}")
-    }
+/// A matrix as the file writes it: an array of rows.
+fn rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
+    m.row_iter()
+        .map(|row| row.iter().copied().collect())
+        .collect()
 }
 
-fn toml_list(values: &[f64]) -> String {
-    let items: Vec<String> = values.iter().map(|&v| toml_f64(v)).collect();
-    format!("[{}]", items.join(", "))
-}
-
-fn toml_key(key: &str) -> String {
-    if !key.is_empty()
-        && key
-            .chars()
-            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
-    {
-        key.to_owned()
-    } else {
-        toml_str(key)
+/// An array of rows as a matrix, or why it is not one.
+fn matrix_of(rows: Vec<Vec<f64>>) -> Result<DMatrix<f64>, String> {
+    let cols = rows.first().map_or(0, Vec::len);
+    if let Some((i, row)) = rows.iter().enumerate().find(|(_, r)| r.len() != cols) {
+        return Err(format!(
+            "row {} has {} entries, row 1 has {cols}",
+            i + 1,
+            row.len()
+        ));
     }
-}
-
-fn write_values(w: &mut String, values: &BTreeMap<String, Value>) {
-    for (key, value) in values {
-        let rendered = match value {
-            Value::Bool(b) => b.to_string(),
-            Value::Number(x) => toml_f64(*x),
-            Value::Text(t) => toml_str(t),
-            Value::Numbers(xs) => toml_list(xs),
-        };
-        let _ = writeln!(w, "{} = {rendered}", toml_key(key));
-    }
-}
-
-fn write_matrix(w: &mut String, name: &str, m: &DMatrix<f64>) {
-    let _ = writeln!(w, "{name} = [   # {}×{}", m.nrows(), m.ncols());
-    for row in m.row_iter() {
-        let items: Vec<String> = row.iter().map(|&v| toml_f64(v)).collect();
-        let _ = writeln!(w, "    [{}],", items.join(", "));
-    }
-    let _ = writeln!(w, "]");
+    let entries: Vec<f64> = rows.iter().flatten().copied().collect();
+    Ok(DMatrix::from_row_slice(rows.len(), cols, &entries))
 }
 
 /// A matrix of the file: its dotted name, the matrix, its expected shape and why.
 type MatrixSlot<'a> = (String, &'a DMatrix<f64>, (usize, usize), &'static str);
 
-/// Typed access to the parsed TOML, with errors naming the key.
-struct Reader<'a> {
-    origin: &'a str,
+// The file's layout, as serde reads and writes it. Plain values come before the tables of
+// each table (TOML writes them in that order).
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Wire {
+    format: String,
+    version: i64,
+    tool: String,
+    model: WireModel,
+    #[serde(default)]
+    units: BTreeMap<String, String>,
+    design: WireDesign,
+    #[serde(default)]
+    verification: BTreeMap<String, Value>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    discrete: Option<WireDiscrete>,
+    gains: WireGains,
+    rule: Vec<WireRule>,
 }
 
-fn dotted(prefix: &str, key: &str) -> String {
-    if prefix.is_empty() {
-        key.to_owned()
-    } else {
-        format!("{prefix}.{key}")
-    }
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct WireModel {
+    hash: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    name: Option<String>,
+    file: String,
+    class: String,
+    n: usize,
+    m: usize,
+    p: usize,
+    l_f: usize,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    n_bar: Option<usize>,
+    rules: usize,
 }
 
-impl Reader<'_> {
-    fn missing(&self, key: &str) -> GainsFileError {
-        GainsFileError::Missing {
-            origin: self.origin.to_owned(),
-            key: key.to_owned(),
-        }
-    }
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct WireDesign {
+    method: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    gamma: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    time_constants_s: Option<Vec<f64>>,
+    #[serde(default)]
+    options: BTreeMap<String, Value>,
+}
 
-    fn invalid(&self, key: &str, message: String) -> GainsFileError {
-        GainsFileError::Invalid {
-            origin: self.origin.to_owned(),
-            key: key.to_owned(),
-            message,
-        }
-    }
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct WireDiscrete {
+    ts: f64,
+    spectral_radius: Vec<f64>,
+}
 
-    fn get<'t>(
-        &self,
-        table: &'t toml::Table,
-        prefix: &str,
-        key: &str,
-    ) -> Result<&'t toml::Value, GainsFileError> {
-        table
-            .get(key)
-            .ok_or_else(|| self.missing(&dotted(prefix, key)))
-    }
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct WireGains {
+    #[serde(rename = "H")]
+    h: Vec<Vec<f64>>,
+    #[serde(rename = "T")]
+    t: Vec<Vec<f64>>,
+}
 
-    fn table<'t>(
-        &self,
-        table: &'t toml::Table,
-        prefix: &str,
-        key: &str,
-    ) -> Result<&'t toml::Table, GainsFileError> {
-        self.get(table, prefix, key)?
-            .as_table()
-            .ok_or_else(|| self.invalid(&dotted(prefix, key), "not a table".to_owned()))
-    }
-
-    fn string(
-        &self,
-        table: &toml::Table,
-        prefix: &str,
-        key: &str,
-    ) -> Result<String, GainsFileError> {
-        self.get(table, prefix, key)?
-            .as_str()
-            .map(str::to_owned)
-            .ok_or_else(|| self.invalid(&dotted(prefix, key), "not a string".to_owned()))
-    }
-
-    fn optional_string(
-        &self,
-        table: &toml::Table,
-        prefix: &str,
-        key: &str,
-    ) -> Result<Option<String>, GainsFileError> {
-        match table.get(key) {
-            None => Ok(None),
-            Some(_) => self.string(table, prefix, key).map(Some),
-        }
-    }
-
-    fn integer(&self, table: &toml::Table, prefix: &str, key: &str) -> Result<i64, GainsFileError> {
-        self.get(table, prefix, key)?
-            .as_integer()
-            .ok_or_else(|| self.invalid(&dotted(prefix, key), "not an integer".to_owned()))
-    }
-
-    fn count(&self, table: &toml::Table, prefix: &str, key: &str) -> Result<usize, GainsFileError> {
-        let v = self.integer(table, prefix, key)?;
-        usize::try_from(v)
-            .map_err(|_| self.invalid(&dotted(prefix, key), format!("{v} is negative")))
-    }
-
-    fn number(&self, value: &toml::Value, key: &str) -> Result<f64, GainsFileError> {
-        let x = match value {
-            toml::Value::Float(x) => *x,
-            // Integers in a matrix are exact up to 2^53; larger ones round, as in the model.
-            #[allow(clippy::cast_precision_loss)]
-            toml::Value::Integer(i) => *i as f64,
-            other => {
-                return Err(self.invalid(key, format!("{other} is not a number")));
-            }
-        };
-        // Metadata may be infinite (a time constant of a marginal mode); never NaN.
-        if x.is_nan() {
-            Err(self.invalid(key, "NaN is not a value".to_owned()))
-        } else {
-            Ok(x)
-        }
-    }
-
-    fn optional_number(
-        &self,
-        table: &toml::Table,
-        prefix: &str,
-        key: &str,
-    ) -> Result<Option<f64>, GainsFileError> {
-        table
-            .get(key)
-            .map(|v| self.number(v, &dotted(prefix, key)))
-            .transpose()
-    }
-
-    fn numbers(&self, value: &toml::Value, key: &str) -> Result<Vec<f64>, GainsFileError> {
-        value
-            .as_array()
-            .ok_or_else(|| self.invalid(key, "not an array of numbers".to_owned()))?
-            .iter()
-            .map(|v| self.number(v, key))
-            .collect()
-    }
-
-    fn values(
-        &self,
-        value: &toml::Value,
-        key: &str,
-    ) -> Result<BTreeMap<String, Value>, GainsFileError> {
-        let table = value
-            .as_table()
-            .ok_or_else(|| self.invalid(key, "not a table".to_owned()))?;
-        let mut out = BTreeMap::new();
-        for (k, v) in table {
-            let full = dotted(key, k);
-            let parsed = match v {
-                toml::Value::Boolean(b) => Value::Bool(*b),
-                toml::Value::String(s) => Value::Text(s.clone()),
-                toml::Value::Float(_) | toml::Value::Integer(_) => {
-                    Value::Number(self.number(v, &full)?)
-                }
-                toml::Value::Array(_) => Value::Numbers(self.numbers(v, &full)?),
-                other => {
-                    return Err(self.invalid(&full, format!("unsupported value {other}")));
-                }
-            };
-            out.insert(k.clone(), parsed);
-        }
-        Ok(out)
-    }
-
-    /// A matrix as an array of rows; entries are checked for finiteness with their position.
-    fn matrix(
-        &self,
-        table: &toml::Table,
-        prefix: &str,
-        key: &str,
-    ) -> Result<DMatrix<f64>, GainsFileError> {
-        let full = dotted(prefix, key);
-        let rows = self
-            .get(table, prefix, key)?
-            .as_array()
-            .ok_or_else(|| self.invalid(&full, "not an array of rows".to_owned()))?;
-        let mut entries = Vec::new();
-        let mut cols = None;
-        for (i, row) in rows.iter().enumerate() {
-            let row = row.as_array().ok_or_else(|| {
-                self.invalid(&full, format!("row {} is not an array of numbers", i + 1))
-            })?;
-            match cols {
-                None => cols = Some(row.len()),
-                Some(c) if c != row.len() => {
-                    return Err(self.invalid(
-                        &full,
-                        format!("row {} has {} entries, row 1 has {c}", i + 1, row.len()),
-                    ));
-                }
-                Some(_) => {}
-            }
-            for (j, v) in row.iter().enumerate() {
-                let x = match v {
-                    toml::Value::Float(x) => *x,
-                    #[allow(clippy::cast_precision_loss)]
-                    toml::Value::Integer(k) => *k as f64,
-                    other => {
-                        return Err(self.invalid(
-                            &full,
-                            format!("row {}, column {}: {other} is not a number", i + 1, j + 1),
-                        ));
-                    }
-                };
-                if !x.is_finite() {
-                    return Err(GainsFileError::NonFinite {
-                        origin: self.origin.to_owned(),
-                        matrix: full,
-                        row: i + 1,
-                        column: j + 1,
-                        value: x,
-                    });
-                }
-                entries.push(x);
-            }
-        }
-        Ok(DMatrix::from_row_slice(
-            rows.len(),
-            cols.unwrap_or(0),
-            &entries,
-        ))
-    }
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct WireRule {
+    #[serde(rename = "R")]
+    r: Vec<Vec<f64>>,
+    #[serde(rename = "K_1")]
+    k_1: Vec<Vec<f64>>,
+    #[serde(rename = "K_2")]
+    k_2: Vec<Vec<f64>>,
+    #[serde(rename = "K")]
+    k: Vec<Vec<f64>>,
+    #[serde(rename = "TB")]
+    tb: Vec<Vec<f64>>,
+    #[serde(rename = "Phi", default, skip_serializing_if = "Option::is_none")]
+    phi: Option<Vec<Vec<f64>>>,
+    #[serde(rename = "Gamma", default, skip_serializing_if = "Option::is_none")]
+    gamma: Option<Vec<Vec<f64>>>,
 }

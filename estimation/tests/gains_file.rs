@@ -51,6 +51,13 @@ fn file_for(model: &Model) -> GainsFile {
     file
 }
 
+/// `text` with its first `[[rule]]` table changed by `edit` (written again by `toml`).
+fn edited(text: &str, edit: impl FnOnce(&mut toml::Value)) -> String {
+    let mut doc: toml::Table = text.parse().unwrap();
+    edit(&mut doc["rule"][0]);
+    toml::to_string(&doc).unwrap()
+}
+
 #[test]
 fn fnv1a64_test_vectors() {
     // From the FNV reference (draft-eastlake-fnv): "" and "a", "foobar".
@@ -165,12 +172,10 @@ fn wrong_size_names_the_matrix() {
     assert!(matches!(err, GainsFileError::Size { .. }), "{err}");
     // ...and when reading a file whose matrix was cut.
     let good = file_for(&model).to_toml_string().unwrap();
-    let start = good.find("K_1 = [").unwrap();
-    let end = start + good[start..].find("]\n").unwrap();
-    let block = &good[start..end];
-    let mut rows: Vec<&str> = block.lines().collect();
-    rows.remove(1); // drop the first row: 5×2 instead of 6×2
-    let cut = good.replace(block, &rows.join("\n"));
+    // Drop the first row of rule 1's K_1: 5×2 instead of 6×2.
+    let cut = edited(&good, |rule| {
+        rule["K_1"].as_array_mut().unwrap().remove(0);
+    });
     let err = GainsFile::from_toml_str(&cut, "g.toml").unwrap_err();
     let text = err.to_string();
     assert!(
@@ -238,16 +243,15 @@ fn nan_is_refused() {
     );
     // A hand-edited file with nan/inf in a matrix.
     let good = file_for(&model).to_toml_string().unwrap();
-    let start = good.find("\nR = [").unwrap();
-    let row_start = start + good[start + 1..].find("    [").unwrap() + 1;
-    let comma = row_start + good[row_start..].find(',').unwrap();
-    let edited = format!("{}    [nan{}", &good[..row_start], &good[comma..]);
-    let err = GainsFile::from_toml_str(&edited, "g.toml").unwrap_err();
+    let nan = edited(&good, |rule| {
+        rule["R"][0][0] = toml::Value::Float(f64::NAN);
+    });
+    let err = GainsFile::from_toml_str(&nan, "g.toml").unwrap_err();
     assert!(
         matches!(&err, GainsFileError::NonFinite { matrix, row: 1, column: 1, .. } if matrix == "rule[1].R"),
         "{err}"
     );
     assert!(err.to_string().contains("rule[1].R"), "{err}");
-    let edited = good.replace("ts = 0.01", "ts = inf");
-    assert!(GainsFile::from_toml_str(&edited, "g.toml").is_err());
+    let inf = good.replace("ts = 0.01", "ts = inf");
+    assert!(GainsFile::from_toml_str(&inf, "g.toml").is_err());
 }
