@@ -332,11 +332,7 @@ impl Model {
                 file: self.origin.clone(),
                 problems: issues
                     .into_iter()
-                    .map(|issue| Problem {
-                        file: self.origin.clone(),
-                        line: None,
-                        issue,
-                    })
+                    .map(|issue| Problem::new(&self.origin, issue))
                     .collect(),
             })
         }

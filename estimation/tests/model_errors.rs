@@ -13,6 +13,12 @@ fn bad_file(name: &str) -> (String, ModelError) {
     }
 }
 
+/// The first line of each problem (the rendering without the source lines).
+fn headlines(err: &ModelError) -> String {
+    let lines: Vec<String> = err.problems().iter().map(|p| p.headline()).collect();
+    lines.join("\n")
+}
+
 fn bad_text(text: &str) -> ModelError {
     match Model::from_toml_str(text, "inline.toml") {
         Ok(_) => panic!("should not parse:\n{text}"),
@@ -26,7 +32,11 @@ fn wrong_size_names_file_line_matrix_and_sizes() {
     let message = err.to_string();
     assert_eq!(
         message,
-        format!("{path}:17: `B_d1` is 3×1 but `A` is 4×4: expected 4 rows"),
+        format!(
+            "{path}:17:1: `B_d1` is 3×1 but `A` is 4×4: expected 4 rows\n\
+             \x20 17 | B_d1 = [[-0.2], [-0.1], [0.1]]\n\
+             \x20    | ^^^^"
+        ),
         "{message}"
     );
     assert_eq!(err.problems().len(), 1);
@@ -35,10 +45,13 @@ fn wrong_size_names_file_line_matrix_and_sizes() {
 #[test]
 fn non_numeric_entry_names_row_and_column() {
     let (path, err) = bad_file("non-numeric.toml");
-    let message = err.to_string();
     assert_eq!(
-        message,
-        format!("{path}:6: `C` row 2, column 2: expected a number, found a string (\"one\")")
+        headlines(&err),
+        format!("{path}:6:11: `C` row 2, column 2: expected a number, found a string (\"one\")")
+    );
+    assert!(
+        err.to_string()
+            .ends_with("  6 |     [0.0, \"one\"],\n    |           ^^^^^^")
     );
 }
 
@@ -47,7 +60,7 @@ fn missing_matrix_is_named() {
     let (path, err) = bad_file("missing-matrix.toml");
     let message = err.to_string();
     assert!(
-        message.starts_with(&format!("{path}:2: missing matrix `C`")),
+        message.starts_with(&format!("{path}:2:2: missing matrix `C`")),
         "{message}"
     );
     assert_eq!(err.problems().len(), 1, "{message}");
@@ -56,13 +69,13 @@ fn missing_matrix_is_named() {
 #[test]
 fn nan_and_inf_are_rejected_with_their_place() {
     let (path, err) = bad_file("nan-entry.toml");
-    let message = err.to_string();
+    let message = headlines(&err);
     let lines: Vec<&str> = message.lines().collect();
     assert_eq!(
         lines,
         vec![
-            format!("{path}:2: `A` row 2, column 1 is nan: entries must be finite numbers"),
-            format!("{path}:7: `B_d2` row 2, column 1 is -inf: entries must be finite numbers"),
+            format!("{path}:2:20: `A` row 2, column 1 is nan: entries must be finite numbers"),
+            format!("{path}:7:18: `B_d2` row 2, column 1 is -inf: entries must be finite numbers"),
         ],
         "{message}"
     );
@@ -100,15 +113,15 @@ class = "lipschits"
     );
     let message = err.to_string();
     assert!(
-        message.contains("inline.toml:3: `A` row 2 has 1 entry but row 1 has 2"),
+        message.contains("inline.toml:3:18: `A` row 2 has 1 entry but row 1 has 2"),
         "{message}"
     );
     assert!(
-        message.contains("inline.toml:5: unknown key `B_d` in [system]: split"),
+        message.contains("inline.toml:5:1: unknown key `B_d` in [system]: split"),
         "{message}"
     );
     assert!(
-        message.contains("inline.toml:8: `nonlinearity.class`: unknown class \"lipschits\""),
+        message.contains("inline.toml:8:1: `nonlinearity.class`: unknown class \"lipschits\""),
         "{message}"
     );
 }
@@ -118,7 +131,7 @@ fn column_vector_written_flat_gets_advice() {
     let err = bad_text("[system]\nA = [[-1.0]]\nB = [1.0]\nC = [[1.0]]\n");
     let message = err.to_string();
     assert!(
-        message.contains("inline.toml:3: `B` must be an array of rows"),
+        message.contains("inline.toml:3:6: `B` must be an array of rows"),
         "{message}"
     );
     assert!(
@@ -145,26 +158,25 @@ D_f = [[0.0, 1.0]]
 D_d = [[1.0], [0.0]]
 "#,
     );
-    let keys: Vec<String> = err.problems().iter().map(|p| p.to_string()).collect();
-    let joined = keys.join("\n");
+    let joined = headlines(&err);
     assert!(
-        joined.contains("inline.toml:4: `B` is 3×1 but `A` is 2×2: expected 2 rows"),
+        joined.contains("inline.toml:4:1: `B` is 3×1 but `A` is 2×2: expected 2 rows"),
         "{joined}"
     );
     assert!(
-        joined.contains("inline.toml:5: `C` is 1×3 but `A` is 2×2: expected 2 columns"),
+        joined.contains("inline.toml:5:1: `C` is 1×3 but `A` is 2×2: expected 2 columns"),
         "{joined}"
     );
     assert!(
-        joined.contains("inline.toml:6: `D` is 1×2 but `B` is 3×1: expected 1 column"),
+        joined.contains("inline.toml:6:1: `D` is 1×2 but `B` is 3×1: expected 1 column"),
         "{joined}"
     );
     assert!(
-        joined.contains("inline.toml:9: `B_f` is 2×1 but `D_f` is 1×2: expected 2 columns"),
+        joined.contains("inline.toml:9:1: `B_f` is 2×1 but `D_f` is 1×2: expected 2 columns"),
         "{joined}"
     );
     assert!(
-        joined.contains("inline.toml:13: `D_d` is 2×1 but `C` is 1×3: expected 1 row"),
+        joined.contains("inline.toml:13:1: `D_d` is 2×1 but `C` is 1×3: expected 1 row"),
         "{joined}"
     );
 }
@@ -184,8 +196,8 @@ input = 2
 "#,
     );
     assert_eq!(
-        err.to_string(),
-        "inline.toml:9: `fault[1].input`: input 2 does not exist: `B` is 1×1"
+        headlines(&err),
+        "inline.toml:9:1: `fault[1].input`: input 2 does not exist: `B` is 1×1"
     );
 }
 
@@ -212,8 +224,8 @@ A = [[-1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 1.0]]
 "#,
     );
     assert_eq!(
-        err.to_string(),
-        "inline.toml:17: `ts_fuzzy.rule[2].A` is 3×3 but `ts_fuzzy.rule[1].A` is 2×2: expected 2×2"
+        headlines(&err),
+        "inline.toml:17:1: `ts_fuzzy.rule[2].A` is 3×3 but `ts_fuzzy.rule[1].A` is 2×2: expected 2×2"
     );
     let err = bad_text(
         r#"

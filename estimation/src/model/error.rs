@@ -54,7 +54,8 @@ impl ModelError {
     }
 }
 
-/// One problem of a model description, located in its file.
+/// One problem of a model description, located in its file; rendered by `textfile`
+/// (`file:line:column: message` and the source line with a caret).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Problem {
     /// File (or origin label) of the text.
@@ -62,16 +63,60 @@ pub struct Problem {
     /// 1-based line of the offending key or entry, when there is one (a missing matrix has none
     /// unless its table exists).
     pub line: Option<usize>,
+    /// 1-based column (in characters) of the key or entry, with `line`.
+    pub column: Option<usize>,
     /// What is wrong.
     pub issue: Issue,
+    /// The source line, when located.
+    pub excerpt: Option<textfile::Excerpt>,
+}
+
+impl Problem {
+    /// A problem of `file`, not located.
+    pub fn new(file: &str, issue: Issue) -> Self {
+        Self {
+            file: file.to_owned(),
+            line: None,
+            column: None,
+            issue,
+            excerpt: None,
+        }
+    }
+
+    /// The same problem at byte range `span` of the file's `text`.
+    #[must_use]
+    pub fn located(mut self, text: &str, span: &std::ops::Range<usize>) -> Self {
+        let at = textfile::locate(text, span.start);
+        self.line = Some(at.line);
+        self.column = Some(at.column);
+        self.excerpt = Some(textfile::Excerpt::of(text, span));
+        self
+    }
+
+    /// As the workspace's readers show a problem (see `textfile`).
+    pub fn shown(&self) -> textfile::Problem {
+        textfile::Problem {
+            file: self.file.clone(),
+            location: self.line.map(|line| textfile::Location {
+                line,
+                column: self.column.unwrap_or(1),
+            }),
+            field: String::new(),
+            message: self.issue.to_string(),
+            suggestion: None,
+            excerpt: self.excerpt.clone(),
+        }
+    }
+
+    /// The first line of the rendering, without the source line.
+    pub fn headline(&self) -> String {
+        self.shown().headline()
+    }
 }
 
 impl fmt::Display for Problem {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self.line {
-            Some(line) => write!(f, "{}:{}: {}", self.file, line, self.issue),
-            None => write!(f, "{}: {}", self.file, self.issue),
-        }
+        write!(f, "{}", self.shown())
     }
 }
 

@@ -35,12 +35,11 @@ pub(super) fn parse(text: &str, origin: &str) -> Result<Model, ModelError> {
     let root = match DeTable::parse(text) {
         Ok(root) => root,
         Err(err) => {
-            let offset = err.span().map_or(0, |s| s.start);
-            let (line, column) = line_column(text, offset);
+            let at = textfile::locate(text, err.span().map_or(0, |s| s.start));
             return Err(ModelError::Syntax {
                 file: origin.to_owned(),
-                line,
-                column,
+                line: at.line,
+                column: at.column,
                 message: err.message().trim().to_owned(),
             });
         }
@@ -62,8 +61,8 @@ pub(super) fn parse(text: &str, origin: &str) -> Result<Model, ModelError> {
                 _ => matrix.to_owned(),
             };
             for issue in model.size_issues(&key) {
-                let line = parser.lines.get(issue.key()).copied();
-                parser.report(line, issue);
+                let place = parser.places.get(issue.key()).copied();
+                parser.report(place, issue);
             }
             if parser.problems.is_empty() {
                 Ok(model)
@@ -73,13 +72,6 @@ pub(super) fn parse(text: &str, origin: &str) -> Result<Model, ModelError> {
         }
         _ => Err(parser.finish()),
     }
-}
-
-fn line_column(text: &str, offset: usize) -> (usize, usize) {
-    let before = text.get(..offset).unwrap_or(text);
-    let line = before.matches('\n').count() + 1;
-    let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
-    (line, column)
 }
 
 /// A model that parsed, before the size checks, with the keys each T-S rule defined itself.
@@ -117,7 +109,7 @@ struct FaultSpec {
     name: Option<String>,
     kind: SpecKind,
     column: Option<Vec<f64>>,
-    line: Option<usize>,
+    place: Option<usize>,
     label: String,
 }
 
@@ -128,22 +120,22 @@ enum SpecKind {
 
 type Value<'i> = Spanned<DeValue<'i>>;
 
+/// The walk over the document. A problem's place is the byte offset of its key or value
+/// (`textfile` turns it into line, column and source line when it is reported).
 struct Parser<'a> {
+    text: &'a str,
     origin: &'a str,
-    line_starts: Vec<usize>,
     problems: Vec<Problem>,
-    lines: HashMap<String, usize>,
+    places: HashMap<String, usize>,
 }
 
 impl<'a> Parser<'a> {
     fn new(text: &'a str, origin: &'a str) -> Self {
-        let mut line_starts = vec![0];
-        line_starts.extend(text.match_indices('\n').map(|(i, _)| i + 1));
         Self {
+            text,
             origin,
-            line_starts,
             problems: Vec::new(),
-            lines: HashMap::new(),
+            places: HashMap::new(),
         }
     }
 
@@ -154,23 +146,29 @@ impl<'a> Parser<'a> {
         }
     }
 
-    fn line(&self, span: &Range<usize>) -> Option<usize> {
-        match self.line_starts.binary_search(&span.start) {
-            Ok(i) => Some(i + 1),
-            Err(i) => Some(i),
-        }
+    /// The place of `span`: its start.
+    #[allow(clippy::unused_self, clippy::unnecessary_wraps)]
+    fn place(&self, span: &Range<usize>) -> Option<usize> {
+        Some(span.start)
     }
 
-    /// The recorded line of `key`, or `fallback`.
-    fn line_of(&self, key: &str, fallback: Option<usize>) -> Option<usize> {
-        self.lines.get(key).copied().or(fallback)
+    /// The recorded place of `key`, or `fallback`.
+    fn place_of(&self, key: &str, fallback: Option<usize>) -> Option<usize> {
+        self.places.get(key).copied().or(fallback)
     }
 
-    fn report(&mut self, line: Option<usize>, issue: Issue) {
-        self.problems.push(Problem {
-            file: self.origin.to_owned(),
-            line,
-            issue,
+    fn report(&mut self, place: Option<usize>, issue: Issue) {
+        let problem = Problem::new(self.origin, issue);
+        self.problems.push(match place {
+            Some(start) => {
+                // Underline the word written there (a key, a number, a row's opening bracket).
+                let rest = self.text.get(start..).unwrap_or_default();
+                let len = rest
+                    .find(|c: char| c.is_whitespace() || c == '=' || c == ',')
+                    .unwrap_or(rest.len());
+                problem.located(self.text, &(start..start + len.max(1)))
+            }
+            None => problem,
         });
     }
 
@@ -189,9 +187,9 @@ impl<'a> Parser<'a> {
             } else {
                 format!(" (allowed: {})", allowed.join(", "))
             };
-            let line = self.line(&key.span());
+            let place = self.place(&key.span());
             self.report(
-                line,
+                place,
                 Issue::UnknownKey {
                     key: name.to_owned(),
                     context: context.to_owned(),
@@ -201,7 +199,7 @@ impl<'a> Parser<'a> {
         }
     }
 
-    /// The sub-table `key` of `table`, with the line of its key.
+    /// The sub-table `key` of `table`, with the place of its key.
     fn table<'t, 'i>(
         &mut self,
         table: &'t DeTable<'i>,
@@ -209,12 +207,12 @@ impl<'a> Parser<'a> {
         full: &str,
     ) -> Option<(&'t DeTable<'i>, Option<usize>)> {
         let (k, v) = table.get_key_value(key)?;
-        let line = self.line(&k.span());
+        let place = self.place(&k.span());
         match v.get_ref() {
-            DeValue::Table(t) => Some((t, line)),
+            DeValue::Table(t) => Some((t, place)),
             other => {
                 self.report(
-                    line,
+                    place,
                     Issue::WrongType {
                         key: full.to_owned(),
                         expected: "a table".to_owned(),
@@ -226,7 +224,7 @@ impl<'a> Parser<'a> {
         }
     }
 
-    /// The array of tables `key` of `table` (e.g. `[[fault]]`), each with its line.
+    /// The array of tables `key` of `table` (e.g. `[[fault]]`), each with its place.
     fn tables<'t, 'i>(
         &mut self,
         table: &'t DeTable<'i>,
@@ -236,10 +234,10 @@ impl<'a> Parser<'a> {
         let Some((k, v)) = table.get_key_value(key) else {
             return Vec::new();
         };
-        let key_line = self.line(&k.span());
+        let key_place = self.place(&k.span());
         let DeValue::Array(items) = v.get_ref() else {
             self.report(
-                key_line,
+                key_place,
                 Issue::WrongType {
                     key: full.to_owned(),
                     expected: format!("an array of tables ([[{full}]])"),
@@ -250,11 +248,11 @@ impl<'a> Parser<'a> {
         };
         let mut out = Vec::new();
         for item in items.iter() {
-            let line = self.line(&item.span()).or(key_line);
+            let place = self.place(&item.span()).or(key_place);
             match item.get_ref() {
-                DeValue::Table(t) => out.push((t, line)),
+                DeValue::Table(t) => out.push((t, place)),
                 other => self.report(
-                    line,
+                    place,
                     Issue::WrongType {
                         key: full.to_owned(),
                         expected: "a table".to_owned(),
@@ -267,7 +265,7 @@ impl<'a> Parser<'a> {
     }
 
     fn scalar(&mut self, value: &Value<'_>, key: &str, at: Position) -> Option<f64> {
-        let line = self.line(&value.span());
+        let place = self.place(&value.span());
         match value.get_ref() {
             DeValue::Integer(i) => {
                 let digits = i.as_str().replace('_', "");
@@ -277,7 +275,7 @@ impl<'a> Parser<'a> {
                     Ok(v) => Some(v as f64),
                     Err(_) => {
                         self.report(
-                            line,
+                            place,
                             Issue::NotNumeric {
                                 key: key.to_owned(),
                                 at,
@@ -294,7 +292,7 @@ impl<'a> Parser<'a> {
                     Ok(v) if v.is_finite() => Some(v),
                     Ok(_) => {
                         self.report(
-                            line,
+                            place,
                             Issue::NotFinite {
                                 key: key.to_owned(),
                                 at,
@@ -318,14 +316,14 @@ impl<'a> Parser<'a> {
                                 found: format!("`{}`", f.as_str()),
                             }
                         };
-                        self.report(line, issue);
+                        self.report(place, issue);
                         None
                     }
                 }
             }
             other => {
                 self.report(
-                    line,
+                    place,
                     Issue::NotNumeric {
                         key: key.to_owned(),
                         at,
@@ -340,9 +338,9 @@ impl<'a> Parser<'a> {
     /// A number (integer or float, finite) at `key`.
     fn number(&mut self, table: &DeTable<'_>, key: &str, full: &str) -> Option<f64> {
         let (k, v) = table.get_key_value(key)?;
-        let line = self.line(&k.span());
-        if let Some(line) = line {
-            self.lines.insert(full.to_owned(), line);
+        let place = self.place(&k.span());
+        if let Some(place) = place {
+            self.places.insert(full.to_owned(), place);
         }
         self.scalar(v, full, Position::Whole)
     }
@@ -352,9 +350,9 @@ impl<'a> Parser<'a> {
         match v.get_ref() {
             DeValue::String(s) => Some(s.to_string()),
             other => {
-                let line = self.line(&k.span());
+                let place = self.place(&k.span());
                 self.report(
-                    line,
+                    place,
                     Issue::WrongType {
                         key: full.to_owned(),
                         expected: "a string".to_owned(),
@@ -370,7 +368,7 @@ impl<'a> Parser<'a> {
         let Some((k, v)) = table.get_key_value(key) else {
             return Vec::new();
         };
-        let line = self.line(&k.span());
+        let place = self.place(&k.span());
         let strings = match v.get_ref() {
             DeValue::Array(items) => items
                 .iter()
@@ -383,7 +381,7 @@ impl<'a> Parser<'a> {
         };
         strings.unwrap_or_else(|| {
             self.report(
-                line,
+                place,
                 Issue::WrongType {
                     key: key.to_owned(),
                     expected: "an array of strings".to_owned(),
@@ -397,13 +395,13 @@ impl<'a> Parser<'a> {
     /// A flat array of numbers at `key`.
     fn vector(&mut self, table: &DeTable<'_>, key: &str, full: &str) -> Option<Vec<f64>> {
         let (k, v) = table.get_key_value(key)?;
-        let line = self.line(&k.span());
-        if let Some(line) = line {
-            self.lines.insert(full.to_owned(), line);
+        let place = self.place(&k.span());
+        if let Some(place) = place {
+            self.places.insert(full.to_owned(), place);
         }
         let DeValue::Array(items) = v.get_ref() else {
             self.report(
-                line,
+                place,
                 Issue::WrongType {
                     key: full.to_owned(),
                     expected: "an array of numbers".to_owned(),
@@ -426,9 +424,9 @@ impl<'a> Parser<'a> {
     /// A 1-based index at `key`, returned 0-based.
     fn index(&mut self, table: &DeTable<'_>, key: &str, full: &str) -> Option<usize> {
         let (k, v) = table.get_key_value(key)?;
-        let line = self.line(&k.span());
-        if let Some(line) = line {
-            self.lines.insert(full.to_owned(), line);
+        let place = self.place(&k.span());
+        if let Some(place) = place {
+            self.places.insert(full.to_owned(), place);
         }
         let parsed = match v.get_ref() {
             DeValue::Integer(i) => {
@@ -440,7 +438,7 @@ impl<'a> Parser<'a> {
             Some(i) if i >= 1 => Some(i - 1),
             _ => {
                 self.report(
-                    line,
+                    place,
                     Issue::Invalid {
                         key: full.to_owned(),
                         message: format!(
@@ -454,12 +452,12 @@ impl<'a> Parser<'a> {
         }
     }
 
-    /// A matrix written as an array of rows at `key`; records the key's line under `full`.
+    /// A matrix written as an array of rows at `key`; records the place of the key under `full`.
     fn matrix(&mut self, table: &DeTable<'_>, key: &str, full: &str) -> Option<DMatrix<f64>> {
         let (k, v) = table.get_key_value(key)?;
-        let line = self.line(&k.span());
-        if let Some(line) = line {
-            self.lines.insert(full.to_owned(), line);
+        let place = self.place(&k.span());
+        if let Some(place) = place {
+            self.places.insert(full.to_owned(), place);
         }
         let DeValue::Array(rows) = v.get_ref() else {
             let hint = match v.get_ref() {
@@ -469,7 +467,7 @@ impl<'a> Parser<'a> {
                 _ => format!(", found {}", describe(v.get_ref())),
             };
             self.report(
-                line,
+                place,
                 Issue::NotMatrix {
                     key: full.to_owned(),
                     hint,
@@ -479,7 +477,7 @@ impl<'a> Parser<'a> {
         };
         if rows.is_empty() {
             self.report(
-                line,
+                place,
                 Issue::Empty {
                     key: full.to_owned(),
                     hint: "omit it for a matrix without columns, or give at least one row"
@@ -492,7 +490,7 @@ impl<'a> Parser<'a> {
         let mut width: Option<usize> = None;
         let mut ok = true;
         for (r, row) in rows.iter().enumerate() {
-            let row_line = self.line(&row.span()).or(line);
+            let row_place = self.place(&row.span()).or(place);
             let DeValue::Array(cells) = row.get_ref() else {
                 let hint = match row.get_ref() {
                     DeValue::Integer(_) | DeValue::Float(_) => {
@@ -503,7 +501,7 @@ impl<'a> Parser<'a> {
                     other => format!("; row {} is {}", r + 1, describe(other)),
                 };
                 self.report(
-                    row_line,
+                    row_place,
                     Issue::NotMatrix {
                         key: full.to_owned(),
                         hint,
@@ -515,7 +513,7 @@ impl<'a> Parser<'a> {
                 None => width = Some(cells.len()),
                 Some(w) if w != cells.len() => {
                     self.report(
-                        row_line,
+                        row_place,
                         Issue::Ragged {
                             key: full.to_owned(),
                             row: r + 1,
@@ -538,7 +536,7 @@ impl<'a> Parser<'a> {
         let cols = width.unwrap_or(0);
         if ok && cols == 0 {
             self.report(
-                line,
+                place,
                 Issue::Empty {
                     key: full.to_owned(),
                     hint: "its rows have no entries; omit it for a matrix without columns"
@@ -563,7 +561,7 @@ impl<'a> Parser<'a> {
         let fuzzy_class = matches!(class, Some(Class::TsFuzzy));
 
         let system = self.table(root, "system", "system");
-        let system_line = system.and_then(|(_, l)| l);
+        let system_place = system.and_then(|(_, l)| l);
         let (a, b, c, d) = match system {
             Some((t, _)) => {
                 let allowed: &[&str] = if fuzzy_class {
@@ -573,9 +571,11 @@ impl<'a> Parser<'a> {
                 };
                 self.keys(t, allowed, "[system]");
                 if fuzzy_class && t.contains_key("A") {
-                    let line = t.get_key_value("A").and_then(|(k, _)| self.line(&k.span()));
+                    let place = t
+                        .get_key_value("A")
+                        .and_then(|(k, _)| self.place(&k.span()));
                     self.report(
-                        line,
+                        place,
                         Issue::Invalid {
                             key: "A".to_owned(),
                             message: "a ts_fuzzy model gives `A` in each [[ts_fuzzy.rule]], not \
@@ -622,9 +622,9 @@ impl<'a> Parser<'a> {
         };
         let stochastic = stochastic_table.is_some();
         if matches!(class, Some(Class::Stochastic)) && !stochastic {
-            let line = nonlinearity_table.and_then(|(_, l)| l);
+            let place = nonlinearity_table.and_then(|(_, l)| l);
             self.report(
-                line,
+                place,
                 Issue::MissingMatrix {
                     key: "W".to_owned(),
                     what: "class = \"stochastic\" needs a [stochastic] table with `W` (and \
@@ -637,10 +637,10 @@ impl<'a> Parser<'a> {
         // Rules: one from [system] for a non-fuzzy model, one per [[ts_fuzzy.rule]] otherwise.
         let ts_table = self.table(root, "ts_fuzzy", "ts_fuzzy");
         let (rule_parts, fuzzy) = if fuzzy_class {
-            let Some((ts, ts_line)) = ts_table else {
-                let line = nonlinearity_table.and_then(|(_, l)| l);
+            let Some((ts, ts_place)) = ts_table else {
+                let place = nonlinearity_table.and_then(|(_, l)| l);
                 self.report(
-                    line,
+                    place,
                     Issue::MissingValue {
                         key: "ts_fuzzy".to_owned(),
                         what: "class = \"ts_fuzzy\" needs a [ts_fuzzy] table with premises and \
@@ -650,11 +650,11 @@ impl<'a> Parser<'a> {
                 );
                 return None;
             };
-            self.fuzzy(ts, ts_line)?
+            self.fuzzy(ts, ts_place)?
         } else {
-            if let Some((_, line)) = ts_table {
+            if let Some((_, place)) = ts_table {
                 self.report(
-                    line,
+                    place,
                     Issue::Invalid {
                         key: "ts_fuzzy".to_owned(),
                         message: "a [ts_fuzzy] table needs class = \"ts_fuzzy\" in \
@@ -681,9 +681,9 @@ impl<'a> Parser<'a> {
         let explicit = self.table(root, "faults", "faults");
         let rule_b_f = rule_parts.iter().any(|r| r.b_f.is_some());
         if !fault_list.is_empty() && (explicit.is_some() || rule_b_f) {
-            let line = fault_list.first().and_then(|(_, l)| *l);
+            let place = fault_list.first().and_then(|(_, l)| *l);
             self.report(
-                line,
+                place,
                 Issue::Invalid {
                     key: "fault".to_owned(),
                     message:
@@ -711,7 +711,7 @@ impl<'a> Parser<'a> {
         let system_has = |key: &str| system.is_some_and(|(t, _)| t.contains_key(key));
         if !fuzzy_class && !system_has("A") {
             self.report(
-                system_line,
+                system_place,
                 Issue::MissingMatrix {
                     key: "A".to_owned(),
                     what: "the state matrix of (3-1), in [system]".to_owned(),
@@ -720,7 +720,7 @@ impl<'a> Parser<'a> {
         }
         if !system_has("C") && rule_parts.iter().any(|r| !r.keys.iter().any(|k| k == "C")) {
             self.report(
-                system_line,
+                system_place,
                 Issue::MissingMatrix {
                     key: "C".to_owned(),
                     what: "the output matrix of (3-1), in [system] (or in every \
@@ -780,9 +780,9 @@ impl<'a> Parser<'a> {
                 && shared_b_f.is_none()
                 && !rules.iter().any(|r| r.b_f.is_some())
             {
-                let line = explicit.and_then(|(_, l)| l);
+                let place = explicit.and_then(|(_, l)| l);
                 self.report(
-                    line,
+                    place,
                     Issue::MissingMatrix {
                         key: "B_f".to_owned(),
                         what: "a [faults] table needs `B_f`, `D_f` or both (or use a [[fault]] \
@@ -793,9 +793,9 @@ impl<'a> Parser<'a> {
                 return None;
             }
             if !fault_names.is_empty() && fault_names.len() != l_f {
-                let line = explicit.and_then(|(_, l)| l);
+                let place = explicit.and_then(|(_, l)| l);
                 self.report(
-                    line,
+                    place,
                     Issue::Invalid {
                         key: "faults.names".to_owned(),
                         message: format!("{} names for {l_f} fault columns", fault_names.len()),
@@ -837,7 +837,7 @@ impl<'a> Parser<'a> {
                             }
                         } else {
                             self.report(
-                                self.line_of(&format!("{}.column", spec.label), spec.line),
+                                self.place_of(&format!("{}.column", spec.label), spec.place),
                                 Issue::Invalid {
                                     key: format!("{}.column", spec.label),
                                     message: format!(
@@ -857,7 +857,7 @@ impl<'a> Parser<'a> {
                             }
                         } else {
                             self.report(
-                                self.line_of(&format!("{}.input", spec.label), spec.line),
+                                self.place_of(&format!("{}.input", spec.label), spec.place),
                                 Issue::Invalid {
                                     key: format!("{}.input", spec.label),
                                     message: format!(
@@ -872,7 +872,7 @@ impl<'a> Parser<'a> {
                     (SpecKind::Sensor(output), column) => {
                         if *output >= p {
                             self.report(
-                                self.line_of(&format!("{}.output", spec.label), spec.line),
+                                self.place_of(&format!("{}.output", spec.label), spec.place),
                                 Issue::Invalid {
                                     key: format!("{}.output", spec.label),
                                     message: format!(
@@ -888,7 +888,7 @@ impl<'a> Parser<'a> {
                                 d_f.set_column(j, &column);
                             } else {
                                 self.report(
-                                    self.line_of(&format!("{}.column", spec.label), spec.line),
+                                    self.place_of(&format!("{}.column", spec.label), spec.place),
                                     Issue::Invalid {
                                         key: format!("{}.column", spec.label),
                                         message: format!(
@@ -960,13 +960,13 @@ impl<'a> Parser<'a> {
     }
 
     fn class(&mut self, table: Option<(&DeTable<'_>, Option<usize>)>) -> Option<Class> {
-        let Some((t, line)) = table else {
+        let Some((t, place)) = table else {
             return Some(Class::Linear);
         };
         let Some(name) = self.string(t, "class", "nonlinearity.class") else {
             if !t.contains_key("class") {
                 self.report(
-                    line,
+                    place,
                     Issue::MissingValue {
                         key: "nonlinearity.class".to_owned(),
                         what: format!("one of {CLASSES}"),
@@ -975,9 +975,9 @@ impl<'a> Parser<'a> {
             }
             return None;
         };
-        let class_line = t
+        let class_place = t
             .get_key_value("class")
-            .and_then(|(k, _)| self.line(&k.span()));
+            .and_then(|(k, _)| self.place(&k.span()));
         match name.as_str() {
             "linear" => {
                 self.keys(t, &["class"], "[nonlinearity] (class linear)");
@@ -996,7 +996,7 @@ impl<'a> Parser<'a> {
                 let Some(theta) = self.number(t, "theta", "nonlinearity.theta") else {
                     if !t.contains_key("theta") {
                         self.report(
-                            class_line,
+                            class_place,
                             Issue::MissingValue {
                                 key: "nonlinearity.theta".to_owned(),
                                 what: "the Lipschitz constant θ of (3-24)".to_owned(),
@@ -1006,9 +1006,9 @@ impl<'a> Parser<'a> {
                     return None;
                 };
                 if theta < 0.0 {
-                    let line = self.lines.get("nonlinearity.theta").copied();
+                    let place = self.places.get("nonlinearity.theta").copied();
                     self.report(
-                        line,
+                        place,
                         Issue::Invalid {
                             key: "nonlinearity.theta".to_owned(),
                             message: format!("a Lipschitz constant is ≥ 0, found {theta}"),
@@ -1032,7 +1032,7 @@ impl<'a> Parser<'a> {
                 ] {
                     if !present {
                         self.report(
-                            class_line,
+                            class_place,
                             Issue::MissingValue {
                                 key: format!("nonlinearity.{key}"),
                                 what: "ρ1 and ρ2 of the quadratic inner-bounded condition \
@@ -1046,7 +1046,7 @@ impl<'a> Parser<'a> {
             }
             other => {
                 self.report(
-                    class_line,
+                    class_place,
                     Issue::Invalid {
                         key: "nonlinearity.class".to_owned(),
                         message: format!("unknown class \"{other}\" (expected one of {CLASSES})"),
@@ -1059,7 +1059,7 @@ impl<'a> Parser<'a> {
 
     fn fault_specs(&mut self, list: &[(&DeTable<'_>, Option<usize>)]) -> Vec<FaultSpec> {
         let mut specs = Vec::new();
-        for (j, (t, line)) in list.iter().enumerate() {
+        for (j, (t, place)) in list.iter().enumerate() {
             let label = format!("fault[{}]", j + 1);
             self.keys(
                 t,
@@ -1073,7 +1073,7 @@ impl<'a> Parser<'a> {
                 Some("actuator") => {
                     if t.contains_key("output") {
                         self.report(
-                            *line,
+                            *place,
                             Issue::Invalid {
                                 key: format!("{label}.output"),
                                 message: "an actuator fault names an `input`, not an `output`"
@@ -1084,7 +1084,7 @@ impl<'a> Parser<'a> {
                     let input = self.index(t, "input", &format!("{label}.input"));
                     if input.is_none() && column.is_none() && !t.contains_key("input") {
                         self.report(
-                            *line,
+                            *place,
                             Issue::MissingValue {
                                 key: format!("{label}.input"),
                                 what: "an actuator fault needs `input` (its column of B) or a \
@@ -1099,7 +1099,7 @@ impl<'a> Parser<'a> {
                 Some("sensor") => {
                     if t.contains_key("input") {
                         self.report(
-                            *line,
+                            *place,
                             Issue::Invalid {
                                 key: format!("{label}.input"),
                                 message: "a sensor fault names an `output`, not an `input`"
@@ -1110,7 +1110,7 @@ impl<'a> Parser<'a> {
                     let Some(output) = self.index(t, "output", &format!("{label}.output")) else {
                         if !t.contains_key("output") {
                             self.report(
-                                *line,
+                                *place,
                                 Issue::MissingValue {
                                     key: format!("{label}.output"),
                                     what: "a sensor fault needs the `output` it corrupts"
@@ -1124,7 +1124,7 @@ impl<'a> Parser<'a> {
                 }
                 Some(other) => {
                     self.report(
-                        *line,
+                        *place,
                         Issue::Invalid {
                             key: format!("{label}.kind"),
                             message: format!(
@@ -1137,7 +1137,7 @@ impl<'a> Parser<'a> {
                 None => {
                     if !t.contains_key("kind") {
                         self.report(
-                            *line,
+                            *place,
                             Issue::MissingValue {
                                 key: format!("{label}.kind"),
                                 what: "\"actuator\" or \"sensor\"".to_owned(),
@@ -1151,7 +1151,7 @@ impl<'a> Parser<'a> {
                 name,
                 kind,
                 column,
-                line: *line,
+                place: *place,
                 label,
             });
         }
@@ -1161,7 +1161,7 @@ impl<'a> Parser<'a> {
     fn fuzzy(
         &mut self,
         ts: &DeTable<'_>,
-        ts_line: Option<usize>,
+        ts_place: Option<usize>,
     ) -> Option<(Vec<RuleParts>, Option<Fuzzy>)> {
         self.keys(
             ts,
@@ -1170,11 +1170,11 @@ impl<'a> Parser<'a> {
         );
         let membership = self.string(ts, "membership", "ts_fuzzy.membership");
         if let Some(kind) = membership.filter(|k| k != "triangular") {
-            let line = ts
+            let place = ts
                 .get_key_value("membership")
-                .and_then(|(k, _)| self.line(&k.span()));
+                .and_then(|(k, _)| self.place(&k.span()));
             self.report(
-                line,
+                place,
                 Issue::Invalid {
                     key: "ts_fuzzy.membership".to_owned(),
                     message: format!("unknown membership \"{kind}\" (only \"triangular\")"),
@@ -1185,7 +1185,7 @@ impl<'a> Parser<'a> {
             .index(ts, "output_rule", "ts_fuzzy.output_rule")
             .unwrap_or(0);
         let mut premises = Vec::new();
-        for (j, (t, line)) in self
+        for (j, (t, place)) in self
             .tables(ts, "premise", "ts_fuzzy.premise")
             .into_iter()
             .enumerate()
@@ -1200,7 +1200,7 @@ impl<'a> Parser<'a> {
             let grid = self.vector(t, "grid", &format!("{label}.grid"));
             if !t.contains_key("name") || !t.contains_key("grid") {
                 self.report(
-                    line,
+                    place,
                     Issue::MissingValue {
                         key: label.clone(),
                         what: "a premise needs a `name` and a `grid` of values".to_owned(),
@@ -1213,7 +1213,7 @@ impl<'a> Parser<'a> {
             };
             if grid.is_empty() || grid.windows(2).any(|w| matches!(w, [a, b] if b <= a)) {
                 self.report(
-                    line,
+                    place,
                     Issue::Invalid {
                         key: format!("{label}.grid"),
                         message: "a grid needs at least one value, strictly increasing".to_owned(),
@@ -1230,7 +1230,7 @@ impl<'a> Parser<'a> {
                 .any(|p| p.issue.key().starts_with("ts_fuzzy.premise"))
         {
             self.report(
-                ts_line,
+                ts_place,
                 Issue::MissingValue {
                     key: "ts_fuzzy.premise".to_owned(),
                     what: "at least one [[ts_fuzzy.premise]] with `name` and `grid`".to_owned(),
@@ -1240,7 +1240,7 @@ impl<'a> Parser<'a> {
         let rule_tables = self.tables(ts, "rule", "ts_fuzzy.rule");
         if rule_tables.is_empty() {
             self.report(
-                ts_line,
+                ts_place,
                 Issue::MissingValue {
                     key: "ts_fuzzy.rule".to_owned(),
                     what: "one [[ts_fuzzy.rule]] per grid point, each with its `A`".to_owned(),
@@ -1250,17 +1250,17 @@ impl<'a> Parser<'a> {
         }
         let mut parts = Vec::new();
         let mut ats: Vec<(Option<Vec<f64>>, Option<usize>)> = Vec::new();
-        for (i, (t, line)) in rule_tables.into_iter().enumerate() {
+        for (i, (t, place)) in rule_tables.into_iter().enumerate() {
             let label = |m: &str| format!("ts_fuzzy.rule[{}].{m}", i + 1);
             let keys = ["name", "at", "A", "B", "C", "B_f", "B_d1", "B_d2", "W"];
             self.keys(t, &keys, &format!("[[ts_fuzzy.rule]] {}", i + 1));
             self.string(t, "name", &label("name"));
             let at = self.vector(t, "at", &label("at"));
-            ats.push((at, line));
+            ats.push((at, place));
             let a = self.matrix(t, "A", &label("A"));
             if !t.contains_key("A") {
                 self.report(
-                    line,
+                    place,
                     Issue::MissingMatrix {
                         key: label("A"),
                         what: "every [[ts_fuzzy.rule]] needs its state matrix A_i of (4-1)"
@@ -1292,7 +1292,7 @@ impl<'a> Parser<'a> {
         if parts.len() != total {
             let sizes: Vec<String> = premises.iter().map(|p| p.grid.len().to_string()).collect();
             self.report(
-                ts_line,
+                ts_place,
                 Issue::Invalid {
                     key: "ts_fuzzy.rule".to_owned(),
                     message: format!(
@@ -1320,12 +1320,12 @@ impl<'a> Parser<'a> {
                 .collect()
         } else if given == ats.len() {
             let mut vertices = Vec::new();
-            for (i, (at, line)) in ats.iter().enumerate() {
+            for (i, (at, place)) in ats.iter().enumerate() {
                 let Some(at) = at else { continue };
                 let key = format!("ts_fuzzy.rule[{}].at", i + 1);
                 if at.len() != premises.len() {
                     self.report(
-                        *line,
+                        *place,
                         Issue::Invalid {
                             key,
                             message: format!(
@@ -1346,7 +1346,7 @@ impl<'a> Parser<'a> {
                     match found {
                         Some(k) => vertex.push(k),
                         None => self.report(
-                            *line,
+                            *place,
                             Issue::Invalid {
                                 key: key.clone(),
                                 message: format!(
@@ -1360,7 +1360,7 @@ impl<'a> Parser<'a> {
                 if vertex.len() == premises.len() {
                     if vertices.contains(&vertex) {
                         self.report(
-                            *line,
+                            *place,
                             Issue::Invalid {
                                 key,
                                 message: "another rule sits at the same grid point".to_owned(),
@@ -1373,7 +1373,7 @@ impl<'a> Parser<'a> {
             vertices
         } else {
             self.report(
-                ts_line,
+                ts_place,
                 Issue::Invalid {
                     key: "ts_fuzzy.rule".to_owned(),
                     message: "give `at` in every rule or in none (then rules follow grid order, \
@@ -1384,11 +1384,11 @@ impl<'a> Parser<'a> {
             Vec::new()
         };
         if output_rule >= parts.len() {
-            let line = ts
+            let place = ts
                 .get_key_value("output_rule")
-                .and_then(|(k, _)| self.line(&k.span()));
+                .and_then(|(k, _)| self.place(&k.span()));
             self.report(
-                line,
+                place,
                 Issue::Invalid {
                     key: "ts_fuzzy.output_rule".to_owned(),
                     message: format!(
