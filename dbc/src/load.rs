@@ -36,23 +36,31 @@ fn numeric(value: &NumericValue) -> f64 {
 /// The 1-based line of `BO_ <id>` (and of its `SG_ <signal>` when given) in `text`.
 fn find_line(text: &str, id: MessageId, signal: Option<&str>) -> Option<usize> {
     let id = id.raw().to_string();
-    let mut lines = text.lines().enumerate();
-    let (message_line, _) = lines.by_ref().find(|(_, line)| {
+    // Each line with the byte offset it starts at.
+    let mut lines = text.split_inclusive('\n').scan(0, |start, line| {
+        let offset = *start;
+        *start += line.len();
+        Some((offset, line))
+    });
+    let (message_offset, _) = lines.by_ref().find(|(_, line)| {
         let mut words = line.split_whitespace();
         words.next() == Some("BO_") && words.next() == Some(id.as_str())
     })?;
-    let Some(signal) = signal else {
-        return Some(message_line + 1);
-    };
-    for (n, line) in lines {
-        let mut words = line.split_whitespace();
-        match words.next() {
-            Some("SG_") if words.next() == Some(signal) => return Some(n + 1),
-            Some("BO_") => break,
-            _ => {}
+    let mut offset = message_offset;
+    if let Some(signal) = signal {
+        for (start, line) in lines {
+            let mut words = line.split_whitespace();
+            match words.next() {
+                Some("SG_") if words.next() == Some(signal) => {
+                    offset = start;
+                    break;
+                }
+                Some("BO_") => break,
+                _ => {}
+            }
         }
     }
-    Some(message_line + 1)
+    Some(textfile::locate(text, offset).line)
 }
 
 impl Dbc {
