@@ -49,4 +49,4 @@ pub use location::{Excerpt, Location, locate};
 pub use problem::{FileError, Problem, Problems};
 pub use suggest::{closest, edit_distance};
 pub use toml::Spanned;
-pub use toml_read::{field_at, from_toml, span_of, toml_problem};
+pub use toml_read::{field_at, from_toml, key_span_of, span_of, toml_problem};

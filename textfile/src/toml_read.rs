@@ -84,9 +84,14 @@ pub fn toml_problem(text: &str, file: &str, error: &toml::de::Error) -> Problem 
     let problem = match DeTable::parse(text) {
         Err(_) => Problem::new(file, "", format!("not valid TOML: {message}")),
         Ok(doc) => {
-            let field = span
-                .as_ref()
-                .map_or_else(String::new, |s| field_at(doc.get_ref(), s.start));
+            let field = match &span {
+                // A missing key is reported at its table: the field is that table's path.
+                Some(s) if message.starts_with("missing field ") => {
+                    path_of_value(doc.get_ref(), "", s).unwrap_or_default()
+                }
+                Some(s) => field_at(doc.get_ref(), s.start),
+                None => String::new(),
+            };
             typed_problem(file, field, message)
         }
     };
@@ -136,6 +141,11 @@ fn typed_problem(file: &str, field: String, message: &str) -> Problem {
     for prefix in ["invalid type: ", "invalid value: "] {
         if let Some(found) = head.strip_prefix(prefix) {
             let want = expected_words(expected);
+            let found = match found {
+                "map" => "a table",
+                "sequence" => "an array",
+                other => other,
+            };
             return Problem::new(file, field, format!("expected {want}, found {found}"));
         }
     }
@@ -179,15 +189,34 @@ pub fn field_at(doc: &DeTable<'_>, offset: usize) -> String {
 /// defaulted key: its table). `None` when the text is not TOML or nothing of `path` is in it.
 #[must_use]
 pub fn span_of(text: &str, path: &str) -> Option<Range<usize>> {
-    let doc = DeTable::parse(text).ok()?;
+    walk(text, path).0
+}
+
+/// The byte span of the key (the name itself) at `path` in TOML `text` (`inputs.wind`), when
+/// the whole path is written and ends with a key; else `None`.
+#[must_use]
+pub fn key_span_of(text: &str, path: &str) -> Option<Range<usize>> {
+    walk(text, path).1
+}
+
+/// The span of the value at `path` or of its nearest written parent, and the span of the key
+/// `path` ends with when all of it is written.
+fn walk(text: &str, path: &str) -> (Option<Range<usize>>, Option<Range<usize>>) {
+    let Ok(doc) = DeTable::parse(text) else {
+        return (None, None);
+    };
     let mut table = doc.get_ref();
     let mut found = None;
-    for segment in path.split('.') {
-        let mut parts = segment.split('[');
-        let Some(mut value) = table.get(parts.next().unwrap_or_default()) else {
-            return found;
+    let mut segments = path.split('.').peekable();
+    while let Some(segment) = segments.next() {
+        let mut parts = segment.split('[').peekable();
+        let Some((key, mut value)) = table.get_key_value(parts.next().unwrap_or_default()) else {
+            return (found, None);
         };
         found = Some(value.span());
+        if parts.peek().is_none() && segments.peek().is_none() {
+            return (found, Some(key.span()));
+        }
         for index in parts {
             let item = index
                 .trim_end_matches(']')
@@ -195,17 +224,49 @@ pub fn span_of(text: &str, path: &str) -> Option<Range<usize>> {
                 .ok()
                 .and_then(|i| value.get_ref().as_array()?.get(i.checked_sub(1)?));
             let Some(item) = item else {
-                return found;
+                return (found, None);
             };
             found = Some(item.span());
             value = item;
         }
         let Some(inner) = value.get_ref().as_table() else {
-            return found;
+            return (found, None);
         };
         table = inner;
     }
-    found
+    (found, None)
+}
+
+/// The path of the table or array whose value spans exactly `span` (`None` for none: the
+/// document itself).
+fn path_of_value(table: &DeTable<'_>, prefix: &str, span: &Range<usize>) -> Option<String> {
+    table.iter().find_map(|(key, value)| {
+        let path = if prefix.is_empty() {
+            key.get_ref().to_string()
+        } else {
+            format!("{prefix}.{}", key.get_ref())
+        };
+        path_in_value(value.get_ref(), &value.span(), path, span)
+    })
+}
+
+fn path_in_value(
+    value: &DeValue<'_>,
+    own: &Range<usize>,
+    path: String,
+    span: &Range<usize>,
+) -> Option<String> {
+    if own == span {
+        return Some(path);
+    }
+    match value {
+        DeValue::Table(table) => path_of_value(table, &path, span),
+        DeValue::Array(items) => items.iter().enumerate().find_map(|(i, item)| {
+            let path = format!("{path}[{}]", i + 1);
+            path_in_value(item.get_ref(), &item.span(), path, span)
+        }),
+        _ => None,
+    }
 }
 
 /// Whether `span` holds `offset` (an empty span holds its start).
@@ -345,6 +406,10 @@ mod tests {
             headline("[bus]\ntick_deadline_ms = 3\n")
         );
         assert!(headline("").contains("bus: missing"), "{}", headline(""));
+        assert_eq!(
+            headline("# nothing yet\n").lines().next(),
+            Some("f.toml:1:1: bus: missing (this key is required)")
+        );
     }
 
     #[test]
@@ -394,5 +459,10 @@ mod tests {
         assert_eq!(line("t.y"), Some(2), "a key not given: its table");
         assert_eq!(line("r[3].k"), Some(4), "an entry not given: its array");
         assert_eq!(line("b"), None);
+        let key = |path: &str| key_span_of(text, path).map(|s| &text[s]);
+        assert_eq!(key("t.x"), Some("x"));
+        assert_eq!(key("r[2].k"), Some("k"));
+        assert_eq!(key("t.x[1]"), None);
+        assert_eq!(key("t.y"), None);
     }
 }
