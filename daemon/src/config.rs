@@ -26,28 +26,11 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use serde::Deserialize;
+use textfile::Problems;
 
-/// Why a configuration is not usable.
-#[derive(Debug, thiserror::Error)]
-#[error("{file}: {location}{problem}")]
-pub struct ConfigError {
-    /// The configuration file.
-    pub file: String,
-    /// `line L, ` and/or `key `a.b`: ` prefix (empty when neither is known).
-    pub location: String,
-    /// What is wrong and what was expected.
-    pub problem: String,
-}
-
-impl ConfigError {
-    fn key(file: &Path, key: &str, problem: impl Into<String>) -> Self {
-        Self {
-            file: file.display().to_string(),
-            location: format!("key `{key}`: "),
-            problem: problem.into(),
-        }
-    }
-}
+/// Why a configuration is not usable: every problem found, each with the file, line, column
+/// and key, rendered with the source line (`textfile`).
+pub type ConfigError = textfile::FileError;
 
 /// `[bus]`: the CAN interface and the timing of the tick assembly.
 #[derive(Debug, Clone, Deserialize)]
@@ -233,6 +216,8 @@ pub struct SignalRef {
 pub struct Config {
     /// The file it was read from.
     pub path: PathBuf,
+    /// Its text, to locate the keys of later errors ([`Config::error`]).
+    text: String,
     /// `[bus]`.
     pub bus: BusConfig,
     /// `[files]`, paths resolved against the file's folder.
@@ -348,53 +333,135 @@ pub const OUTPUTS: [(&str, &str); 25] = [
     ("heartbeat_sequence", "Fdid_Heartbeat.sequence"),
 ];
 
-fn parse_signal_ref(file: &Path, key: &str, text: &str) -> Result<SignalRef, ConfigError> {
+/// `text` as `Message.Signal`, or a problem of `key`.
+fn parse_signal_ref(problems: &mut Problems<'_>, key: &str, text: &str) -> Option<SignalRef> {
     match text.split_once('.') {
-        Some((m, s)) if !m.is_empty() && !s.is_empty() && !s.contains('.') => Ok(SignalRef {
+        Some((m, s)) if !m.is_empty() && !s.is_empty() && !s.contains('.') => Some(SignalRef {
             message: m.to_owned(),
             signal: s.to_owned(),
         }),
-        _ => Err(ConfigError::key(
-            file,
-            key,
-            format!("`{text}` is not `Message.Signal`"),
-        )),
+        _ => {
+            problems.key(key, format!("`{text}` is not `Message.Signal`"));
+            None
+        }
     }
 }
 
-/// The mapping of `table` over `known` (name, default): unknown names are errors.
+/// The mapping of `table` over `known` (name, default): unknown names are problems.
 fn mapping(
-    file: &Path,
+    problems: &mut Problems<'_>,
     table: &str,
     given: &BTreeMap<String, String>,
     known: &[(&'static str, &'static str)],
-) -> Result<BTreeMap<&'static str, SignalRef>, ConfigError> {
-    if let Some(unknown) = given.keys().find(|k| !known.iter().any(|(n, _)| n == k)) {
-        let names: Vec<&str> = known.iter().map(|(n, _)| *n).collect();
-        return Err(ConfigError::key(
-            file,
-            &format!("{table}.{unknown}"),
-            format!(
-                "unknown {table} signal (expected one of {})",
-                names.join(", ")
-            ),
-        ));
+) -> BTreeMap<&'static str, SignalRef> {
+    let names: Vec<&str> = known.iter().map(|(n, _)| *n).collect();
+    for unknown in given.keys().filter(|k| !names.contains(&k.as_str())) {
+        let key = format!("{table}.{unknown}");
+        let span = textfile::key_span_of(problems.text(), &key).unwrap_or_default();
+        let what = format!("{table} signal");
+        problems.unknown(span, key, unknown, &what, &names);
     }
     known
         .iter()
-        .map(|&(name, default)| {
+        .filter_map(|&(name, default)| {
             let text = given.get(name).map_or(default, String::as_str);
-            Ok((
-                name,
-                parse_signal_ref(file, &format!("{table}.{name}"), text)?,
-            ))
+            let key = format!("{table}.{name}");
+            Some((name, parse_signal_ref(problems, &key, text)?))
         })
         .collect()
 }
 
-/// 1-based line of byte `offset` in `text`.
-fn line_of(text: &str, offset: usize) -> usize {
-    text.get(..offset).map_or(0, |t| t.matches('\n').count()) + 1
+/// Checks the values of `raw` that serde cannot: every problem is pushed, none stops the pass.
+fn validate(raw: &FileConfig, problems: &mut Problems<'_>) {
+    let b = &raw.bus;
+    if b.interface.is_empty() || b.interface.len() > 15 || b.interface.contains('/') {
+        problems.key(
+            "bus.interface",
+            format!(
+                "`{}` is not an interface name (1 to 15 characters, no `/`)",
+                b.interface
+            ),
+        );
+    }
+    for (name, value) in [
+        ("bus.tick_deadline_ms", b.tick_deadline_ms),
+        ("bus.input_timeout_ms", b.input_timeout_ms),
+        ("bus.heartbeat_ms", b.heartbeat_ms),
+        ("bus.reconnect_ms", b.reconnect_ms),
+        ("bus.tx_attempts", u64::from(b.tx_attempts)),
+        ("engine.sample_time_ms", raw.engine.sample_time_ms),
+        ("log.max_file_mib", raw.log.max_file_mib),
+        ("log.max_file_minutes", raw.log.max_file_minutes),
+        ("log.queue_capacity", raw.log.queue_capacity as u64),
+    ] {
+        if value == 0 {
+            problems.key(name, "must be at least 1");
+        }
+    }
+    if b.tick_deadline_ms != 0 && b.tick_deadline_ms >= raw.engine.sample_time_ms {
+        problems.key(
+            "bus.tick_deadline_ms",
+            format!(
+                "{} ms must be shorter than the sample time engine.sample_time_ms = {} ms",
+                b.tick_deadline_ms, raw.engine.sample_time_ms
+            ),
+        );
+    }
+    let e = &raw.engine;
+    for (name, value) in [
+        ("engine.fault_filter_s", e.fault_filter_s),
+        ("engine.alarm_startup_s", e.alarm_startup_s),
+    ] {
+        if !(value.is_finite() && value >= 0.0) {
+            problems.key(name, format!("{value} must be a finite number ≥ 0"));
+        }
+    }
+    let positive = |v: f64| v.is_finite() && v > 0.0;
+    if !positive(e.rotor_radius_m) {
+        problems.key(
+            "engine.rotor_radius_m",
+            format!("{} must be a positive length", e.rotor_radius_m),
+        );
+    }
+    if !positive(raw.log.flush_interval_s) {
+        problems.key(
+            "log.flush_interval_s",
+            format!(
+                "{} must be a positive number of seconds",
+                raw.log.flush_interval_s
+            ),
+        );
+    }
+    if raw.alarms.sigma.is_empty() {
+        problems.key(
+            "alarms.sigma",
+            "give the fault-free σ of each fault channel",
+        );
+    }
+    let comp = &raw.compensation;
+    for (name, values) in [
+        ("alarms.sigma", &raw.alarms.sigma),
+        ("compensation.max_correction", &comp.max_correction),
+        ("compensation.max_rate_per_s", &comp.max_rate_per_s),
+        ("compensation.plausible_max", &comp.plausible_max),
+    ] {
+        if name.starts_with("compensation") && values.len() != comp.max_correction.len() {
+            problems.key(
+                name,
+                format!(
+                    "{} entries, but compensation.max_correction has {}",
+                    values.len(),
+                    comp.max_correction.len()
+                ),
+            );
+        }
+        for (i, v) in values.iter().enumerate().filter(|(_, v)| !positive(**v)) {
+            problems.key(
+                &format!("{name}[{}]", i + 1),
+                format!("entry {} = {v} must be a positive number", i + 1),
+            );
+        }
+    }
 }
 
 impl Config {
@@ -402,13 +469,10 @@ impl Config {
     /// names are checked by [`crate::run::Setup::load`].
     ///
     /// # Errors
-    /// [`ConfigError`] naming the key (or line) and what was expected.
+    /// [`ConfigError`] listing every problem with its line, column and key.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|e| ConfigError {
-            file: path.display().to_string(),
-            location: String::new(),
-            problem: format!("cannot be read: {e}"),
-        })?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| ConfigError::unreadable(path.display().to_string(), &e))?;
         Self::parse(&text, path)
     }
 
@@ -417,15 +481,14 @@ impl Config {
     /// # Errors
     /// As [`Config::load`].
     pub fn parse(text: &str, path: &Path) -> Result<Self, ConfigError> {
-        let raw: FileConfig = toml::from_str(text).map_err(|e| ConfigError {
-            file: path.display().to_string(),
-            location: e.span().map_or_else(String::new, |s| {
-                let line = line_of(text, s.start);
-                let source = text.lines().nth(line - 1).unwrap_or("").trim();
-                format!("line {line} (`{source}`): ")
-            }),
-            problem: e.message().to_owned(),
-        })?;
+        let mut problems = Problems::new(text, path.display().to_string());
+        let Some(raw) = problems.read_toml::<FileConfig>() else {
+            return Err(problems.into_error());
+        };
+        validate(&raw, &mut problems);
+        let inputs = mapping(&mut problems, "inputs", &raw.inputs, &INPUTS);
+        let outputs = mapping(&mut problems, "outputs", &raw.outputs, &OUTPUTS);
+        problems.finish()?;
         let base = path.parent().unwrap_or(Path::new("."));
         let resolve = |p: &Path| {
             if p.is_absolute() {
@@ -434,118 +497,6 @@ impl Config {
                 base.join(p)
             }
         };
-        let key = |k: &str, problem: String| ConfigError::key(path, k, problem);
-        let b = &raw.bus;
-        if b.interface.is_empty() || b.interface.len() > 15 || b.interface.contains('/') {
-            return Err(key(
-                "bus.interface",
-                format!(
-                    "`{}` is not an interface name (1 to 15 characters, no `/`)",
-                    b.interface
-                ),
-            ));
-        }
-        for (name, value) in [
-            ("bus.tick_deadline_ms", b.tick_deadline_ms),
-            ("bus.input_timeout_ms", b.input_timeout_ms),
-            ("bus.heartbeat_ms", b.heartbeat_ms),
-            ("bus.reconnect_ms", b.reconnect_ms),
-            ("engine.sample_time_ms", raw.engine.sample_time_ms),
-        ] {
-            if value == 0 {
-                return Err(key(name, "must be at least 1".into()));
-            }
-        }
-        if b.tick_deadline_ms >= raw.engine.sample_time_ms {
-            return Err(key(
-                "bus.tick_deadline_ms",
-                format!(
-                    "{} ms must be shorter than the sample time engine.sample_time_ms = {} ms",
-                    b.tick_deadline_ms, raw.engine.sample_time_ms
-                ),
-            ));
-        }
-        if b.tx_attempts == 0 {
-            return Err(key("bus.tx_attempts", "must be at least 1".into()));
-        }
-        let e = &raw.engine;
-        for (name, value) in [
-            ("engine.fault_filter_s", e.fault_filter_s),
-            ("engine.alarm_startup_s", e.alarm_startup_s),
-        ] {
-            if !(value.is_finite() && value >= 0.0) {
-                return Err(key(name, format!("{value} must be a finite number ≥ 0")));
-            }
-        }
-        if !(e.rotor_radius_m.is_finite() && e.rotor_radius_m > 0.0) {
-            return Err(key(
-                "engine.rotor_radius_m",
-                format!("{} must be a positive length", e.rotor_radius_m),
-            ));
-        }
-        if raw.alarms.sigma.is_empty() {
-            return Err(key(
-                "alarms.sigma",
-                "give the fault-free σ of each fault channel".into(),
-            ));
-        }
-        if let Some((i, s)) = raw
-            .alarms
-            .sigma
-            .iter()
-            .enumerate()
-            .find(|(_, s)| !(s.is_finite() && **s > 0.0))
-        {
-            return Err(key(
-                "alarms.sigma",
-                format!("entry {} = {s} must be a positive number", i + 1),
-            ));
-        }
-        let comp = &raw.compensation;
-        for (name, values) in [
-            ("compensation.max_correction", &comp.max_correction),
-            ("compensation.max_rate_per_s", &comp.max_rate_per_s),
-            ("compensation.plausible_max", &comp.plausible_max),
-        ] {
-            if values.len() != comp.max_correction.len() {
-                return Err(key(
-                    name,
-                    format!(
-                        "{} entries, but compensation.max_correction has {}",
-                        values.len(),
-                        comp.max_correction.len()
-                    ),
-                ));
-            }
-            if let Some((i, v)) = values
-                .iter()
-                .enumerate()
-                .find(|(_, v)| !(v.is_finite() && **v > 0.0))
-            {
-                return Err(key(
-                    name,
-                    format!("entry {} = {v} must be a positive number", i + 1),
-                ));
-            }
-        }
-        let l = &raw.log;
-        if l.max_file_mib == 0 || l.max_file_minutes == 0 || l.queue_capacity == 0 {
-            return Err(key(
-                "log",
-                "max_file_mib, max_file_minutes and queue_capacity must be at least 1".into(),
-            ));
-        }
-        if !(l.flush_interval_s.is_finite() && l.flush_interval_s > 0.0) {
-            return Err(key(
-                "log.flush_interval_s",
-                format!(
-                    "{} must be a positive number of seconds",
-                    l.flush_interval_s
-                ),
-            ));
-        }
-        let inputs = mapping(path, "inputs", &raw.inputs, &INPUTS)?;
-        let outputs = mapping(path, "outputs", &raw.outputs, &OUTPUTS)?;
         let files = FilesConfig {
             dbc: resolve(&raw.files.dbc),
             model: resolve(&raw.files.model),
@@ -555,6 +506,7 @@ impl Config {
         log.dir = resolve(&log.dir);
         Ok(Self {
             path: path.to_owned(),
+            text: text.to_owned(),
             bus: raw.bus,
             files,
             engine: raw.engine,
@@ -572,9 +524,12 @@ impl Config {
         Duration::from_millis(self.engine.sample_time_ms)
     }
 
-    /// An error about `key` of this file.
+    /// An error about `key` of this file, located at the key when the file gives it (else at
+    /// its table).
     #[must_use]
     pub fn error(&self, key: &str, problem: impl Into<String>) -> ConfigError {
-        ConfigError::key(&self.path, key, problem)
+        let mut problems = Problems::new(&self.text, self.path.display().to_string());
+        problems.key(key, problem);
+        problems.into_error()
     }
 }

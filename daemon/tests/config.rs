@@ -54,7 +54,14 @@ fn config_syntax_error_names_the_line() {
         base(dir.path())
     );
     let err = error(dir.path(), &text);
-    assert_mentions(&err, &["fdid.toml", "line 13 (`interface = \"vcan0`)"]);
+    assert_mentions(
+        &err,
+        &[
+            "fdid.toml:13:",
+            "not valid TOML",
+            "13 | interface = \"vcan0",
+        ],
+    );
 }
 
 #[test]
@@ -66,7 +73,10 @@ fn config_unknown_key_is_named() {
     );
     assert_mentions(
         &err,
-        &["fdid.toml", "unknown field `interfce`", "interface"],
+        &[
+            "fdid.toml:13:1: bus.interfce: unknown key `interfce`",
+            "did you mean `interface`?",
+        ],
     );
 }
 
@@ -80,9 +90,9 @@ fn config_wrong_type_names_the_key_line() {
     assert_mentions(
         &err,
         &[
-            "fdid.toml",
-            "line 13 (`tick_deadline_ms = \"5\"`)",
-            "invalid type",
+            "fdid.toml:13:20: bus.tick_deadline_ms: expected a non-negative integer, \
+             found string \"5\"",
+            "13 | tick_deadline_ms = \"5\"",
         ],
     );
 }
@@ -91,7 +101,10 @@ fn config_wrong_type_names_the_key_line() {
 fn config_missing_section_is_named() {
     let dir = tempfile::tempdir().unwrap();
     let err = error(dir.path(), "[alarms]\nsigma = [1.0, 1.0]\n");
-    assert_mentions(&err, &["fdid.toml", "missing field `files`"]);
+    assert_mentions(
+        &err,
+        &["fdid.toml", "files: missing (this key is required)"],
+    );
 }
 
 #[test]
@@ -121,8 +134,8 @@ fn config_bad_values_name_the_key() {
         ),
         (
             "[engine]\nplant_receives = \"both\"\n",
-            "",
-            "unknown variant `both`",
+            "engine.plant_receives",
+            "unknown value `both`",
         ),
     ] {
         let err = error(dir.path(), &format!("{b}\n{extra}"));
@@ -245,7 +258,7 @@ fn config_check_command_accepts_the_shipped_configuration_and_explains_a_bad_one
     assert!(!output.status.success());
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(
-        stderr.contains("key `bus.heartbeat_ms`: must be at least 1"),
+        stderr.contains("bus.heartbeat_ms: must be at least 1"),
         "{stderr}"
     );
 }
