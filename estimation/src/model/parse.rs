@@ -182,7 +182,7 @@ impl<'a> Parser<'a> {
             let hint = if name == "B_d" || name == "Bd" {
                 ": split the unknown inputs into `B_d1` (decoupled) and `B_d2` (un-decoupled)"
                     .to_owned()
-            } else if let Some(close) = allowed.iter().find(|a| a.eq_ignore_ascii_case(name)) {
+            } else if let Some(close) = textfile::closest(name, allowed.iter().copied()) {
                 format!(": did you mean `{close}`?")
             } else {
                 format!(" (allowed: {})", allowed.join(", "))
