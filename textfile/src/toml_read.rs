@@ -87,7 +87,9 @@ pub fn toml_problem(text: &str, file: &str, error: &toml::de::Error) -> Problem 
             let field = match &span {
                 // A missing key is reported at its table: the field is that table's path.
                 Some(s) if message.starts_with("missing field ") => {
-                    path_of_value(doc.get_ref(), "", s).unwrap_or_default()
+                    path_of_value(doc.get_ref(), "", s)
+                        .or_else(|| (s.start > 0).then(|| field_at(doc.get_ref(), s.start)))
+                        .unwrap_or_default()
                 }
                 Some(s) => field_at(doc.get_ref(), s.start),
                 None => String::new(),
@@ -406,6 +408,18 @@ mod tests {
             headline("[bus]\ntick_deadline_ms = 3\n")
         );
         assert!(headline("").contains("bus: missing"), "{}", headline(""));
+        let text = "[bus]\ninterface = \"x\"\n[[faults]]\nstart = 1.0\n[[faults]]\n";
+        assert!(
+            headline(text).contains(": faults[2].start: missing"),
+            "{}",
+            headline(text)
+        );
+        let text = "faults = [{start = 1.0}, {}]\n[bus]\ninterface = \"x\"\n";
+        assert!(
+            headline(text).contains(": faults[2].start: missing"),
+            "{}",
+            headline(text)
+        );
         assert_eq!(
             headline("# nothing yet\n").lines().next(),
             Some("f.toml:1:1: bus: missing (this key is required)")
