@@ -676,20 +676,20 @@ impl GainsFile {
                 spectral_radius: d.spectral_radius.clone(),
             }),
             gains: WireGains {
-                h: rows(&self.h),
-                t: rows(&self.t),
+                H: rows(&self.h),
+                T: rows(&self.t),
             },
             rule: self
                 .rules
                 .iter()
                 .map(|r| WireRule {
-                    r: rows(&r.r),
-                    k_1: rows(&r.k1),
-                    k_2: rows(&r.k2),
-                    k: rows(&r.k),
-                    tb: rows(&r.t_b),
-                    phi: r.phi.as_ref().map(rows),
-                    gamma: r.gamma.as_ref().map(rows),
+                    R: rows(&r.r),
+                    K_1: rows(&r.k1),
+                    K_2: rows(&r.k2),
+                    K: rows(&r.k),
+                    TB: rows(&r.t_b),
+                    Phi: r.phi.as_ref().map(rows),
+                    Gamma: r.gamma.as_ref().map(rows),
                 })
                 .collect(),
         };
@@ -812,8 +812,8 @@ impl GainsFile {
                 DMatrix::zeros(0, 0)
             })
         };
-        let h = matrix("gains.H".to_owned(), wire.gains.h);
-        let t = matrix("gains.T".to_owned(), wire.gains.t);
+        let h = matrix("gains.H".to_owned(), wire.gains.H);
+        let t = matrix("gains.T".to_owned(), wire.gains.T);
         let rules = wire
             .rule
             .into_iter()
@@ -821,13 +821,13 @@ impl GainsFile {
             .map(|(i, r)| {
                 let key = |name: &str| format!("rule[{}].{name}", i + 1);
                 RuleMatrices {
-                    r: matrix(key("R"), r.r),
-                    k1: matrix(key("K_1"), r.k_1),
-                    k2: matrix(key("K_2"), r.k_2),
-                    k: matrix(key("K"), r.k),
-                    t_b: matrix(key("TB"), r.tb),
-                    phi: r.phi.map(|m| matrix(key("Phi"), m)),
-                    gamma: r.gamma.map(|m| matrix(key("Gamma"), m)),
+                    r: matrix(key("R"), r.R),
+                    k1: matrix(key("K_1"), r.K_1),
+                    k2: matrix(key("K_2"), r.K_2),
+                    k: matrix(key("K"), r.K),
+                    t_b: matrix(key("TB"), r.TB),
+                    phi: r.Phi.map(|m| matrix(key("Phi"), m)),
+                    gamma: r.Gamma.map(|m| matrix(key("Gamma"), m)),
                 }
             })
             .collect();
@@ -953,30 +953,26 @@ struct WireDiscrete {
     spectral_radius: Vec<f64>,
 }
 
+// Field names are the file's matrix names.
+#[allow(non_snake_case)]
 #[derive(Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct WireGains {
-    #[serde(rename = "H")]
-    h: Vec<Vec<f64>>,
-    #[serde(rename = "T")]
-    t: Vec<Vec<f64>>,
+    H: Vec<Vec<f64>>,
+    T: Vec<Vec<f64>>,
 }
 
+#[allow(non_snake_case)]
 #[derive(Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct WireRule {
-    #[serde(rename = "R")]
-    r: Vec<Vec<f64>>,
-    #[serde(rename = "K_1")]
-    k_1: Vec<Vec<f64>>,
-    #[serde(rename = "K_2")]
-    k_2: Vec<Vec<f64>>,
-    #[serde(rename = "K")]
-    k: Vec<Vec<f64>>,
-    #[serde(rename = "TB")]
-    tb: Vec<Vec<f64>>,
-    #[serde(rename = "Phi", default, skip_serializing_if = "Option::is_none")]
-    phi: Option<Vec<Vec<f64>>>,
-    #[serde(rename = "Gamma", default, skip_serializing_if = "Option::is_none")]
-    gamma: Option<Vec<Vec<f64>>>,
+    R: Vec<Vec<f64>>,
+    K_1: Vec<Vec<f64>>,
+    K_2: Vec<Vec<f64>>,
+    K: Vec<Vec<f64>>,
+    TB: Vec<Vec<f64>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    Phi: Option<Vec<Vec<f64>>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    Gamma: Option<Vec<Vec<f64>>>,
 }
