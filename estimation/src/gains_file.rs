@@ -848,7 +848,7 @@ impl GainsFile {
             t,
             rules,
         };
-        file.check_self(origin)?;
+        file.check_self(origin).map_err(|e| located(e, text))?;
         Ok(file)
     }
 
@@ -870,6 +870,48 @@ const UNSAVED: &str = "(unsaved)";
 /// An [`GainsFileError::Invalid`] of `key`, not located.
 fn invalid(origin: &str, key: &str, message: String) -> GainsFileError {
     GainsFileError::Invalid(FileError::single(Problem::new(origin, key, message)))
+}
+
+/// `error` of a matrix read from `text`, its origin followed by the line and column of the
+/// matrix (or of the entry for a non-finite one).
+fn located(error: GainsFileError, text: &str) -> GainsFileError {
+    let at = |origin: &str, path: &str| match textfile::span_of(text, path) {
+        Some(span) => format!("{origin}:{}", textfile::locate(text, span.start)),
+        None => origin.to_owned(),
+    };
+    match error {
+        GainsFileError::Size {
+            origin,
+            matrix,
+            rows,
+            cols,
+            expected_rows,
+            expected_cols,
+            why,
+        } => GainsFileError::Size {
+            origin: at(&origin, &matrix),
+            matrix,
+            rows,
+            cols,
+            expected_rows,
+            expected_cols,
+            why,
+        },
+        GainsFileError::NonFinite {
+            origin,
+            matrix,
+            row,
+            column,
+            value,
+        } => GainsFileError::NonFinite {
+            origin: at(&origin, &format!("{matrix}[{row}][{column}]")),
+            matrix,
+            row,
+            column,
+            value,
+        },
+        other => other,
+    }
 }
 
 /// A matrix as the file writes it: an array of rows.

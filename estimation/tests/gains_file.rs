@@ -186,6 +186,8 @@ fn wrong_size_names_the_matrix() {
         text.contains("rule[1].K_1") && text.contains("5×2") && text.contains("6×2"),
         "{text}"
     );
+    let line = cut.lines().position(|l| l.starts_with("K_1 = [")).unwrap() + 1;
+    assert!(text.starts_with(&format!("g.toml:{line}:7: ")), "{text}");
     // The header disagrees with the model.
     let other = example("thesis-6.4.1-ts-fuzzy-stochastic.toml");
     let err = GainsFile::load_for(&good, "g.toml", &other).unwrap_err();
@@ -252,6 +254,16 @@ fn nan_is_refused() {
         "{err}"
     );
     assert!(err.to_string().contains("rule[1].R"), "{err}");
+    // Located at the entry.
+    let line = nan
+        .lines()
+        .position(|l| l.starts_with("R = [[nan,"))
+        .unwrap()
+        + 1;
+    assert!(
+        err.to_string().starts_with(&format!("g.toml:{line}:7: ")),
+        "{err}"
+    );
     let inf = good.replace("ts = 0.01", "ts = inf");
     assert!(GainsFile::from_toml_str(&inf, "g.toml").is_err());
 }
