@@ -874,44 +874,22 @@ fn invalid(origin: &str, key: &str, message: String) -> GainsFileError {
 
 /// `error` of a matrix read from `text`, its origin followed by the line and column of the
 /// matrix (or of the entry for a non-finite one).
-fn located(error: GainsFileError, text: &str) -> GainsFileError {
-    let at = |origin: &str, path: &str| match textfile::span_of(text, path) {
-        Some(span) => format!("{origin}:{}", textfile::locate(text, span.start)),
-        None => origin.to_owned(),
-    };
-    match error {
-        GainsFileError::Size {
-            origin,
-            matrix,
-            rows,
-            cols,
-            expected_rows,
-            expected_cols,
-            why,
-        } => GainsFileError::Size {
-            origin: at(&origin, &matrix),
-            matrix,
-            rows,
-            cols,
-            expected_rows,
-            expected_cols,
-            why,
-        },
+fn located(mut error: GainsFileError, text: &str) -> GainsFileError {
+    let (origin, path) = match &mut error {
+        GainsFileError::Size { origin, matrix, .. } => (origin, matrix.clone()),
         GainsFileError::NonFinite {
             origin,
             matrix,
             row,
             column,
-            value,
-        } => GainsFileError::NonFinite {
-            origin: at(&origin, &format!("{matrix}[{row}][{column}]")),
-            matrix,
-            row,
-            column,
-            value,
-        },
-        other => other,
+            ..
+        } => (origin, format!("{matrix}[{row}][{column}]")),
+        _ => return error,
+    };
+    if let Some(span) = textfile::span_of(text, &path) {
+        *origin = format!("{origin}:{}", textfile::locate(text, span.start));
     }
+    error
 }
 
 /// A matrix as the file writes it: an array of rows.
