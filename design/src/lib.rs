@@ -10,6 +10,10 @@
 //!   verification of every answer.
 //! * [`lmis`]: the observer-design LMIs of the thesis ((3-15), (3-29), (3-42), (4-13)), their
 //!   verification, and existence condition (iii).
+//! * [`turbine_ts`]: the Takagi–Sugeno model of the benchmark wind turbine (thesis sections
+//!   7.2–7.3), built from the turbine's parameters and aerodynamics into an
+//!   [`estimation::Model`]: the input of the design, used by `fdid-turbine-model`.
 
 pub mod lmis;
 pub mod sdp;
+pub mod turbine_ts;

@@ -27,12 +27,12 @@ use estimation::Model;
 use estimation::discrete::{self, SampleCheck};
 use estimation::gains::FixedGains;
 use estimation::gains_file::{GainsFile, Value, model_hash};
-use estimation::turbine_ts::TurbineParams;
 use estimation::{Augmented, DecouplingBasis};
 use fdid_design::lmis::{
     self, ClassParams, Design, DesignError, DesignOptions, Disk, Gamma, THESIS_7_4_B_D,
     THESIS_7_4_GAMMAS,
 };
+use fdid_design::turbine_ts::TurbineParams;
 use nalgebra::DMatrix;
 
 const TS: f64 = 0.01;

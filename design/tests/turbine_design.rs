@@ -1,5 +1,5 @@
 //! The wind-turbine T-S observer of thesis section 7.3: LMI (4-13) on the 24-rule model of
-//! `estimation::turbine_ts` (the model file `examples/turbine-ts-model.toml`), with and
+//! `fdid_design::turbine_ts` (the model file `examples/turbine-ts-model.toml`), with and
 //! without a decay rate, verified and discretised at the daemon's `Ts = 0.01 s`.
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
@@ -10,8 +10,8 @@ use estimation::Model;
 use estimation::discrete::{self, SampleCheck};
 use estimation::gains::FixedGains;
 use estimation::gains_file::Value;
-use estimation::turbine_ts::{self, AeroModel, AeroTable, TsGrid, TurbineParams};
 use fdid_design::lmis::{self, Design, DesignOptions, Disk, Gamma};
+use fdid_design::turbine_ts::{self, AeroModel, AeroTable, TsGrid, TurbineParams};
 
 const TS: f64 = 0.01;
 

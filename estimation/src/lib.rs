@@ -23,18 +23,23 @@
 //!   whose generalised eigenvalues the LAPACK-linked design crate computes.
 //! - [`linalg`]: SVD-based rank decisions (relative tolerance [`linalg::DEFAULT_RANK_TOLERANCE`]
 //!   after row/column equilibration), full-column-rank pseudo-inverses, kernels.
+//! - [`discrete`]: the exact zero-order-hold discretisation of the observer and of its error
+//!   dynamics at the daemon's sample time `Ts` (per rule `Φ_i = e^{R_iTs}`, `Γ_i`).
+//! - [`gains_file`]: the versioned gains file the design tool writes and the daemon loads (text
+//!   in and out; no file access).
+//! - [`runtime`]: what runs per sample, allocation-free:
+//!   [`runtime::observer::RuntimeObserver`] (built once from a model and its discretised gains,
+//!   it steps the fuzzy unknown-input observer (4-4): the T-S weights of
+//!   [`model::Fuzzy::weights_into`], `x̂ = z + Hy`, the fault estimate `f̂`, the output residual,
+//!   `z_{k+1} = Σ h_i(Φ_i z_k + Γ_i[u_k; y_k])`, refusing non-finite inputs and divergence
+//!   without touching its state), the signal compensation of section 4.2 with its fail-safe
+//!   ([`runtime::compensation`]), the alarms ([`runtime::alarm`]) and the engine that runs the
+//!   three in order ([`runtime::engine`]).
 //!
-//! # What comes later
-//!
-//! The LMI design itself ((3-15), (3-29), (3-42), (4-13), (5-4-15)) lives in a separate,
-//! LAPACK-linked design crate built on this one, which also finishes condition (iii) from the
-//! pencils of [`analysis`]. The run-time side is in [`runtime`]:
-//! [`runtime::observer::RuntimeObserver`] is built once from a model and its discretised gains
-//! file and steps the fuzzy unknown-input observer (4-4) once per sample, allocation-free: the
-//! T-S weights of [`model::Fuzzy::weights_into`], `x̂ = z + Hy`, the fault estimate `f̂`, the
-//! output residual, and `z_{k+1} = Σ h_i(Φ_i z_k + Γ_i[u_k; y_k])` (exact zero-order hold per
-//! rule, blended), refusing non-finite inputs and divergence without touching its state. Signal
-//! compensation (section 4.2) and alarm logic are its siblings there.
+//! The LMI design itself ((3-15), (3-29), (3-42), (4-13), (5-4-15), (6-1-21)) and the
+//! wind-turbine T-S model built from the turbine's aerodynamics are in the LAPACK-linked design
+//! crate (`fdid-design`) built on this one, which also finishes condition (iii) from the
+//! pencils of [`analysis`].
 
 pub mod analysis;
 pub mod augmented;
@@ -44,7 +49,6 @@ pub mod gains_file;
 pub mod linalg;
 pub mod model;
 pub mod runtime;
-pub mod turbine_ts;
 
 pub use analysis::{
     Condition, ConditionId, Existence, Verdict, ZeroPencil, analyse, system_pencil,

@@ -51,11 +51,11 @@
 use estimation::Model;
 use estimation::gains_file::GainsFile;
 use estimation::runtime::observer::RuntimeObserver;
-use estimation::turbine_ts::{AeroModel, TurbineParams};
 use synth::scenario::builtin;
 use synth::scenario::{MeanWind, Scenario};
 use synth::sensors::SensorId;
 use synth::sim::Simulation;
+use turbine::{AeroModel, TurbineParams};
 
 /// Seeds (Brownian paths, and with them the wind, noise and disturbance streams).
 const SEEDS: [u64; 5] = [1, 2, 3, 4, 5];

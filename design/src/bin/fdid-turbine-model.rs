@@ -1,5 +1,5 @@
 //! `fdid-turbine-model`: writes the T-S model file of the benchmark wind turbine (thesis
-//! sections 7.2–7.3, [`estimation::turbine_ts`]) for `fdid-design`.
+//! sections 7.2–7.3, [`fdid_design::turbine_ts`]) for `fdid-design`.
 //!
 //! ```text
 //! fdid-turbine-model [--grid operating|thesis-text|thesis-appendix]
@@ -16,7 +16,7 @@ use std::process::ExitCode;
 use anyhow::{Context as _, Result, bail};
 use clap::{Parser, ValueEnum};
 use estimation::Model;
-use estimation::turbine_ts::{self, AeroModel, AeroTable, TsGrid, TurbineParams};
+use fdid_design::turbine_ts::{self, AeroModel, AeroTable, TsGrid, TurbineParams};
 
 /// Built-in grids.
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -136,7 +136,7 @@ fn run(args: &Args) -> Result<()> {
          (D_fs = e_1). Unknown inputs: eps_1 on omega_r decoupled (B_d1 = E_1), d_u\n\
          attenuated (B_d2 = B_u), d_su attenuated (D_d = I). Because A_i differ only in\n\
          A_11 and e_1 is the decoupled direction, T A_i is the same for every rule: the\n\
-         observer does not depend on the grid (see estimation/src/turbine_ts.rs).",
+         observer does not depend on the grid (see design/src/turbine_ts.rs).",
         grid.rules(),
         axis(&grid.rotor_speed_rad_s),
         axis(&grid.pitch_deg),

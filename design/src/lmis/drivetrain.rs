@@ -15,7 +15,7 @@
 //! attenuated (`B_d2`), the split of the thesis's other examples (3.3.2, 5.5.1).
 
 use estimation::model::Model;
-use estimation::turbine_ts::TurbineParams;
+use turbine::TurbineParams;
 
 /// `B_d` of (7-4-1) as printed (thesis section 7.4), on `[ω_r, ω_g, θ_Δ]`; `d` is in `±10⁻²`.
 pub const THESIS_7_4_B_D: [[f64; 3]; 3] =

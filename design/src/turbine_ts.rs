@@ -8,7 +8,7 @@
 //! `i = (l·|N| + τ)·|V| + k` is the thesis's `A_lτk`); `A_i` is (7-1-7) with
 //! `A_11 = −(B_dt+B_r)/J_r + ρπR⁵C_q(V_k, N_τ)W_l/(2J_rV_k²)` ([`turbine::linear::a11`], (7-2-1)).
 //! Memberships are triangular on each premise's grid, clamped at the ends, multiplied across
-//! premises ([`crate::model::Fuzzy::weights`]); inside the grid these are the thesis's
+//! premises ([`estimation::model::Fuzzy::weights`]); inside the grid these are the thesis's
 //! `a_l(ω_r)`, `b_τ(β)`, `c_k(λ)` of (7-2-2).
 //!
 //! Section 7.3: actuator fault on `τ_g,r` (`B_fa = B[:, 1] = [0 0 0 0 0 α_gc]ᵀ`), sensor fault
@@ -41,7 +41,7 @@
 
 use nalgebra::DMatrix;
 
-use crate::model::{Fault, FaultKind, Fuzzy, LocalModel, Model, Nonlinearity, Premise};
+use estimation::model::{Fault, FaultKind, Fuzzy, LocalModel, Model, Nonlinearity, Premise};
 pub use turbine::{AeroModel, AeroTable, TurbineParams};
 
 /// `B_u` of section 7.3 (`n×2`): the distribution of `d_u = [0.01 sin t, 0.03 sin 2t]`.

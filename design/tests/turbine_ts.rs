@@ -1,4 +1,4 @@
-//! The wind-turbine T-S model builder (`estimation::turbine_ts`, thesis sections 7.2–7.3):
+//! The wind-turbine T-S model builder (`fdid_design::turbine_ts`, thesis sections 7.2–7.3):
 //! structure, the thesis's Appendix 3 numbers, the model-file round trip, the shipped file and
 //! the grid independence of `TĀ_i`.
 
@@ -10,7 +10,7 @@ use estimation::Augmented;
 use estimation::gains::FixedGains;
 use estimation::linalg::DEFAULT_RANK_TOLERANCE;
 use estimation::model::{FaultKind, Model};
-use estimation::turbine_ts::{
+use fdid_design::turbine_ts::{
     self, AeroModel, AeroTable, B_U, TsGrid, TurbineParams, TurbineTsError,
 };
 use nalgebra::DMatrix;
