@@ -180,3 +180,35 @@ fn a_bad_configuration_is_refused() {
         Err(EngineError::FaultFilter(_))
     ));
 }
+
+#[test]
+fn a_step_copied_with_clone_from_is_equal_and_keeps_its_buffers() {
+    let (model, gains) = files();
+    let mut engine = Engine::new(&model, &gains, config(10)).unwrap();
+    let first = engine.step(&U, &Y, &MU, false, TS);
+    let mut kept = first.clone();
+    assert_eq!(kept, *first);
+    let buffers = |s: &estimation::runtime::engine::EngineStep| {
+        [
+            s.x_hat.as_ptr() as usize,
+            s.fault.as_ptr() as usize,
+            s.fault_raw.as_ptr() as usize,
+            s.output_residual.as_ptr() as usize,
+            s.u_c.as_ptr() as usize,
+            s.y_c.as_ptr() as usize,
+            s.applied.as_ptr() as usize,
+            s.limiting.as_ptr() as usize,
+            s.alarms.as_ptr() as usize,
+        ]
+    };
+    let before = buffers(&kept);
+    // Healthy, stale, healthy again: every field changes at some point.
+    for stale in [false, true, false, false] {
+        for _ in 0..20 {
+            let step = engine.step(&U, &Y, &MU, stale, TS);
+            kept.clone_from(step);
+            assert_eq!(kept, *step);
+        }
+    }
+    assert_eq!(buffers(&kept), before, "clone_from reallocated a buffer");
+}

@@ -515,26 +515,6 @@ pub struct Core {
     last_report: Option<StepReport>,
 }
 
-/// Copies `src` into `dst` reusing `dst`'s vectors (no allocation once they have the size).
-fn copy_step(dst: &mut EngineStep, src: &EngineStep) {
-    dst.sample = src.sample;
-    dst.observer_ok = src.observer_ok;
-    dst.observer_error.clone_from(&src.observer_error);
-    dst.x_hat.clone_from(&src.x_hat);
-    dst.fault.clone_from(&src.fault);
-    dst.fault_raw.clone_from(&src.fault_raw);
-    dst.output_residual.clone_from(&src.output_residual);
-    dst.u_c.clone_from(&src.u_c);
-    dst.y_c.clone_from(&src.y_c);
-    dst.compensating = src.compensating;
-    dst.pass_through = src.pass_through;
-    dst.episode = src.episode;
-    dst.holdoff_remaining = src.holdoff_remaining;
-    dst.applied.clone_from(&src.applied);
-    dst.limiting.clone_from(&src.limiting);
-    dst.alarms.clone_from(&src.alarms);
-}
-
 /// Sets one input quantity in a sample under assembly.
 type InputSetter = fn(&mut RecordedSample, f64);
 
@@ -774,7 +754,7 @@ impl Core {
         // The report is kept in place: after the first step its vectors are reused.
         match self.last_report.as_mut() {
             Some(r) => {
-                copy_step(&mut r.step, step);
+                r.step.clone_from(step);
                 r.sample = self.sample;
                 r.time_ns = now_ns;
                 r.stale = stale;

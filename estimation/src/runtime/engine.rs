@@ -84,7 +84,11 @@ pub enum EngineError {
 }
 
 /// The engine's result for one sample (buffers owned by the engine, overwritten each step).
-#[derive(Debug, Clone, PartialEq)]
+///
+/// [`Clone::clone_from`] copies a step into another one in place, reusing the destination's
+/// vectors (no allocation once their lengths match): how the daemon keeps its last report. It
+/// names every field (a new field that it does not copy does not compile).
+#[derive(Debug, PartialEq)]
 pub struct EngineStep {
     /// Sample index `k` (counts every call, accepted or not).
     pub sample: u64,
@@ -120,6 +124,70 @@ pub struct EngineStep {
     pub limiting: Vec<Limiting>,
     /// Per fault channel, the alarm state.
     pub alarms: Vec<AlarmState>,
+}
+
+impl Clone for EngineStep {
+    fn clone(&self) -> Self {
+        let mut out = Self {
+            sample: 0,
+            observer_ok: false,
+            observer_error: None,
+            x_hat: Vec::new(),
+            fault: Vec::new(),
+            fault_raw: Vec::new(),
+            output_residual: Vec::new(),
+            u_c: Vec::new(),
+            y_c: Vec::new(),
+            compensating: false,
+            pass_through: HealthFlags::default(),
+            episode: HealthFlags::default(),
+            holdoff_remaining: 0,
+            applied: Vec::new(),
+            limiting: Vec::new(),
+            alarms: Vec::new(),
+        };
+        out.clone_from(self);
+        out
+    }
+
+    /// Copies `source` field by field; the `Vec`s keep their allocation (`Vec::clone_from`).
+    fn clone_from(&mut self, source: &Self) {
+        // Destructured without `..`: a field added to the struct must be added here.
+        let Self {
+            sample,
+            observer_ok,
+            observer_error,
+            x_hat,
+            fault,
+            fault_raw,
+            output_residual,
+            u_c,
+            y_c,
+            compensating,
+            pass_through,
+            episode,
+            holdoff_remaining,
+            applied,
+            limiting,
+            alarms,
+        } = self;
+        *sample = source.sample;
+        *observer_ok = source.observer_ok;
+        observer_error.clone_from(&source.observer_error);
+        x_hat.clone_from(&source.x_hat);
+        fault.clone_from(&source.fault);
+        fault_raw.clone_from(&source.fault_raw);
+        output_residual.clone_from(&source.output_residual);
+        u_c.clone_from(&source.u_c);
+        y_c.clone_from(&source.y_c);
+        *compensating = source.compensating;
+        *pass_through = source.pass_through;
+        *episode = source.episode;
+        *holdoff_remaining = source.holdoff_remaining;
+        applied.clone_from(&source.applied);
+        limiting.clone_from(&source.limiting);
+        alarms.clone_from(&source.alarms);
+    }
 }
 
 /// Observer + compensation + alarms; see the module documentation.
