@@ -1,6 +1,7 @@
 //! The shipped `turbine.dbc`: it loads, every frame has a counter and a checksum, the frame
 //! table is what the daemon expects, and the quantisation error of every physical signal is
-//! at most a tenth of the benchmark's sensor noise (DESIGN.md §3) over the benchmark's range.
+//! at most 1/40 of the benchmark's sensor noise (DESIGN.md §3) over the benchmark's range (the
+//! README's claim; the coarsest, the generator speeds, are at 1/44.8).
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
@@ -175,7 +176,7 @@ fn requirements(signal: &str) -> Option<(f64, f64, f64)> {
 }
 
 #[test]
-fn quantisation_error_is_a_tenth_of_the_noise_or_less() {
+fn quantisation_error_is_a_fortieth_of_the_noise_or_less() {
     let dbc = turbine();
     println!(
         "{:<20} {:<33} {:>10} {:>10} {:>9} {:>9} {:>9} {:>8} {:>8}",
@@ -223,8 +224,8 @@ fn quantisation_error_is_a_tenth_of_the_noise_or_less() {
                 s.unit
             );
             assert!(
-                ratio <= 0.1,
-                "{}.{}: half step {half} > σ/10",
+                ratio <= 1.0 / 40.0,
+                "{}.{}: half step {half} > σ/40",
                 m.name,
                 s.name
             );

@@ -81,7 +81,8 @@ pub fn numbers_schema(spec: &TopicSpec) -> Value {
 /// The schema of `/can/rx` and `/can/tx`: ROS `can_msgs/Frame` plus interface and direction.
 pub fn frame_schema() -> Value {
     let stamp = object(
-        "Kernel (wall-clock) receive or send time",
+        "Wall-clock time when the daemon handled the frame (its user-space clock, not the \
+         kernel's receive time)",
         vec![
             ("sec", integer("Seconds since the Unix epoch [s]", 0, None)),
             (

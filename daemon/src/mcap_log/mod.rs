@@ -19,8 +19,10 @@
 //! A message's log and publish time is the record's `time_ns`: the daemon's monotonic clock since
 //! it started, which never jumps (a gateway without a real-time clock may step its wall clock
 //! at boot). The wall-clock time the log started is in each file's `fdid.log` metadata, and a
-//! raw frame carries its (kernel, wall-clock) timestamp in `header.stamp`. The writer's own
-//! events (dropped records) take the latest time it has seen.
+//! raw frame carries a wall-clock time in `header.stamp`: the daemon's user-space clock when it
+//! handled the frame (the wall clock read once at start plus the monotonic `time_ns`), not the
+//! kernel's receive timestamp. The writer's own events (dropped records) take the latest time
+//! it has seen.
 //!
 //! # Files
 //!
@@ -171,7 +173,8 @@ impl NumbersRecord {
 pub struct FrameRecord {
     /// Monotonic time since the daemon started [ns].
     pub time_ns: u64,
-    /// Wall-clock (kernel) timestamp since the Unix epoch [ns].
+    /// Wall-clock time since the Unix epoch [ns] when the daemon handled the frame: the wall
+    /// clock read once at start plus `time_ns` (user space, not the kernel's receive time).
     pub wall_time_ns: u64,
     /// Received (`true`, `/can/rx`) or sent (`false`, `/can/tx`).
     pub rx: bool,

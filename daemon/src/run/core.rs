@@ -5,10 +5,11 @@
 //! ([`super::ticks`]); the engine steps on the mapped sensors and commands exactly as
 //! `fdid analyze` does on a recording ([`TurbineMapping::vectors`]); the output frames
 //! (compensated commands, corrected sensor, fault estimates, alarms, status) are encoded right
-//! after the step. A malformed frame (unknown ID, wrong length, bad checksum, counter jump) is
-//! counted and otherwise ignored; a missing or late input makes the step stale, which the
-//! engine answers with the pass-through of the controller's command, and the status frame says
-//! why.
+//! after the step. A malformed frame (unknown ID, wrong length, bad checksum) is counted and
+//! otherwise ignored; a frame whose rolling counter skipped values is counted as a counter
+//! jump and used (it decoded correctly: the jump only says that frames were lost before it); a
+//! missing or late input makes the step stale, which the engine answers with the pass-through
+//! of the controller's command, and the status frame says why.
 
 use std::path::PathBuf;
 
