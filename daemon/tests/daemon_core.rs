@@ -109,8 +109,9 @@ fn thesis_recording(duration_s: Option<f64>) -> Recording {
         scenario.duration_s = d;
     }
     let mut w = synth::output::McapRunWriter::new(Cursor::new(Vec::new()), &scenario).unwrap();
-    let mut sim = synth::sim::Simulation::new(&scenario).unwrap();
-    while let Some(s) = sim.next_sample() {
+    // The whole run is simulated once per build and shared with the other test binaries.
+    let run = synth::fixture::samples(&scenario).unwrap_or_else(|e| panic!("{e}"));
+    for s in run {
         w.write_sample(s).unwrap();
     }
     Recording::from_bytes(&w.finish().unwrap().into_inner(), "thesis").unwrap()

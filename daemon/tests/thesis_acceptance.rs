@@ -17,7 +17,6 @@ use fdid::analyze::run::{AnalyzeOptions, analyze_recording, calibration_sigma};
 use synth::output::FaultLabel;
 use synth::scenario::builtin;
 use synth::sensors::SensorId;
-use synth::sim::Simulation;
 
 fn root() -> PathBuf {
     PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
@@ -39,10 +38,11 @@ fn record(name: &str, seed: u64) -> Recording {
             }
         })
         .collect();
-    let mut sim = Simulation::new(&scenario).unwrap();
-    let mut samples = Vec::with_capacity(sim.total_samples() as usize);
+    // Simulated once per build and shared with the other test binaries.
+    let run = synth::fixture::samples(&scenario).unwrap_or_else(|e| panic!("{e}"));
+    let mut samples = Vec::with_capacity(run.len());
     let ns = (scenario.sample_time_s * 1e9).round() as u64;
-    while let Some(s) = sim.next_sample() {
+    for s in run {
         let m = |id: SensorId| s.measured[id.index()];
         samples.push(RecordedSample {
             log_time_ns: s.index * ns,

@@ -11,11 +11,16 @@
 //! frames (an MCAP run encoded as [`output::candump`] does, or a candump log) with their
 //! recorded spacing and measures the timing error; [`live`] runs the simulation live against
 //! the daemon, which is then the loop element (`synth turbine`).
+//!
+//! For the tests of every crate, feature `test-fixtures` adds `fixture`: a scenario's whole run
+//! simulated once per build and shared between test binaries.
 
 pub mod bus;
 pub mod closed_loop;
 pub mod controller;
 pub mod faults;
+#[cfg(feature = "test-fixtures")]
+pub mod fixture;
 pub mod live;
 pub mod output;
 pub mod plant;

@@ -3,8 +3,7 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-use std::sync::OnceLock;
-
+use synth::fixture;
 use synth::record::Sample;
 use synth::scenario::{Scenario, builtin, parse_scenario};
 use synth::sensors::SensorId;
@@ -14,23 +13,22 @@ fn run(scenario: &Scenario) -> Vec<Sample> {
     Simulation::new(scenario).unwrap().collect()
 }
 
-fn builtin_run(name: &str) -> Vec<Sample> {
-    run(&builtin::resolve(name).unwrap())
+/// The whole run of built-in scenario `name`, simulated once per build and shared with the
+/// other test binaries (`synth::fixture`).
+fn builtin_run(name: &str) -> &'static [Sample] {
+    fixture::samples(&builtin::resolve(name).unwrap()).unwrap_or_else(|e| panic!("{e}"))
 }
 
 fn benchmark() -> &'static [Sample] {
-    static RUN: OnceLock<Vec<Sample>> = OnceLock::new();
-    RUN.get_or_init(|| builtin_run("benchmark"))
+    builtin_run("benchmark")
 }
 
 fn thesis() -> &'static [Sample] {
-    static RUN: OnceLock<Vec<Sample>> = OnceLock::new();
-    RUN.get_or_init(|| builtin_run("thesis"))
+    builtin_run("thesis")
 }
 
 fn fault_free() -> &'static [Sample] {
-    static RUN: OnceLock<Vec<Sample>> = OnceLock::new();
-    RUN.get_or_init(|| builtin_run("fault-free"))
+    builtin_run("fault-free")
 }
 
 /// Index of fault `name` in built-in scenario `scenario`, and its window.
@@ -327,10 +325,10 @@ fn drive_train_efficiency_fault_lowers_the_power_and_nothing_differs_before_it()
 #[test]
 fn the_stochastic_drive_train_scenario_has_its_fault_and_a_seeded_brownian_perturbation() {
     let scenario = builtin::resolve("drivetrain-stochastic").unwrap();
-    let stochastic = run(&scenario);
+    let stochastic = builtin_run("drivetrain-stochastic");
     let (i, start, end) = fault("drivetrain-stochastic", "torque-actuator-loss");
-    assert_window(&stochastic, i, start, end);
-    for s in inside(&stochastic, start, end) {
+    assert_window(stochastic, i, start, end);
+    for s in inside(stochastic, start, end) {
         let c = &s.commands;
         assert!((c.converter_input_nm - 0.5 * c.generator_torque_ref_nm).abs() < 1e-6);
     }
