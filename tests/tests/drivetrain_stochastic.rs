@@ -281,8 +281,17 @@ fn chapter_6_observer_tracks_the_torque_loss_over_five_brownian_paths() {
     let mut reports = Vec::new();
     let mut mean_hat: Vec<f64> = Vec::new();
     let mut mean_true: Vec<f64> = Vec::new();
-    for seed in SEEDS {
-        let (r, traces) = run_path(seed, &model, &gains);
+    // The paths are independent: simulated side by side (one thread each), then taken in
+    // seed order, so that the sums below are those of a sequential run.
+    let paths: Vec<(PathReport, Traces)> = std::thread::scope(|scope| {
+        let (model, gains) = (&model, &gains);
+        let handles: Vec<_> = SEEDS
+            .map(|seed| scope.spawn(move || run_path(seed, model, gains)))
+            .into_iter()
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    for (seed, (r, traces)) in SEEDS.into_iter().zip(paths) {
         if mean_hat.is_empty() {
             mean_hat = vec![0.0; traces.f_hat.len()];
             mean_true = vec![0.0; traces.f_true.len()];
