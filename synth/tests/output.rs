@@ -4,7 +4,6 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::io::Cursor;
-use std::time::Instant;
 
 use logformat::{CdrReader, FieldType, MessageDef};
 use synth::output::{CsvRunWriter, McapRunWriter, OutputError, PendingFile, RunWriter};
@@ -762,45 +761,4 @@ fn output_pending_file_dropped_leaves_nothing() {
 fn output_pending_file_rejects_a_path_without_file_name() {
     let e = PendingFile::create(std::path::Path::new("/")).unwrap_err();
     assert!(e.to_string().starts_with('/'), "{e}");
-}
-
-/// Prints the write throughput (not asserted: machines differ). Run with `--nocapture`.
-#[test]
-fn output_write_throughput() {
-    let scenario = scenario(two_faults());
-    let n = 20_000u64;
-    let samples: Vec<Sample> = (0..n).map(|k| sample(k, &scenario)).collect();
-
-    let start = Instant::now();
-    let mut w = McapRunWriter::new(Cursor::new(Vec::with_capacity(64 << 20)), &scenario).unwrap();
-    for s in &samples {
-        w.write_sample(s).unwrap();
-    }
-    let bytes = w.finish().unwrap().into_inner();
-    let mcap_s = start.elapsed().as_secs_f64();
-
-    let start = Instant::now();
-    let mut w = CsvRunWriter::new(Vec::with_capacity(64 << 20), &scenario).unwrap();
-    for s in &samples {
-        w.write_sample(s).unwrap();
-    }
-    let csv = w.finish().unwrap();
-    let csv_s = start.elapsed().as_secs_f64();
-
-    let per_run = 440_000.0 / n as f64;
-    println!(
-        "MCAP: {n} samples in {:.3} s ({:.0} samples/s, {:.2} s per 440 000), {} bytes \
-         ({:.0} bytes/sample)",
-        mcap_s,
-        n as f64 / mcap_s,
-        mcap_s * per_run,
-        bytes.len(),
-        bytes.len() as f64 / n as f64
-    );
-    println!(
-        "CSV: {n} samples in {:.3} s ({:.2} s per 440 000), {} bytes",
-        csv_s,
-        csv_s * per_run,
-        csv.len()
-    );
 }
