@@ -2,6 +2,12 @@
 # The whole test suite: formatting, lints, every test of the workspace, and the vcan suite on a
 # real vcan0 (tests/vcan/run.sh: the host's if its kernel has vcan, else inside a small VM it
 # sets up itself). Run from anywhere; `../shared/` (reference data) must sit beside the checkout.
+# At the end (also after a failure) it prints the wall time of each stage.
+#
+# The test build is its own stage (`cargo test --no-run`), so that the table shows compiling
+# apart from running; `cargo test` then only runs. Clippy checks every target (with the vcan
+# feature) without code generation: what it builds (metadata) cannot serve the test build, but
+# the build scripts and proc macros it compiles are the test build's too.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -10,11 +16,48 @@ if [ ! -d ../shared/benchmark ]; then
   exit 1
 fi
 
-echo "== cargo fmt --check"
-cargo fmt --all -- --check
-echo "== cargo clippy"
-cargo clippy --workspace --all-targets --locked --features fdid-e2e/vcan -- -D warnings
-echo "== cargo test"
-cargo test --workspace --locked
-echo "== vcan suite"
-tests/vcan/run.sh
+# Milliseconds since the epoch, and a duration in milliseconds as seconds with one decimal.
+now_ms() { echo $(($(date +%s%N) / 1000000)); }
+seconds() { printf '%d.%d' $(($1 / 1000)) $((($1 % 1000) / 100)); }
+
+stage_names=()
+stage_ms=()
+current_stage=""
+current_start=""
+run_start=$(now_ms)
+
+# Prints the table of the stages run so far; on a failure, names the stage that failed.
+report() {
+  local status=$?
+  echo
+  echo "== stage timings (wall)"
+  local i
+  for i in "${!stage_names[@]}"; do
+    printf '  %-12s %8s s\n' "${stage_names[$i]}" "$(seconds "${stage_ms[$i]}")"
+  done
+  if [ -n "$current_stage" ]; then
+    printf '  %-12s %8s s  FAILED\n' "$current_stage" \
+      "$(seconds $(($(now_ms) - current_start)))"
+  fi
+  printf '  %-12s %8s s\n' "total" "$(seconds $(($(now_ms) - run_start)))"
+  exit "$status"
+}
+trap report EXIT
+
+# `stage NAME COMMAND…`: runs COMMAND as the stage NAME; a failure ends the run.
+stage() {
+  current_stage=$1
+  shift
+  echo "== $current_stage: $*"
+  current_start=$(now_ms)
+  "$@"
+  stage_names+=("$current_stage")
+  stage_ms+=($(($(now_ms) - current_start)))
+  current_stage=""
+}
+
+stage fmt cargo fmt --all -- --check
+stage clippy cargo clippy --workspace --all-targets --locked --features fdid-e2e/vcan -- -D warnings
+stage "test build" cargo test --workspace --locked --no-run
+stage "test run" cargo test --workspace --locked
+stage "vcan suite" tests/vcan/run.sh
