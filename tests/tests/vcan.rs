@@ -36,9 +36,9 @@ fn is_subsequence(small: &[BusFrame], big: &[BusFrame]) -> bool {
     small.iter().all(|f| it.any(|g| g == f))
 }
 
-/// The sample period of the senders that load the bus: 10 ms (100 Hz) stretched by the
-/// slowness factor, so that the load stays what the VM carries on a normal day.
-fn loaded_period(env: &Env) -> Duration {
+/// The sample period of the tests' senders: 10 ms (100 Hz) stretched by the slowness factor,
+/// so that the load stays what the VM carries on a normal day.
+fn sample_period(env: &Env) -> Duration {
     env.scaled(Duration::from_millis(10))
 }
 
@@ -113,7 +113,7 @@ fn steady_run(env: &Env, dir: &std::path::Path, n: usize) -> (Capture, Daemon, V
     let (capture, daemon, samples) = started(env, dir, n);
     let (sent, errors) = send_samples(
         &env.iface,
-        Duration::from_millis(10),
+        sample_period(env),
         samples,
         |_| Vec::new(),
         Arc::new(AtomicBool::new(false)),
@@ -206,7 +206,7 @@ fn interface_down_and_up_the_daemon_recovers_within_one_second() {
     let stop = Arc::new(AtomicBool::new(false));
     let sender = send_samples(
         &env.iface,
-        Duration::from_millis(10),
+        sample_period(&env),
         samples,
         |_| Vec::new(),
         stop.clone(),
@@ -316,7 +316,7 @@ fn junk_and_malformed_frames_at_high_rate_are_counted_and_logged() {
         }
         out
     };
-    let period = loaded_period(&env);
+    let period = sample_period(&env);
     let (sent, errors) = send_samples(
         &env.iface,
         period,
@@ -358,7 +358,7 @@ fn flood_at_the_bus_limit_the_daemon_keeps_up_and_logs_every_frame() {
             Vec::new()
         }
     };
-    let period = loaded_period(&env);
+    let period = sample_period(&env);
     let (sent, errors) = send_samples(
         &env.iface,
         period,
@@ -429,7 +429,7 @@ fn notify_protocol_with_a_fake_notify_socket_on_the_bus() {
     let samples: Vec<_> = steady_samples(&env).into_iter().take(300).collect();
     send_samples(
         &env.iface,
-        Duration::from_millis(10),
+        sample_period(&env),
         samples,
         |_| Vec::new(),
         Arc::new(AtomicBool::new(false)),
