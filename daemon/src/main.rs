@@ -7,12 +7,12 @@ use std::time::Duration;
 use anyhow::Context as _;
 use clap::{Parser, Subcommand};
 use fdid::analyze::run::{AnalyzeOptions, AnalyzeReport, analyze};
-use fdid::bus::socketcan::SocketCan;
 use fdid::config::Config;
 use fdid::mcap_log::{LogConfig, McapLog};
 use fdid::run::logged::LoggedEvents;
-use fdid::run::{Connect, Core, IoTiming, Setup, serve};
+use fdid::run::{Core, IoTiming, Setup, serve};
 use fdid::service::Service;
+use fdid_can::{BusError, Connect, TokioSocket};
 
 #[derive(Parser)]
 #[command(
@@ -150,9 +150,9 @@ struct SocketConnector {
 }
 
 impl Connect for SocketConnector {
-    type Bus = SocketCan;
-    fn connect(&mut self) -> Result<SocketCan, fdid::bus::BusError> {
-        SocketCan::open(&self.interface, &self.ids)
+    type Bus = TokioSocket;
+    fn connect(&mut self) -> Result<TokioSocket, BusError> {
+        TokioSocket::open(&self.interface, &self.ids)
     }
 }
 

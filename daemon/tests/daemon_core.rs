@@ -12,10 +12,10 @@ use std::time::Duration;
 
 use fdid::analyze::recording::{RecordedSample, Recording};
 use fdid::analyze::run::{AnalyzeOptions, analyze_recording};
-use fdid::bus::CanFrame;
-use fdid::bus::memory::{MemoryBus, MemoryConnector};
 use fdid::config::Config;
 use fdid::run::{Core, IoTiming, NoEvents, Setup, serve};
+use fdid_can::Frame;
+use fdid_can::{MemoryBus, MemoryConnector};
 use fdid_dbc::Dbc;
 use logformat::{CdrReader, FieldType, MessageDef};
 
@@ -39,7 +39,7 @@ fn input_value(s: &RecordedSample, name: &str) -> f64 {
 }
 
 /// The input frames of one sample, encoded with the DBC as the turbine would send them.
-fn input_frames(dbc: &Dbc, config: &Config, s: &RecordedSample, counter: u8) -> Vec<CanFrame> {
+fn input_frames(dbc: &Dbc, config: &Config, s: &RecordedSample, counter: u8) -> Vec<Frame> {
     let mut by_message: BTreeMap<&str, Vec<(&str, &str)>> = BTreeMap::new();
     for (name, r) in &config.inputs {
         by_message
@@ -59,18 +59,13 @@ fn input_frames(dbc: &Dbc, config: &Config, s: &RecordedSample, counter: u8) -> 
             }
             let mut data = [0_u8; 8];
             let dlc = m.encode(&values, counter, &mut data).unwrap();
-            CanFrame::data(m.id, &data[..dlc])
+            Frame::classic(m.id, m.extended, &data[..dlc])
         })
         .collect()
 }
 
 /// The sample as the daemon decodes it from `frames`.
-fn decoded(
-    dbc: &Dbc,
-    config: &Config,
-    frames: &[CanFrame],
-    like: &RecordedSample,
-) -> RecordedSample {
+fn decoded(dbc: &Dbc, config: &Config, frames: &[Frame], like: &RecordedSample) -> RecordedSample {
     let mut s = like.clone();
     for f in frames {
         let m = dbc.message_by_id(f.id, false).unwrap();
@@ -170,7 +165,7 @@ fn daemon_reproduces_fdid_analyze_on_the_whole_thesis_recording() {
             stepped, 1,
             "sample {k}: one step when its last frame arrives"
         );
-        let out: Vec<CanFrame> = core.take_output().collect();
+        let out: Vec<Frame> = core.take_output().collect();
         assert_eq!(
             out.len(),
             5,
@@ -237,7 +232,7 @@ fn daemon_reproduces_fdid_analyze_on_the_whole_thesis_recording() {
 }
 
 /// Decodes the output frame of `message` among `frames`.
-fn output(dbc: &Dbc, frames: &[CanFrame], message: &str) -> BTreeMap<String, f64> {
+fn output(dbc: &Dbc, frames: &[Frame], message: &str) -> BTreeMap<String, f64> {
     let m = dbc.message(message).unwrap();
     let f = frames
         .iter()
@@ -284,7 +279,7 @@ fn daemon_stale_and_missing_inputs_pass_the_command_through_and_say_why() {
     }
     assert!(!core.on_clock(t0 + 4_000_000), "before the 5 ms deadline");
     assert!(core.on_clock(t0 + 5_000_000), "at the deadline");
-    let out: Vec<CanFrame> = core.take_output().collect();
+    let out: Vec<Frame> = core.take_output().collect();
     let status = output(&dbc, &out, "Fdid_Status");
     assert_eq!(status["reason_input_stale"], 1.0, "{status:?}");
     assert_eq!(status["state"], 2.0, "pass-through: {status:?}");
@@ -302,7 +297,7 @@ fn daemon_stale_and_missing_inputs_pass_the_command_through_and_say_why() {
     let silent_from = t0 + 5_000_000;
     assert!(!core.on_clock(silent_from + 49_000_000));
     assert!(core.on_clock(silent_from + 50_000_000));
-    let out: Vec<CanFrame> = core.take_output().collect();
+    let out: Vec<Frame> = core.take_output().collect();
     let status = output(&dbc, &out, "Fdid_Status");
     assert_eq!((status["reason_input_stale"], status["state"]), (1.0, 2.0));
     assert_eq!(core.counters().stale_ticks, 2);
@@ -322,14 +317,14 @@ fn daemon_counts_malformed_frames_and_keeps_going() {
     let good = frames[0];
 
     let mut short = good;
-    short.dlc = 5;
+    short.len = 5;
     let mut bad_checksum = good;
     bad_checksum.data[7] ^= 0x55;
-    let unknown = CanFrame::data(0x7ff, &[1, 2, 3]);
-    let error = CanFrame {
+    let unknown = Frame::new(0x7ff, &[1, 2, 3]);
+    let error = Frame {
         error: true,
         id: 0x40,
-        ..CanFrame::default()
+        ..Frame::default()
     };
     for f in [short, bad_checksum, unknown, error] {
         assert!(!core.on_frame(&f, 0));
@@ -355,8 +350,8 @@ fn daemon_counts_malformed_frames_and_keeps_going() {
     for _ in 0..10_000 {
         seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
         let bytes = seed.to_le_bytes();
-        let mut f = CanFrame::data(good.id, &bytes[..(seed >> 60) as usize % 9]);
-        f.dlc = (seed >> 56) as u8 % 9;
+        let mut f = Frame::new(good.id, &bytes[..(seed >> 60) as usize % 9]);
+        f.len = (seed >> 56) as u8 % 9;
         core.on_frame(&f, 2 * STEP_NS);
     }
     assert!(core.counters().malformed > 9_000);
@@ -405,7 +400,7 @@ fn daemon_output_is_not_delayed_by_a_flood_of_unrelated_frames() {
             for k in 0..samples {
                 // 80 unrelated frames per 10 ms sample: 8 k frames/s, the bus limit.
                 for j in 0..80_u32 {
-                    flooder.send_now(&CanFrame::data(0x600 + (j % 64), &[j as u8; 8]));
+                    flooder.send_now(&Frame::new(0x600 + (j % 64), &[j as u8; 8]));
                     flooded += 1;
                 }
                 for f in input_frames(&dbc, &cfg, &recording.samples[k], (k % 16) as u8) {
@@ -414,7 +409,7 @@ fn daemon_output_is_not_delayed_by_a_flood_of_unrelated_frames() {
                 // The compensated command of this sample must come before the next sample.
                 let got = tokio::time::timeout(Duration::from_millis(10), async {
                     loop {
-                        let f = fdid::bus::Transport::recv(&mut turbine).await.unwrap();
+                        let f = fdid_can::Transport::recv(&mut turbine).await.unwrap();
                         if f.id == commands_id {
                             break;
                         }

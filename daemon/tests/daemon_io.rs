@@ -10,10 +10,10 @@ use std::time::Duration;
 
 mod common;
 
-use fdid::bus::memory::{MemoryBus, MemoryEndpoint};
-use fdid::bus::{BusError, CanFrame, Transport};
 use fdid::config::Config;
-use fdid::run::{Connect, Core, IoCounters, IoTiming, NoEvents, Setup, serve};
+use fdid::run::{Core, IoCounters, IoTiming, NoEvents, Setup, serve};
+use fdid_can::{BusError, Connect, Frame, Transport};
+use fdid_can::{MemoryBus, MemoryEndpoint};
 use fdid_dbc::Dbc;
 
 /// An endpoint whose sends fail with ENOBUFS by a rule, and whose receive fails once after
@@ -34,7 +34,7 @@ impl Transport for Faulty {
         "faulty"
     }
 
-    async fn recv(&mut self) -> Result<CanFrame, BusError> {
+    async fn recv(&mut self) -> Result<Frame, BusError> {
         if self.fail_after == Some(self.received) {
             self.fail_after = None;
             return Err(BusError::Receive {
@@ -47,13 +47,14 @@ impl Transport for Faulty {
         Ok(f)
     }
 
-    async fn send(&mut self, frame: &CanFrame) -> Result<(), BusError> {
+    async fn send(&mut self, frame: &Frame) -> Result<(), BusError> {
         self.sends += 1;
         let enobufs = (self.enobufs_every > 0 && self.sends % self.enobufs_every == 0)
             || self.always_failing_id == Some(frame.id);
         if enobufs {
             return Err(BusError::Send {
                 interface: "faulty".into(),
+                id: frame.id,
                 error: std::io::Error::from_raw_os_error(105),
                 retryable: true,
             });

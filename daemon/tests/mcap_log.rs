@@ -323,7 +323,7 @@ fn finish_checks_and_reports_the_last_file() {
         time_ns: 1,
         wall_time_ns: 2,
         rx: true,
-        frame: fdid::bus::CanFrame::data(0x100, &[0; 8]),
+        frame: fdid_can::Frame::new(0x100, &[0; 8]),
     }));
     let summary = log.finish().unwrap();
     assert_eq!(summary.files.len(), 1);

@@ -7,7 +7,7 @@
 //! [`sim`] ties them together; [`closed_loop`] lets an element (a fault-tolerant estimator) sit in
 //! the loop between the sensors, the controller and the actuators.
 //!
-//! On a CAN bus: [`bus`] is a blocking SocketCAN socket; [`replay`] sends a recording's input
+//! On a CAN bus (the `fdid-can` crate's blocking socket): [`replay`] sends a recording's input
 //! frames (an MCAP run encoded as [`output::candump`] does, or a candump log) with their
 //! recorded spacing and measures the timing error; [`live`] runs the simulation live against
 //! the daemon, which is then the loop element (`synth turbine`).
@@ -15,7 +15,6 @@
 //! For the tests of every crate, feature `test-fixtures` adds `fixture`: a scenario's whole run
 //! simulated once per build and shared between test binaries.
 
-pub mod bus;
 pub mod closed_loop;
 pub mod controller;
 pub mod faults;

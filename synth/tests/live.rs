@@ -7,11 +7,11 @@ use std::collections::{HashMap, VecDeque};
 use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
+use fdid_can::{BlockingTransport, BusError, Frame};
 use fdid_dbc::Dbc;
-use synth::bus::{BusError, BusFrame};
 use synth::closed_loop::{ActuatorSetpoints, LoopElement, Tick};
 use synth::controller::ControllerOutput;
-use synth::live::{self, LiveBus, LiveConfig, LiveReport, LiveTurbine};
+use synth::live::{self, LiveConfig, LiveReport, LiveTurbine};
 use synth::output::{OutputError, RunWriter};
 use synth::record::Sample;
 use synth::scenario::{Scenario, builtin};
@@ -58,11 +58,11 @@ struct FakeBus<F: FnMut(&Input) -> Option<Reply>> {
     frames_in_sample: usize,
     samples: u64,
     counter: u8,
-    queue: VecDeque<BusFrame>,
+    queue: VecDeque<Frame>,
     /// Every input sample received, decoded.
     inputs: Vec<Input>,
     /// Every input frame received, per sample.
-    frames: Vec<Vec<BusFrame>>,
+    frames: Vec<Vec<Frame>>,
     /// Sends fail (interface down) for the samples in this range.
     down: std::ops::Range<u64>,
     /// Samples whose sending started.
@@ -95,12 +95,17 @@ impl<F: FnMut(&Input) -> Option<Reply>> FakeBus<F> {
         }
         let mut data = [0_u8; 8];
         let dlc = m.encode(&v, self.counter, &mut data).unwrap();
-        self.queue.push_back(BusFrame::new(m.id, &data[..dlc]));
+        self.queue
+            .push_back(Frame::classic(m.id, m.extended, &data[..dlc]));
     }
 }
 
-impl<F: FnMut(&Input) -> Option<Reply>> LiveBus for FakeBus<F> {
-    fn send(&mut self, frame: &BusFrame) -> Result<(), BusError> {
+impl<F: FnMut(&Input) -> Option<Reply>> BlockingTransport for FakeBus<F> {
+    fn interface(&self) -> &str {
+        "fake0"
+    }
+
+    fn send(&mut self, frame: &Frame) -> Result<(), BusError> {
         if self.frames_in_sample == 0 {
             self.sends += 1;
         }
@@ -109,6 +114,7 @@ impl<F: FnMut(&Input) -> Option<Reply>> LiveBus for FakeBus<F> {
                 interface: "fake0".to_owned(),
                 id: frame.id,
                 error: std::io::Error::from_raw_os_error(100),
+                retryable: false,
             });
         }
         let m = self.dbc.message_by_id(frame.id, false).unwrap();
@@ -163,7 +169,7 @@ impl<F: FnMut(&Input) -> Option<Reply>> LiveBus for FakeBus<F> {
         Ok(())
     }
 
-    fn recv_timeout(&mut self, timeout: Duration) -> Result<Option<BusFrame>, BusError> {
+    fn recv_timeout(&mut self, timeout: Duration) -> Result<Option<Frame>, BusError> {
         match self.queue.pop_front() {
             Some(frame) => Ok(Some(frame)),
             None => {
@@ -198,7 +204,7 @@ fn run_live<F: FnMut(&Input) -> Option<Reply>>(
     scenario: &Scenario,
     config: LiveConfig,
     answer: F,
-) -> (Vec<Sample>, LiveReport, Vec<Input>, Vec<Vec<BusFrame>>) {
+) -> (Vec<Sample>, LiveReport, Vec<Input>, Vec<Vec<Frame>>) {
     let mut turbine = LiveTurbine::new(FakeBus::new(answer), dbc(), config).unwrap();
     let mut sim = Simulation::new(scenario).unwrap();
     let mut out = Collect::default();
@@ -309,12 +315,12 @@ fn after_three_lockstep_timeouts_the_turbine_stops_waiting_until_the_daemon_answ
 }
 
 /// Records the array the controller reads, around the live turbine.
-struct SeeCorrected<'a, B: LiveBus> {
+struct SeeCorrected<'a, B: BlockingTransport> {
     inner: &'a mut LiveTurbine<B>,
     corrected: Vec<[f64; SENSOR_COUNT]>,
 }
 
-impl<B: LiveBus> LoopElement for SeeCorrected<'_, B> {
+impl<B: BlockingTransport> LoopElement for SeeCorrected<'_, B> {
     fn correct_sensors(
         &mut self,
         tick: Tick,

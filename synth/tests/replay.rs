@@ -9,8 +9,9 @@ use std::sync::OnceLock;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
+use fdid_can::candump::Problem;
+use fdid_can::{BusError, Frame};
 use fdid_dbc::Dbc;
-use synth::bus::{BusError, BusFrame};
 use synth::output::SampleFrames;
 use synth::replay::{
     CandumpProblem, InterfaceMap, MapError, Observer, Origin, Pace, Progress, Recording,
@@ -86,12 +87,7 @@ fn candump_frames_parsed_blank_and_comment_lines_skipped() {
         ReplayFrame {
             time_ns: 1_000_000_000,
             interface: 0,
-            frame: BusFrame {
-                id: 0x123,
-                extended: false,
-                len: 4,
-                data: [0xde, 0xad, 0xbe, 0xef, 0, 0, 0, 0],
-            },
+            frame: Frame::new(0x123, &[0xde, 0xad, 0xbe, 0xef]),
         }
     );
     assert_eq!(f[1].time_ns, 1_000_500_000);
@@ -117,22 +113,42 @@ fn candump_each_error_class_names_its_line() {
         ("(0.1) can0 100##1DEAD", CandumpProblem::FdFrame),
         ("(0.1) can0 100#R", CandumpProblem::RemoteFrame),
         ("(0.1) can0 100#r2", CandumpProblem::RemoteFrame),
-        ("(0.1) can0 100#ABC", CandumpProblem::Hex),
-        ("(0.1) can0 100#GG", CandumpProblem::Hex),
-        ("(0.1) can0 100#00.11", CandumpProblem::Hex),
+        (
+            "(0.1) can0 20000004#000C000000000000",
+            CandumpProblem::ErrorFrame,
+        ),
+        (
+            "(0.1) can0 100##10000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000",
+            CandumpProblem::Line(Problem::FdLength(65)),
+        ),
+        ("(0.1) can0 100#ABC", CandumpProblem::Line(Problem::Hex)),
+        ("(0.1) can0 100#GG", CandumpProblem::Line(Problem::Hex)),
+        ("(0.1) can0 100#00.11", CandumpProblem::Line(Problem::Hex)),
         (
             "(0.1) can0 100#000102030405060708",
-            CandumpProblem::TooLong(9),
+            CandumpProblem::Line(Problem::TooLong(9)),
         ),
-        ("(0.1) can0 10#00", CandumpProblem::Identifier),
-        ("(0.1) can0 800#00", CandumpProblem::Identifier),
-        ("(0.1) can0 XYZ#00", CandumpProblem::Identifier),
-        ("(0.1) can0 100", CandumpProblem::Identifier),
-        ("(0.1) can0 100#00 T", CandumpProblem::Fields),
-        ("(0.1) can0", CandumpProblem::Fields),
-        ("0.1 can0 100#00", CandumpProblem::Timestamp),
-        ("(abc) can0 100#00", CandumpProblem::Timestamp),
-        ("(0.1 can0 100#00", CandumpProblem::Timestamp),
+        (
+            "(0.1) can0 10#00",
+            CandumpProblem::Line(Problem::Identifier),
+        ),
+        (
+            "(0.1) can0 800#00",
+            CandumpProblem::Line(Problem::Identifier),
+        ),
+        (
+            "(0.1) can0 XYZ#00",
+            CandumpProblem::Line(Problem::Identifier),
+        ),
+        ("(0.1) can0 100", CandumpProblem::Line(Problem::Identifier)),
+        ("(0.1) can0 100#00 T", CandumpProblem::Line(Problem::Fields)),
+        ("(0.1) can0", CandumpProblem::Line(Problem::Fields)),
+        ("0.1 can0 100#00", CandumpProblem::Line(Problem::Timestamp)),
+        (
+            "(abc) can0 100#00",
+            CandumpProblem::Line(Problem::Timestamp),
+        ),
+        ("(0.1 can0 100#00", CandumpProblem::Line(Problem::Timestamp)),
     ];
     for (bad, expected) in cases {
         let text = format!("# header\n(0.0) can0 100#00\n\n{bad}\n(0.2) can0 100#00\n");
@@ -160,7 +176,7 @@ fn candump_not_utf8_is_an_error() {
         error,
         ReplayError::Candump {
             line: 2,
-            problem: CandumpProblem::NotText,
+            problem: CandumpProblem::Line(Problem::NotText),
             ..
         }
     ));
@@ -302,7 +318,7 @@ fn schedule_is_absolute_scaled_and_continues_across_passes() {
 /// A sink keeping what it was sent (preallocated), cancelling after `stop_after` frames and
 /// failing the frames in `fail`.
 struct Memory<'a> {
-    sent: Vec<(Instant, usize, BusFrame)>,
+    sent: Vec<(Instant, usize, Frame)>,
     stop_after: usize,
     cancel: &'a AtomicBool,
     fail: std::ops::Range<usize>,
@@ -322,13 +338,14 @@ impl<'a> Memory<'a> {
 }
 
 impl SendTo for Memory<'_> {
-    fn send(&mut self, interface: usize, frame: &BusFrame) -> Result<(), BusError> {
+    fn send(&mut self, interface: usize, frame: &Frame) -> Result<(), BusError> {
         self.calls += 1;
         if self.fail.contains(&(self.calls - 1)) {
             return Err(BusError::Send {
                 interface: "mem0".into(),
                 id: frame.id,
                 error: std::io::Error::from_raw_os_error(100),
+                retryable: false,
             });
         }
         self.sent.push((Instant::now(), interface, *frame));

@@ -12,8 +12,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
+/// The suite's names for `fdid_can`'s frame and blocking socket.
+pub use fdid_can::{BlockingSocket as CanBus, Frame as BusFrame};
 use fdid_dbc::Dbc;
-pub use synth::bus::{BusFrame, CanBus};
 
 /// A missing or broken part of the environment the harness provides.
 #[derive(Debug, thiserror::Error)]

@@ -156,14 +156,11 @@ fn send_samples(log: &McapLog, sender: &LogSender, range: std::ops::Range<u64>) 
                 time_ns: t,
                 wall_time_ns: 1_800_000_000_000_000_000 + t,
                 rx,
-                frame: fdid::bus::CanFrame {
-                    id: if rx { 0x100 } else { 0x1abc_def0 },
-                    extended: !rx,
-                    rtr: false,
-                    error: false,
-                    dlc: 8,
-                    data: [k as u8, 1, 2, 3, 4, 5, 6, 255],
-                },
+                frame: fdid_can::Frame::classic(
+                    if rx { 0x100 } else { 0x1abc_def0 },
+                    !rx,
+                    &[k as u8, 1, 2, 3, 4, 5, 6, 255],
+                ),
             }));
         }
         if k % 50 == 0 {
@@ -372,10 +369,10 @@ fn python_reader_reads_a_killed_writers_file_up_to_its_last_flush() {
 /// valid against its schema.
 #[test]
 fn python_reader_checks_a_log_the_daemon_wrote() {
-    use fdid::bus::CanFrame;
-    use fdid::bus::memory::{MemoryBus, MemoryConnector};
     use fdid::run::logged::{LoggedEvents, topics};
     use fdid::run::{Core, IoTiming, Setup, serve};
+    use fdid_can::Frame;
+    use fdid_can::{MemoryBus, MemoryConnector};
 
     let root = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/.."));
     let dir = tempfile::tempdir().unwrap();
@@ -457,7 +454,7 @@ fn python_reader_checks_a_log_the_daemon_wrote() {
                         .collect();
                     let mut data = [0_u8; 8];
                     let dlc = m.encode(&values, (k % 16) as u8, &mut data).unwrap();
-                    turbine.send_now(&CanFrame::data(m.id, &data[..dlc]));
+                    turbine.send_now(&Frame::classic(m.id, m.extended, &data[..dlc]));
                 }
                 tokio::time::sleep(Duration::from_millis(1)).await;
             }

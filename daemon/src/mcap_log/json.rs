@@ -260,7 +260,7 @@ pub fn encode_frame(frame: &FrameRecord, interface_json: &str, buf: &mut Vec<u8>
         f.rtr,
         f.extended,
         f.error,
-        f.dlc,
+        f.len,
         d[0],
         d[1],
         d[2],
@@ -405,7 +405,7 @@ mod tests {
             time_ns: 5,
             wall_time_ns: 1_700_000_000_123_456_789,
             rx: false,
-            frame: crate::bus::CanFrame::data(0x123, &[1, 2, 3, 4, 5, 6, 7, 255]),
+            frame: fdid_can::Frame::new(0x123, &[1, 2, 3, 4, 5, 6, 7, 255]),
         };
         let mut buf = Vec::new();
         encode_frame(&frame, "\"vcan0\"", &mut buf);

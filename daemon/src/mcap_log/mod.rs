@@ -179,7 +179,7 @@ pub struct FrameRecord {
     /// Received (`true`, `/can/rx`) or sent (`false`, `/can/tx`).
     pub rx: bool,
     /// The frame (payload bytes past `dlc` logged as given).
-    pub frame: crate::bus::CanFrame,
+    pub frame: fdid_can::Frame,
 }
 
 /// Severity of an event.

@@ -23,8 +23,8 @@ use fdid_dbc::Dbc;
 use super::ticks::{TickAssembler, TickEvent};
 use crate::analyze::recording::{Commands, RecordedSample, Sensors};
 use crate::analyze::run::{TurbineMapping, turbine_compensation};
-use crate::bus::CanFrame;
 use crate::config::{Config, ConfigError, PlantReceives};
+use fdid_can::Frame;
 
 /// Why the daemon cannot start with a configuration.
 #[derive(Debug, thiserror::Error)]
@@ -509,7 +509,7 @@ pub struct Core {
     sample_time_ns: u64,
     input_timeout_ns: u64,
     heartbeat: u64,
-    out: Vec<CanFrame>,
+    out: Vec<Frame>,
     state: DaemonState,
     /// Frames dropped on transmit and log records dropped, counted by the loop.
     external: (u64, u64),
@@ -611,7 +611,7 @@ impl Core {
     }
 
     /// The frames to send now (after a step or a heartbeat), in order.
-    pub fn take_output(&mut self) -> std::vec::Drain<'_, CanFrame> {
+    pub fn take_output(&mut self) -> std::vec::Drain<'_, Frame> {
         self.out.drain(..)
     }
 
@@ -631,7 +631,7 @@ impl Core {
 
     /// A received frame at monotonic time `now_ns`. Returns whether a step ran (its output is
     /// in [`Core::take_output`]).
-    pub fn on_frame(&mut self, frame: &CanFrame, now_ns: u64) -> bool {
+    pub fn on_frame(&mut self, frame: &Frame, now_ns: u64) -> bool {
         if frame.error {
             self.counters.error_frames += 1;
             return false;
@@ -876,14 +876,8 @@ impl Core {
         let mut data = [0_u8; 8];
         if let Ok(dlc) = m.encode(&o.values, o.counter, &mut data) {
             o.counter = (o.counter + 1) % 16;
-            self.out.push(CanFrame {
-                id: m.id,
-                extended: m.extended,
-                rtr: false,
-                error: false,
-                dlc: u8::try_from(dlc.min(8)).unwrap_or(8),
-                data,
-            });
+            let payload = data.get(..dlc).unwrap_or(&data[..]);
+            self.out.push(Frame::classic(m.id, m.extended, payload));
         }
     }
 

@@ -9,12 +9,12 @@ use estimation::runtime::compensation::HealthIssue;
 
 use super::Events;
 use super::core::{Core, DaemonState};
-use crate::bus::{BusError, CanFrame};
 use crate::config::INPUTS;
 use crate::mcap_log::{
     FieldKind, FrameRecord, LogRecord, LogSender, NumbersRecord, Severity, TopicId, TopicSpec,
 };
 use crate::service::Service;
+use fdid_can::{BusError, Frame};
 
 /// The numeric topics of the daemon's log, in the order of [`LoggedEvents::new`]'s ids.
 #[must_use]
@@ -243,7 +243,7 @@ impl LoggedEvents {
 }
 
 impl Events for LoggedEvents {
-    fn frame(&mut self, rx: bool, frame: &CanFrame, time_ns: u64) {
+    fn frame(&mut self, rx: bool, frame: &Frame, time_ns: u64) {
         self.log.send(LogRecord::Frame(FrameRecord {
             time_ns,
             wall_time_ns: self.wall_offset_ns.saturating_add(time_ns),

@@ -11,7 +11,7 @@ pub mod ticks;
 use std::time::{Duration, Instant};
 
 pub use self::core::{Core, Counters, DaemonState, Setup, SetupError, StepReport};
-use crate::bus::{BusError, CanFrame, Transport};
+use fdid_can::{BusError, Connect, Frame, Transport};
 
 /// Counters of the I/O around the core.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -39,21 +39,10 @@ pub struct IoTiming {
     pub heartbeat: Duration,
 }
 
-/// Something that gives a fresh transport (reopening the interface after it went down).
-pub trait Connect {
-    /// The transport type.
-    type Bus: Transport + Send;
-    /// Opens the bus.
-    ///
-    /// # Errors
-    /// [`BusError`].
-    fn connect(&mut self) -> Result<Self::Bus, BusError>;
-}
-
 /// Callbacks of the loop, for logging and the service manager.
 pub trait Events {
     /// A frame received (`rx`) or sent, at monotonic `time_ns`.
-    fn frame(&mut self, _rx: bool, _frame: &CanFrame, _time_ns: u64) {}
+    fn frame(&mut self, _rx: bool, _frame: &Frame, _time_ns: u64) {}
     /// A step ran.
     fn step(&mut self, _core: &Core) {}
     /// A bus problem (already counted).
@@ -67,7 +56,7 @@ impl Events for NoEvents {}
 /// Sends `frame` with the bounded retry.
 async fn send<T: Transport>(
     bus: &mut T,
-    frame: &CanFrame,
+    frame: &Frame,
     timing: &IoTiming,
     counters: &mut IoCounters,
 ) -> Result<(), BusError> {
@@ -113,10 +102,10 @@ pub async fn serve<C: Connect>(
     let mut heartbeat = tokio::time::interval(timing.heartbeat);
     heartbeat.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     tokio::pin!(shutdown);
-    let mut outgoing: Vec<CanFrame> = Vec::with_capacity(8);
-    let mut sent: Vec<(CanFrame, u64)> = Vec::with_capacity(8);
+    let mut outgoing: Vec<Frame> = Vec::with_capacity(8);
+    let mut sent: Vec<(Frame, u64)> = Vec::with_capacity(8);
     loop {
-        let mut received: Option<(CanFrame, u64)> = None;
+        let mut received: Option<(Frame, u64)> = None;
         let mut stepped = false;
         let deadline = core
             .next_deadline()

@@ -5,8 +5,8 @@
 
 use std::path::Path;
 
-use fdid::bus::CanFrame;
 use fdid::config::Config;
+use fdid_can::Frame;
 use fdid_dbc::Dbc;
 
 #[allow(unused_imports)] // each test crate uses some of them
@@ -23,7 +23,7 @@ pub fn config(dir: &Path, extra: &str) -> Config {
 
 /// The input frames of sample `k` at a steady full-load operating point, one per input
 /// message, with rolling counter `k mod 16`.
-pub fn steady_inputs(dbc: &Dbc, config: &Config, k: u64) -> Vec<CanFrame> {
+pub fn steady_inputs(dbc: &Dbc, config: &Config, k: u64) -> Vec<Frame> {
     let mut names: Vec<&str> = config.inputs.values().map(|r| r.message.as_str()).collect();
     names.sort_unstable();
     names.dedup();
@@ -45,7 +45,7 @@ pub fn steady_inputs(dbc: &Dbc, config: &Config, k: u64) -> Vec<CanFrame> {
                 .collect();
             let mut data = [0_u8; 8];
             let dlc = m.encode(&values, (k % 16) as u8, &mut data).unwrap();
-            CanFrame::data(m.id, &data[..dlc])
+            Frame::classic(m.id, m.extended, &data[..dlc])
         })
         .collect()
 }

@@ -6,7 +6,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::{Context as _, Result, bail};
-use synth::bus::{BusError, CanBus};
+use fdid_can::{BlockingSocket, BusError};
 use synth::output::SampleFrames;
 use synth::replay::{
     InterfaceMap, Observer, Origin, Pace, Progress, Recording, ReplayOptions, Report, Routes,
@@ -158,8 +158,8 @@ pub fn run(args: ReplayArgs) -> Result<()> {
 }
 
 /// Opens `name` (the error names the interface and the OS error).
-fn open(name: &str) -> Result<CanBus> {
-    Ok(CanBus::open(name)?)
+fn open(name: &str) -> Result<BlockingSocket> {
+    Ok(BlockingSocket::open(name)?)
 }
 
 /// Prints progress and send errors on stderr.

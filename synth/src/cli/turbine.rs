@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use anyhow::{Context as _, Result, anyhow};
-use synth::bus::CanBus;
+use fdid_can::BlockingSocket;
 use synth::live::{self, LiveConfig, LiveTurbine, Notice};
 use synth::output::{McapRunWriter, OutputError, PendingFile, RunWriter};
 use synth::record::Sample;
@@ -67,7 +67,7 @@ pub fn run(args: TurbineArgs) -> Result<()> {
         reply_timeout: Duration::from_millis(args.reply_timeout_ms),
     };
     // The error names the interface; its OS error is also its source, so print it once.
-    let bus = CanBus::open(&args.iface)?;
+    let bus = BlockingSocket::open(&args.iface)?;
     let mut turbine = LiveTurbine::new(bus, dbc, config).context("cannot use the DBC")?;
     let ids = turbine.reply_ids();
     turbine

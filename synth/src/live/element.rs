@@ -3,11 +3,11 @@
 
 use std::time::{Duration, Instant};
 
+use fdid_can::{BlockingTransport, BusError};
 use fdid_dbc::Dbc;
 
 use super::frames::{InputEncoder, ReplyDecoder, ReplyPart};
-use super::{LiveBus, LiveConfig, LiveError, Stats};
-use crate::bus::BusError;
+use super::{LiveConfig, LiveError, Stats};
 use crate::closed_loop::{ActuatorSetpoints, LoopElement, Tick};
 use crate::controller::ControllerOutput;
 use crate::sensors::SENSOR_COUNT;
@@ -35,7 +35,7 @@ pub(crate) struct TickEvents {
 /// The live turbine's loop element (see the [module docs](super)): corrects the sensors with
 /// the daemon's last corrected values, sends the sample's input frames, waits for the daemon's
 /// reply and applies its commands.
-pub struct LiveTurbine<B: LiveBus> {
+pub struct LiveTurbine<B: BlockingTransport> {
     bus: B,
     dbc: Dbc,
     config: LiveConfig,
@@ -51,7 +51,7 @@ pub struct LiveTurbine<B: LiveBus> {
     pub(crate) events: TickEvents,
 }
 
-impl<B: LiveBus> std::fmt::Debug for LiveTurbine<B> {
+impl<B: BlockingTransport> std::fmt::Debug for LiveTurbine<B> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("LiveTurbine")
             .field("config", &self.config)
@@ -60,7 +60,7 @@ impl<B: LiveBus> std::fmt::Debug for LiveTurbine<B> {
     }
 }
 
-impl<B: LiveBus> LiveTurbine<B> {
+impl<B: BlockingTransport> LiveTurbine<B> {
     /// A live turbine on `bus`, with the frames of `dbc`.
     ///
     /// # Errors
@@ -214,7 +214,7 @@ enum WaitEnd {
     BusError,
 }
 
-impl<B: LiveBus> LoopElement for LiveTurbine<B> {
+impl<B: BlockingTransport> LoopElement for LiveTurbine<B> {
     /// Overwrites each sensor the daemon corrects with the value of its reply to the previous
     /// sample (a one-sample delay: the reply to sample `k` comes after the controller of `k`
     /// has run). Without such a reply the measured value stays.

@@ -6,10 +6,10 @@
 //! message the `Turbine` or `Controller` node transmits, signals taken by name, counter =
 //! sample index mod 16, values outside a signal's range clamped and counted.
 
+use fdid_can::Frame;
 use fdid_dbc::Dbc;
 
 use super::LiveError;
-use crate::bus::BusFrame;
 use crate::output::{SampleFrames, SampleInput};
 use crate::sensors::{SENSOR_COUNT, SensorId};
 
@@ -17,7 +17,7 @@ use crate::sensors::{SENSOR_COUNT, SensorId};
 #[derive(Debug)]
 pub struct InputEncoder {
     encoder: SampleFrames,
-    frames: Vec<BusFrame>,
+    frames: Vec<Frame>,
 }
 
 impl InputEncoder {
@@ -35,7 +35,7 @@ impl InputEncoder {
             ));
         }
         Ok(Self {
-            frames: vec![BusFrame::new(0, &[]); encoder.len()],
+            frames: vec![Frame::default(); encoder.len()],
             encoder,
         })
     }
@@ -64,7 +64,7 @@ impl InputEncoder {
         measured: &[f64; SENSOR_COUNT],
         torque_ref_nm: f64,
         pitch_ref_deg: f64,
-    ) -> Result<&[BusFrame], LiveError> {
+    ) -> Result<&[Frame], LiveError> {
         let input = SampleInput {
             index,
             measured,
@@ -247,7 +247,7 @@ impl ReplyDecoder {
     /// Decodes `frame`; returns what it was and its bit in the reply mask (0 for other frames).
     /// Corrected values and the status are kept (see [`corrected`](Self::corrected) and
     /// [`status_values`](Self::status_values)).
-    pub fn absorb(&mut self, dbc: &Dbc, frame: &BusFrame) -> (ReplyPart, u32) {
+    pub fn absorb(&mut self, dbc: &Dbc, frame: &Frame) -> (ReplyPart, u32) {
         let Some(m) = dbc.message_by_id(frame.id, frame.extended) else {
             return (ReplyPart::Other, 0);
         };
@@ -348,7 +348,7 @@ mod tests {
         values[m.signal_index("rotor_speed_corrected").unwrap()] = 1.2345;
         let mut data = [0_u8; 8];
         let dlc = m.encode(&values, 7, &mut data).unwrap();
-        let (part, bit) = decoder.absorb(&dbc, &BusFrame::new(m.id, &data[..dlc]));
+        let (part, bit) = decoder.absorb(&dbc, &Frame::classic(m.id, m.extended, &data[..dlc]));
         assert_eq!((part, bit), (ReplyPart::Corrected, 0b100));
         for sensor in SensorId::ALL {
             let c = decoder.corrected()[sensor.index()];
@@ -360,7 +360,7 @@ mod tests {
         }
         // A bad checksum is counted and ignored.
         data[7] ^= 0xff;
-        let (part, _) = decoder.absorb(&dbc, &BusFrame::new(m.id, &data[..dlc]));
+        let (part, _) = decoder.absorb(&dbc, &Frame::classic(m.id, m.extended, &data[..dlc]));
         assert_eq!(part, ReplyPart::Other);
         assert_eq!(decoder.malformed(), 1);
         assert_eq!(decoder.status_values(), None);

@@ -41,7 +41,8 @@
 //! missing reply. The per-tick path allocates nothing (buffers are planned at start) except on
 //! errors.
 //!
-//! The bus is behind [`LiveBus`], implemented by [`CanBus`] and by in-memory fakes in tests.
+//! The bus is behind [`BlockingTransport`], implemented by `fdid_can::BlockingSocket` and by
+//! in-memory fakes in tests.
 
 mod element;
 pub mod frames;
@@ -49,42 +50,13 @@ pub mod frames;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
+use fdid_can::{BlockingTransport, BusError};
 use fdid_dbc::Dbc;
 
 pub use element::{GONE_AFTER_TIMEOUTS, LiveTurbine};
 
-use crate::bus::{BusError, BusFrame, CanBus};
 use crate::output::{OutputError, RunWriter};
 use crate::sim::Simulation;
-
-/// The send and receive side of the bus the live turbine needs.
-pub trait LiveBus {
-    /// Sends one frame.
-    ///
-    /// # Errors
-    /// The bus's error.
-    fn send(&mut self, frame: &BusFrame) -> Result<(), BusError>;
-
-    /// The next received frame, waiting at most `timeout`; `None` when none came. A zero
-    /// `timeout` returns a frame already received, if any, without waiting.
-    ///
-    /// # Errors
-    /// The bus's error.
-    fn recv_timeout(&mut self, timeout: Duration) -> Result<Option<BusFrame>, BusError>;
-}
-
-/// The shortest wait given to the socket (it reads nothing with a zero timeout).
-const SOCKET_POLL: Duration = Duration::from_micros(50);
-
-impl LiveBus for CanBus {
-    fn send(&mut self, frame: &BusFrame) -> Result<(), BusError> {
-        CanBus::send(self, frame)
-    }
-
-    fn recv_timeout(&mut self, timeout: Duration) -> Result<Option<BusFrame>, BusError> {
-        CanBus::recv_timeout(self, timeout.max(SOCKET_POLL))
-    }
-}
 
 /// How the live turbine runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -387,7 +359,7 @@ const LATE: Duration = Duration::from_millis(1);
 ///
 /// # Errors
 /// [`LiveError::Output`] when the writer fails.
-pub fn run<B: LiveBus>(
+pub fn run<B: BlockingTransport>(
     sim: &mut Simulation,
     turbine: &mut LiveTurbine<B>,
     writer: &mut dyn RunWriter,

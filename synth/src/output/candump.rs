@@ -4,9 +4,10 @@
 //!
 //! The frames themselves come from [`SampleFrames`], which `synth replay` shares.
 //!
-//! A line is `(seconds.micros) <interface> <ID>#<hex payload>`, with the sample's simulation
-//! time (6 decimals, which canplayer accepts) and the identifier in hex (3 digits for standard
-//! IDs, 8 for extended ones).
+//! A line is `(seconds.micros) <interface> <ID>#<hex payload>` (written by
+//! `fdid_can::candump::write`), with the sample's simulation time (6 decimals, which canplayer
+//! accepts) and the identifier in hex (3 digits for standard IDs, 8 for extended ones, as the
+//! DBC declares each message).
 //!
 //! Signals are taken by name: a sensor name (`rotor_speed_m1` …) is its measured value,
 //! `generator_torque_ref` and `pitch_ref` are the controller's references. A value outside
@@ -14,10 +15,10 @@
 
 use std::io::Write;
 
+use fdid_can::{Frame, candump};
 use fdid_dbc::{Dbc, EncodeError, Role};
 
 use super::{OutputError, RunWriter};
-use crate::bus::BusFrame;
 use crate::record::Sample;
 use crate::sensors::{SENSOR_COUNT, SensorId};
 
@@ -165,7 +166,7 @@ impl SampleFrames {
     pub fn encode(
         &mut self,
         input: &SampleInput<'_>,
-        out: &mut [BusFrame],
+        out: &mut [Frame],
     ) -> Result<(), EncodeError> {
         let counter = (input.index % 16) as u8;
         for (plan, frame) in self.plans.iter_mut().zip(out.iter_mut()) {
@@ -192,13 +193,7 @@ impl SampleFrames {
             }
             let mut data = [0_u8; 8];
             let len = m.encode(&plan.values, counter, &mut data)?;
-            *frame = BusFrame {
-                id: m.id,
-                extended: m.extended,
-                // `len ≤ 8`.
-                len: len.min(8) as u8,
-                data,
-            };
+            *frame = Frame::classic(m.id, m.extended, data.get(..len).unwrap_or(&data[..]));
         }
         Ok(())
     }
@@ -210,7 +205,7 @@ pub struct CandumpRunWriter<W: Write> {
     frames: SampleFrames,
     interface: String,
     /// Reused buffer of one sample's frames.
-    buf: Vec<BusFrame>,
+    buf: Vec<Frame>,
 }
 
 impl<W: Write> CandumpRunWriter<W> {
@@ -223,7 +218,7 @@ impl<W: Write> CandumpRunWriter<W> {
         let frames = SampleFrames::new(dbc, dbc_name)?;
         Ok(Self {
             w,
-            buf: vec![BusFrame::new(0, &[]); frames.len()],
+            buf: vec![Frame::default(); frames.len()],
             frames,
             interface: interface.to_owned(),
         })
@@ -250,17 +245,10 @@ impl<W: Write> RunWriter for CandumpRunWriter<W> {
         self.frames
             .encode(&SampleInput::of(s), &mut self.buf)
             .map_err(|e| OutputError::Io(std::io::Error::other(e.to_string())))?;
-        let secs = (s.time_s * 1e6).round() / 1e6;
+        // Whole microseconds first, as the log shows them (the writer rounds nanoseconds).
+        let time_ns = (s.time_s.max(0.0) * 1e6).round() as u64 * 1000;
         for frame in &self.buf {
-            if frame.extended {
-                write!(self.w, "({secs:.6}) {} {:08X}#", self.interface, frame.id)?;
-            } else {
-                write!(self.w, "({secs:.6}) {} {:03X}#", self.interface, frame.id)?;
-            }
-            for b in frame.payload() {
-                write!(self.w, "{b:02X}")?;
-            }
-            writeln!(self.w)?;
+            candump::write(&mut self.w, time_ns, &self.interface, frame)?;
         }
         Ok(())
     }

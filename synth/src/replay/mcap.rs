@@ -5,10 +5,10 @@
 
 use std::collections::HashMap;
 
+use fdid_can::Frame;
 use logformat::{CdrReader, FieldType, MessageDef, SchemaError, Slot};
 
 use super::{ReplayError, ReplayFrame};
-use crate::bus::BusFrame;
 use crate::output::candump::{SampleFrames, SampleInput};
 use crate::output::mcap::{TOPIC_CONTROLLER_COMMANDS, TOPIC_SENSORS_MEASURED};
 use crate::sensors::{SENSOR_COUNT, SensorId};
@@ -67,7 +67,7 @@ impl McapSamples {
         &mut self,
         sample: usize,
         index_offset: u64,
-        out: &mut [BusFrame],
+        out: &mut [Frame],
     ) -> Result<(), fdid_dbc::EncodeError> {
         let Some(s) = self.samples.get(sample) else {
             return Ok(());
@@ -187,11 +187,11 @@ pub(crate) fn read(
         ReplayFrame {
             time_ns: 0,
             interface: 0,
-            frame: BusFrame::new(0, &[]),
+            frame: Frame::default(),
         };
         m.samples.len() * k
     ];
-    let mut buf = vec![BusFrame::new(0, &[]); k];
+    let mut buf = vec![Frame::default(); k];
     for (i, chunk) in frames.chunks_mut(k.max(1)).enumerate() {
         m.encode(i, 0, &mut buf)
             .map_err(|error| ReplayError::Encode {

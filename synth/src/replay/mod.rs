@@ -23,7 +23,8 @@ pub mod send;
 
 use std::str::FromStr;
 
-use crate::bus::BusFrame;
+use fdid_can::Frame;
+
 use crate::output::candump::{CandumpError, SampleFrames};
 
 pub use candump::CandumpProblem;
@@ -140,7 +141,7 @@ pub struct ReplayFrame {
     /// Index into [`Recording::interfaces`] of the interface it was logged on.
     pub interface: u16,
     /// The frame.
-    pub frame: BusFrame,
+    pub frame: Frame,
 }
 
 /// What a recording is.

@@ -10,8 +10,9 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
+use fdid_can::{BlockingTransport, BusError, Frame};
+
 use super::{Origin, Recording, ReplayError, Schedule, TimingStats};
-use crate::bus::{BusError, BusFrame, CanBus};
 
 /// How long before a deadline the loop stops sleeping and spins.
 pub const SPIN: Duration = Duration::from_micros(300);
@@ -59,12 +60,12 @@ pub trait SendTo {
     ///
     /// # Errors
     /// The bus error.
-    fn send(&mut self, interface: usize, frame: &BusFrame) -> Result<(), BusError>;
+    fn send(&mut self, interface: usize, frame: &Frame) -> Result<(), BusError>;
 }
 
-impl SendTo for [CanBus] {
-    fn send(&mut self, interface: usize, frame: &BusFrame) -> Result<(), BusError> {
-        match self.get(interface) {
+impl<T: BlockingTransport> SendTo for [T] {
+    fn send(&mut self, interface: usize, frame: &Frame) -> Result<(), BusError> {
+        match self.get_mut(interface) {
             Some(bus) => bus.send(frame),
             None => Ok(()),
         }
@@ -153,7 +154,7 @@ pub fn replay<S: SendTo + ?Sized>(
         Origin::Mcap(m) => (m.frames_per_sample(), m.samples.len() as u64),
         Origin::Candump => (0, 0),
     };
-    let mut buf = vec![BusFrame::new(0, &[]); per_sample];
+    let mut buf = vec![Frame::default(); per_sample];
     let mut stats = TimingStats::new();
     let (mut sent, mut send_errors, mut passes) = (0_u64, 0_u64, 0_u64);
     let mut last_error_report: Option<Instant> = None;
