@@ -1,11 +1,13 @@
 //! An in-process CAN bus: every frame sent by one endpoint reaches every other endpoint, in
 //! order, as on a real bus (and, as on SocketCAN with the default options, not the sender).
+//! Unlike a socket it has no filters: an endpoint receives every frame the others send.
 
 use std::sync::{Arc, Mutex};
 
 use tokio::sync::mpsc;
 
-use super::{BusError, CanFrame, Transport};
+use crate::frame::Frame;
+use crate::transport::{BusError, Connect, Transport};
 
 /// Endpoint queues are bounded like a socket's receive buffer; a full one drops (and counts)
 /// the frame, as the kernel does.
@@ -13,7 +15,7 @@ const QUEUE_FRAMES: usize = 65_536;
 
 #[derive(Default)]
 struct Shared {
-    endpoints: Vec<(usize, mpsc::Sender<CanFrame>)>,
+    endpoints: Vec<(usize, mpsc::Sender<Frame>)>,
     next_id: usize,
     dropped: u64,
 }
@@ -62,7 +64,7 @@ impl MemoryBus {
             .dropped
     }
 
-    fn deliver(&self, from: usize, frame: &CanFrame) {
+    fn deliver(&self, from: usize, frame: &Frame) {
         let mut shared = self
             .shared
             .lock()
@@ -90,17 +92,17 @@ impl MemoryBus {
 pub struct MemoryEndpoint {
     bus: MemoryBus,
     id: usize,
-    rx: mpsc::Receiver<CanFrame>,
+    rx: mpsc::Receiver<Frame>,
 }
 
 impl MemoryEndpoint {
     /// Sends a frame without waiting (the in-process bus never blocks a sender).
-    pub fn send_now(&self, frame: &CanFrame) {
+    pub fn send_now(&self, frame: &Frame) {
         self.bus.deliver(self.id, frame);
     }
 
     /// The next frame if one is queued.
-    pub fn try_recv(&mut self) -> Option<CanFrame> {
+    pub fn try_recv(&mut self) -> Option<Frame> {
         self.rx.try_recv().ok()
     }
 }
@@ -110,27 +112,50 @@ impl Transport for MemoryEndpoint {
         &self.bus.name
     }
 
-    async fn recv(&mut self) -> Result<CanFrame, BusError> {
+    async fn recv(&mut self) -> Result<Frame, BusError> {
         self.rx.recv().await.ok_or_else(|| BusError::Closed {
             interface: self.bus.name.to_string(),
         })
     }
 
-    async fn send(&mut self, frame: &CanFrame) -> Result<(), BusError> {
+    async fn send(&mut self, frame: &Frame) -> Result<(), BusError> {
         self.send_now(frame);
         Ok(())
     }
 }
 
-/// Connects the daemon's loop ([`crate::run::serve`]) to one in-process endpoint; a second
-/// connection (after the endpoint failed) finds the bus closed.
+/// Connects a loop that reconnects (the daemon's `run::serve`) to one in-process endpoint; a
+/// second connection (after the endpoint failed) finds the bus closed.
 pub struct MemoryConnector(pub Option<MemoryEndpoint>);
 
-impl crate::run::Connect for MemoryConnector {
+impl Connect for MemoryConnector {
     type Bus = MemoryEndpoint;
     fn connect(&mut self) -> Result<MemoryEndpoint, BusError> {
         self.0.take().ok_or_else(|| BusError::Closed {
             interface: "memory".into(),
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    #[tokio::test]
+    async fn every_other_endpoint_hears_a_frame_the_sender_not() {
+        let bus = MemoryBus::new("mem0");
+        let mut a = bus.endpoint();
+        let mut b = bus.endpoint();
+        let mut c = bus.endpoint();
+        let frame = Frame::fd(0x123, true, &[7; 20]);
+        a.send(&frame).await.unwrap();
+        assert_eq!(b.recv().await.unwrap(), frame);
+        assert_eq!(c.try_recv(), Some(frame));
+        assert_eq!(a.try_recv(), None);
+        assert_eq!(a.interface(), "mem0");
+        let mut connector = MemoryConnector(Some(b));
+        assert!(connector.connect().is_ok());
+        assert!(matches!(connector.connect(), Err(BusError::Closed { .. })));
     }
 }
