@@ -393,7 +393,10 @@ fn flood_at_the_bus_limit_the_daemon_keeps_up_and_logs_every_frame() {
         .collect();
     let inputs = later.iter().filter(valid).count();
     let outputs = later.iter().filter(|c| c.frame.id == COMMANDS_ID).count();
-    assert!((95..=100).contains(&inputs), "{inputs} of samples 500..600 captured");
+    assert!(
+        (95..=100).contains(&inputs),
+        "{inputs} of samples 500..600 captured"
+    );
     assert!(
         outputs + 1 >= inputs,
         "{outputs} outputs for {inputs} samples"
