@@ -418,6 +418,25 @@ fn notify_protocol_with_a_fake_notify_socket_on_the_bus() {
     socket
         .set_read_timeout(Some(Duration::from_millis(100)))
         .unwrap();
+    // The service manager's side: read every notification as it comes, as systemd does (an
+    // unread socket holds only a few datagrams, and then the daemon's next send waits).
+    let reading = Arc::new(AtomicBool::new(true));
+    let reader = {
+        let reading = reading.clone();
+        std::thread::spawn(move || {
+            let mut messages = Vec::new();
+            let mut buf = [0_u8; 4096];
+            while reading.load(Ordering::Relaxed) {
+                if let Ok(n) = socket.recv(&mut buf) {
+                    messages.push(String::from_utf8_lossy(&buf[..n]).into_owned());
+                }
+            }
+            while let Ok(n) = socket.recv(&mut buf) {
+                messages.push(String::from_utf8_lossy(&buf[..n]).into_owned());
+            }
+            messages
+        })
+    };
     let capture = Capture::start(&env.iface).unwrap();
     let mut daemon = Daemon::start_with(
         &env,
@@ -441,17 +460,14 @@ fn notify_protocol_with_a_fake_notify_socket_on_the_bus() {
     .unwrap();
     assert!(capture.wait_for(COMMANDS_ID, 300, env.scaled(Duration::from_secs(10))));
     assert_eq!(daemon.terminate().unwrap(), Some(0));
-    let mut messages = Vec::new();
-    let mut buf = [0_u8; 4096];
-    while let Ok(n) = socket.recv(&mut buf) {
-        messages.push(String::from_utf8_lossy(&buf[..n]).into_owned());
-    }
+    reading.store(false, Ordering::Relaxed);
+    let messages = reader.join().unwrap();
     let first = |needle: &str| messages.iter().position(|m| m.contains(needle));
     let ready = first("READY=1").expect("READY=1");
     let watchdog = first("WATCHDOG=1").expect("WATCHDOG=1 from the running loop");
     let stopping = first("STOPPING=1").expect("STOPPING=1 on SIGTERM");
     assert!(ready < watchdog && watchdog < stopping, "{messages:?}");
-    // 3 s of samples with a 1 s watchdog: pinged every half second or more often.
+    // 3 s or more of samples with a 1 s watchdog: pinged every half second or more often.
     let pings = messages.iter().filter(|m| m.contains("WATCHDOG=1")).count();
     assert!(pings >= 4, "{pings} pings: {messages:?}");
     assert!(
