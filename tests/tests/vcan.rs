@@ -30,6 +30,30 @@ fn steady_samples(env: &Env) -> Vec<Vec<BusFrame>> {
     samples
 }
 
+/// The input-ID frames (below 0x200: inputs and their malformed copies) that the capture
+/// received, in the order the kernel delivered them. Every socket gets a frame in the same
+/// delivery, so this is the order in which the daemon received them too; it may differ from
+/// the order they were sent in: with two vCPUs, a sender that moves from one to the other
+/// between two frames can have them delivered out of order (each CPU has its own receive
+/// backlog), which happened here under load.
+fn delivered(frames: &[Captured]) -> Vec<BusFrame> {
+    frames
+        .iter()
+        .map(|c| c.frame)
+        .filter(|f| f.id < 0x200)
+        .collect()
+}
+
+/// The same frames, whatever their order.
+fn same_frames(a: &[BusFrame], b: &[BusFrame]) -> bool {
+    let key = |f: &BusFrame| (f.id, f.payload().to_vec());
+    let mut a: Vec<_> = a.iter().map(key).collect();
+    let mut b: Vec<_> = b.iter().map(key).collect();
+    a.sort();
+    b.sort();
+    a == b
+}
+
 /// Is `small` a subsequence of `big` (in order, gaps allowed)?
 fn is_subsequence(small: &[BusFrame], big: &[BusFrame]) -> bool {
     let mut it = big.iter();
@@ -159,14 +183,22 @@ fn sigterm_finishes_the_mcap_log_with_every_received_frame() {
     assert!(mcap_finished(&bytes), "summary section and statistics");
     let (logged, partial) = logged_rx_frames(&daemon.log_dir()).unwrap();
     assert_eq!(partial, 0);
-    assert_eq!(logged, sent, "every frame received is in the log, in order");
+    assert!(
+        same_frames(&logged, &sent),
+        "every frame sent is in the log"
+    );
+    assert_eq!(
+        logged,
+        delivered(&frames),
+        "in the order the kernel delivered them"
+    );
 }
 
 #[test]
 fn sigkill_leaves_the_mcap_log_readable_up_to_its_last_flush() {
     let env = env();
     let dir = scratch();
-    let (_capture, mut daemon, sent) = steady_run(&env, dir.path(), 200);
+    let (capture, mut daemon, sent) = steady_run(&env, dir.path(), 200);
     // The log closes a chunk every 0.5 s (flush interval): wait until the unfinished file holds
     // every frame received (how soon depends on the emulated CPU; printed), then kill.
     let last_frame = Instant::now();
@@ -184,6 +216,7 @@ fn sigkill_leaves_the_mcap_log_readable_up_to_its_last_flush() {
         last_frame.elapsed().as_secs_f64()
     );
     assert_eq!(daemon.kill().unwrap(), None, "killed by the signal");
+    let (frames, _) = capture.finish(Duration::from_millis(50));
     let (name, bytes) = only_log_file(&daemon);
     assert!(name.ends_with(".mcap.partial"), "left unfinished: {name}");
     assert!(!mcap_finished(&bytes));
@@ -194,7 +227,11 @@ fn sigkill_leaves_the_mcap_log_readable_up_to_its_last_flush() {
     );
     let (logged, partial) = logged_rx_frames(&daemon.log_dir()).unwrap();
     assert_eq!(partial, 1);
-    assert_eq!(logged, sent, "everything before the last flush is readable");
+    assert!(
+        same_frames(&logged, &sent),
+        "everything before the last flush is readable"
+    );
+    assert_eq!(logged, delivered(&frames), "in the order delivered");
 }
 
 #[test]
@@ -295,7 +332,15 @@ fn every_frame_counted_and_logged(
     assert_eq!(summary.frames_received, received.len() as u64);
     assert_eq!(summary.log_dropped, 0);
     let (logged, _) = logged_rx_frames(&daemon.log_dir()).unwrap();
-    assert_eq!(logged, received, "every received frame logged, in order");
+    assert!(
+        same_frames(&logged, received),
+        "every received frame logged"
+    );
+    assert_eq!(
+        logged,
+        delivered(frames),
+        "in the order the kernel delivered them"
+    );
 }
 
 #[test]
