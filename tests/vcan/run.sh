@@ -23,7 +23,10 @@ cd "$repo"
 target=${CARGO_TARGET_DIR:-$repo/target}
 case "$target" in /*) ;; *) target=$repo/$target ;; esac
 
-# vcan-probe's median inside the VM on a day of normal speed [ms] (measured 2026-12-19).
+# vcan-probe's median inside the VM on a day of normal speed [ms]. Provisional, and set low on
+# purpose (a low reference paces the tests more cautiously): on 2026-12-19 the VM measured
+# 209.5 ms on a quiet machine (host 6.5 ms) and 383–2335 ms beside builds. To be set from
+# quiet runs on several days.
 REFERENCE_PROBE_MS=${VCAN_REFERENCE_PROBE_MS:-100}
 hogs=${VCAN_HOGS:-0}
 
