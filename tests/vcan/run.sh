@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# tests/vcan/run.sh: the vcan suite. Builds the binaries under test (release), makes the
+# tests/vcan/run.sh: the vcan suite. Builds the binaries under test (VCAN_PROFILE, dev by
+# default: the test build's), makes the
 # recordings the tests replay, then runs the `vcan` test binary and `vcan-bench` on a real
 # vcan0: the host's when its kernel offers vcan, otherwise inside the small VM of this folder
 # (setup.sh fetches its Debian kernel, busybox and qemu on first use into target/vcan-vm).
@@ -23,24 +24,34 @@ cd "$repo"
 target=${CARGO_TARGET_DIR:-$repo/target}
 case "$target" in /*) ;; *) target=$repo/$target ;; esac
 
-# vcan-probe's median inside the VM on a day of normal speed [ms]. Provisional, and set low on
-# purpose (a low reference paces the tests more cautiously): on 2026-12-19 the VM measured
-# 209.5 ms on a quiet machine (host 6.5 ms) and 383–2335 ms beside builds. To be set from
-# quiet runs on several days.
-REFERENCE_PROBE_MS=${VCAN_REFERENCE_PROBE_MS:-100}
+# vcan-probe's median inside the VM on a day of normal speed [ms], for the dev profile. On
+# 2026-12-19 the VM measured 209.5 ms on a quiet machine (host 6.5 ms) and 383–2335 ms beside
+# builds; the release build's is within a few per cent of it (the probe is floating-point work
+# that opt-level 2 and 3 compile alike). Set it again when the probe or the VM changes.
+REFERENCE_PROBE_MS=${VCAN_REFERENCE_PROBE_MS:-210}
 hogs=${VCAN_HOGS:-0}
 
-echo "== vcan: building fdid, synth, can-echo, vcan-bench, vcan-probe and the vcan tests (release)"
-cargo build --release --locked -p fdid -p synth -p fdid-e2e --features fdid-e2e/vcan --bins
-test_bin=$(cargo test --release --locked -p fdid-e2e --features vcan --test vcan --no-run \
-  --message-format=json 2>/dev/null | python3 -c '
+# The profile: `dev` by default, the test build's own (tests/run-all.sh has just built every
+# dependency in it, so only the vcan feature's crates are compiled here); VCAN_PROFILE=release
+# for the figures of a release build. `--workspace` keeps the features of every dependency what
+# the test build resolved, so that none is rebuilt.
+profile=${VCAN_PROFILE:-dev}
+case "$profile" in
+  dev) profile_dir=debug; test_profile=() ;;   # `cargo test` builds in `test`, which is dev's
+  release) profile_dir=release; test_profile=(--release) ;;
+  *) echo "error: VCAN_PROFILE must be dev or release, not '$profile'" >&2; exit 1 ;;
+esac
+echo "== vcan: building fdid, synth, can-echo, vcan-bench, vcan-probe and the vcan tests ($profile profile)"
+cargo build --profile "$profile" --locked --workspace --features fdid-e2e/vcan --bins
+test_bin=$(cargo test "${test_profile[@]}" --locked --workspace --features fdid-e2e/vcan --test vcan \
+  --no-run --message-format=json 2>/dev/null | python3 -c '
 import json, sys
 for line in sys.stdin:
     m = json.loads(line)
     if m.get("reason") == "compiler-artifact" and m["target"]["name"] == "vcan" and m.get("executable"):
         print(m["executable"])')
 [ -x "$test_bin" ] || { echo "error: the vcan test binary was not built" >&2; exit 1; }
-bin=$target/release
+bin=$target/$profile_dir
 
 # The job folder: writable by the VM (shared at the same path), removed at the end.
 mkdir -p "$target"
