@@ -14,6 +14,7 @@
 
 mod error;
 mod parse;
+mod raw;
 
 use nalgebra::DMatrix;
 

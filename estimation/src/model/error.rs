@@ -93,6 +93,25 @@ impl Problem {
         self
     }
 
+    /// A problem found while reading the file into its serde types (an unknown key with its
+    /// did-you-mean, a value of the wrong type, a missing key).
+    pub(crate) fn from_reading(problem: &textfile::Problem) -> Self {
+        let mut message = problem.message.clone();
+        if let Some(name) = &problem.suggestion {
+            message.push_str(&format!("; did you mean `{name}`?"));
+        }
+        Self {
+            file: problem.file.clone(),
+            line: problem.location.map(|at| at.line),
+            column: problem.location.map(|at| at.column),
+            issue: Issue::Read {
+                key: problem.field.clone(),
+                message,
+            },
+            excerpt: problem.excerpt.clone(),
+        }
+    }
+
     /// As the workspace's readers show a problem (see `textfile`).
     pub fn shown(&self) -> textfile::Problem {
         textfile::Problem {
@@ -268,6 +287,15 @@ pub enum Issue {
         /// The type found.
         found: String,
     },
+    /// What reading the file into its types stopped at or left out: an unknown key (with a
+    /// did-you-mean), a value of the wrong type, a missing key, in `textfile`'s words.
+    #[error("{}", if key.is_empty() { message.clone() } else { format!("`{key}`: {message}") })]
+    Read {
+        /// The field path (`system.Bx`, `fault[2].kind`); empty for the file as a whole.
+        key: String,
+        /// What is wrong and what was expected.
+        message: String,
+    },
     /// Anything else, explained.
     #[error("`{key}`: {message}")]
     Invalid {
@@ -315,6 +343,7 @@ impl Issue {
             | Self::Empty { key, .. }
             | Self::UnknownKey { key, .. }
             | Self::WrongType { key, .. }
+            | Self::Read { key, .. }
             | Self::Invalid { key, .. } => key,
         }
     }

@@ -1,58 +1,47 @@
-//! TOML → [`Model`], with spans for messages (`toml::de::DeTable::parse`). Every problem found
-//! is collected; the model is built only when there are none. The format is documented in
+//! TOML → [`Model`]: the file is read into the serde types of [`super::raw`], then one
+//! validation pass checks it and collects every problem (each located by the span of its key or
+//! entry); the model is built only when there are none. The format is documented in
 //! `MODELS.md`.
 
-use std::collections::HashMap;
-use std::ops::Range;
-
-use nalgebra::DMatrix;
+use nalgebra::{DMatrix, DVector};
 use toml::Spanned;
-use toml::de::{DeTable, DeValue};
 
+use super::raw::{
+    Node, RawFault, RawFuzzy, RawModel, RawNonlinearity, RawPremise, RawRule, Value, describe,
+};
 use super::{
     Fault, FaultKind, Fuzzy, Issue, LocalModel, Model, ModelError, Nonlinearity, Position, Premise,
     Problem, Stochastic,
 };
 
-const ROOT_KEYS: &[&str] = &[
-    "name",
-    "source",
-    "states",
-    "inputs",
-    "outputs",
-    "system",
-    "fault",
-    "faults",
-    "unknown_inputs",
-    "nonlinearity",
-    "stochastic",
-    "ts_fuzzy",
-];
 const CLASSES: &str = "linear, lipschitz, quadratic_inner_bounded, stochastic, ts_fuzzy";
 
 /// Parses `text` (named `origin` in messages) into a validated model.
 pub(super) fn parse(text: &str, origin: &str) -> Result<Model, ModelError> {
-    let root = match DeTable::parse(text) {
-        Ok(root) => root,
-        Err(err) => {
-            let at = textfile::locate(text, err.span().map_or(0, |s| s.start));
-            return Err(ModelError::Syntax {
-                file: origin.to_owned(),
-                line: at.line,
-                column: at.column,
-                message: err.message().trim().to_owned(),
-            });
-        }
+    if let Err(err) = toml::de::DeTable::parse(text) {
+        let at = textfile::locate(text, err.span().map_or(0, |s| s.start));
+        return Err(ModelError::Syntax {
+            file: origin.to_owned(),
+            line: at.line,
+            column: at.column,
+            message: err.message().trim().to_owned(),
+        });
+    }
+    let mut reading = textfile::Problems::new(text, origin);
+    let raw: Option<RawModel> = reading.read_toml();
+    let mut checker = Checker::new(text, origin);
+    for problem in reading.as_slice() {
+        checker.problems.push(Problem::from_reading(problem));
+    }
+    let Some(raw) = raw else {
+        return Err(checker.finish());
     };
-    let mut parser = Parser::new(text, origin);
-    let draft = parser.model(root.get_ref());
-    match draft {
-        Some(draft) if parser.problems.is_empty() => {
-            let model = draft.model;
-            let names = draft.rule_keys;
+    match checker.model(&raw) {
+        Some(draft) if checker.problems.is_empty() => {
+            let Draft { model, rule_keys } = draft;
             let key = |matrix: &str, rule: Option<usize>| match rule {
                 Some(i)
-                    if names
+                    if rule_keys
                         .get(i)
                         .is_some_and(|keys| keys.iter().any(|k| k == matrix)) =>
                 {
@@ -61,17 +50,29 @@ pub(super) fn parse(text: &str, origin: &str) -> Result<Model, ModelError> {
                 _ => matrix.to_owned(),
             };
             for issue in model.size_issues(&key) {
-                let place = parser.places.get(issue.key()).copied();
-                parser.report(place, issue);
+                let place = checker.key_place(&path_of(issue.key()));
+                checker.report(place, issue);
             }
-            if parser.problems.is_empty() {
+            if checker.problems.is_empty() {
                 Ok(model)
             } else {
-                Err(parser.finish())
+                Err(checker.finish())
             }
         }
-        _ => Err(parser.finish()),
+        _ => Err(checker.finish()),
     }
+}
+
+/// Where a matrix key of the messages (`A`, `ts_fuzzy.rule[2].B`) is written in the file.
+fn path_of(key: &str) -> String {
+    let table = match key {
+        "A" | "B" | "C" | "D" => "system",
+        "B_d1" | "B_d2" | "D_d" => "unknown_inputs",
+        "W" | "G" => "stochastic",
+        "B_f" | "D_f" => "faults",
+        _ => return key.to_owned(),
+    };
+    format!("{table}.{key}")
 }
 
 /// A model that parsed, before the size checks, with the keys each T-S rule defined itself.
@@ -81,6 +82,7 @@ struct Draft {
 }
 
 /// The matrices a rule (or the whole non-fuzzy model) ends up with, before faults are built.
+#[derive(Default)]
 struct RuleParts {
     a: Option<DMatrix<f64>>,
     b: Option<DMatrix<f64>>,
@@ -104,7 +106,7 @@ struct Resolved {
     w: Option<DMatrix<f64>>,
 }
 
-/// One `[[fault]]` entry.
+/// One `[[fault]]` entry, checked.
 struct FaultSpec {
     name: Option<String>,
     kind: SpecKind,
@@ -118,24 +120,28 @@ enum SpecKind {
     Sensor(usize),
 }
 
-type Value<'i> = Spanned<DeValue<'i>>;
+enum Class {
+    Linear,
+    Stochastic,
+    Lipschitz(f64),
+    QuadraticInnerBounded(f64, f64),
+    TsFuzzy,
+}
 
-/// The walk over the document. A problem's place is the byte offset of its key or value
-/// (`textfile` turns it into line, column and source line when it is reported).
-struct Parser<'a> {
+/// The validation pass. A problem's place is the byte offset of its key or entry (`textfile`
+/// turns it into line, column and source line when it is reported).
+struct Checker<'a> {
     text: &'a str,
     origin: &'a str,
     problems: Vec<Problem>,
-    places: HashMap<String, usize>,
 }
 
-impl<'a> Parser<'a> {
+impl<'a> Checker<'a> {
     fn new(text: &'a str, origin: &'a str) -> Self {
         Self {
             text,
             origin,
             problems: Vec::new(),
-            places: HashMap::new(),
         }
     }
 
@@ -146,15 +152,14 @@ impl<'a> Parser<'a> {
         }
     }
 
-    /// The place of `span`: its start.
-    #[allow(clippy::unused_self, clippy::unnecessary_wraps)]
-    fn place(&self, span: &Range<usize>) -> Option<usize> {
-        Some(span.start)
+    /// The place of the key at `path` (`system.A`, `fault[2].input`).
+    fn key_place(&self, path: &str) -> Option<usize> {
+        textfile::key_span_of(self.text, path).map(|s| s.start)
     }
 
-    /// The recorded place of `key`, or `fallback`.
-    fn place_of(&self, key: &str, fallback: Option<usize>) -> Option<usize> {
-        self.places.get(key).copied().or(fallback)
+    /// The place of the value at `path` (a `[[fault]]` entry: its table).
+    fn value_place(&self, path: &str) -> Option<usize> {
+        textfile::span_of(self.text, path).map(|s| s.start)
     }
 
     fn report(&mut self, place: Option<usize>, issue: Issue) {
@@ -172,162 +177,57 @@ impl<'a> Parser<'a> {
         });
     }
 
-    /// Reports every key of `table` outside `allowed`.
-    fn keys(&mut self, table: &DeTable<'_>, allowed: &[&str], context: &str) {
-        for (key, _) in table.iter() {
-            let name: &str = key.get_ref();
-            if allowed.contains(&name) {
-                continue;
+    /// Reports a key written in `table` (at `path`) that the context does not take.
+    fn unknown_key(&mut self, path: &str, key: &str, context: &str, hint: String) {
+        let place = self.key_place(path);
+        self.report(
+            place,
+            Issue::UnknownKey {
+                key: key.to_owned(),
+                context: context.to_owned(),
+                hint,
+            },
+        );
+    }
+
+    /// `B_d` or `Bd` written in `table`: the unknown inputs come in two parts.
+    fn split_hint(&mut self, table: &str, b_d: bool, bd: bool) {
+        let hint = ": split the unknown inputs into `B_d1` (decoupled) and `B_d2` (un-decoupled)";
+        for (key, present) in [("B_d", b_d), ("Bd", bd)] {
+            if present {
+                let context = format!("[{table}]");
+                self.unknown_key(&format!("{table}.{key}"), key, &context, hint.to_owned());
             }
-            let hint = if name == "B_d" || name == "Bd" {
-                ": split the unknown inputs into `B_d1` (decoupled) and `B_d2` (un-decoupled)"
-                    .to_owned()
-            } else if let Some(close) = textfile::closest(name, allowed.iter().copied()) {
-                format!(": did you mean `{close}`?")
-            } else {
-                format!(" (allowed: {})", allowed.join(", "))
-            };
-            let place = self.place(&key.span());
-            self.report(
-                place,
-                Issue::UnknownKey {
-                    key: name.to_owned(),
-                    context: context.to_owned(),
-                    hint,
-                },
-            );
         }
     }
 
-    /// The sub-table `key` of `table`, with the place of its key.
-    fn table<'t, 'i>(
-        &mut self,
-        table: &'t DeTable<'i>,
-        key: &str,
-        full: &str,
-    ) -> Option<(&'t DeTable<'i>, Option<usize>)> {
-        let (k, v) = table.get_key_value(key)?;
-        let place = self.place(&k.span());
-        match v.get_ref() {
-            DeValue::Table(t) => Some((t, place)),
-            other => {
+    fn scalar(&mut self, value: &Value, key: &str, at: Position) -> Option<f64> {
+        let place = Some(value.span().start);
+        match value.get_ref() {
+            // Integers in models are small; i64 → f64 is exact below 2^53.
+            #[allow(clippy::cast_precision_loss)]
+            Node::Integer(i) => Some(*i as f64),
+            Node::Float(f) if f.is_finite() => Some(*f),
+            Node::Float(_) => {
+                let text = self.text.get(value.span()).unwrap_or_default().to_owned();
                 self.report(
                     place,
-                    Issue::WrongType {
-                        key: full.to_owned(),
-                        expected: "a table".to_owned(),
-                        found: describe(other),
+                    Issue::NotFinite {
+                        key: key.to_owned(),
+                        at,
+                        text,
                     },
                 );
                 None
             }
-        }
-    }
-
-    /// The array of tables `key` of `table` (e.g. `[[fault]]`), each with its place.
-    fn tables<'t, 'i>(
-        &mut self,
-        table: &'t DeTable<'i>,
-        key: &str,
-        full: &str,
-    ) -> Vec<(&'t DeTable<'i>, Option<usize>)> {
-        let Some((k, v)) = table.get_key_value(key) else {
-            return Vec::new();
-        };
-        let key_place = self.place(&k.span());
-        let DeValue::Array(items) = v.get_ref() else {
-            self.report(
-                key_place,
-                Issue::WrongType {
-                    key: full.to_owned(),
-                    expected: format!("an array of tables ([[{full}]])"),
-                    found: describe(v.get_ref()),
-                },
-            );
-            return Vec::new();
-        };
-        let mut out = Vec::new();
-        for item in items.iter() {
-            let place = self.place(&item.span()).or(key_place);
-            match item.get_ref() {
-                DeValue::Table(t) => out.push((t, place)),
-                other => self.report(
-                    place,
-                    Issue::WrongType {
-                        key: full.to_owned(),
-                        expected: "a table".to_owned(),
-                        found: describe(other),
-                    },
-                ),
-            }
-        }
-        out
-    }
-
-    fn scalar(&mut self, value: &Value<'_>, key: &str, at: Position) -> Option<f64> {
-        let place = self.place(&value.span());
-        match value.get_ref() {
-            DeValue::Integer(i) => {
-                let digits = i.as_str().replace('_', "");
-                match i64::from_str_radix(&digits, i.radix()) {
-                    // Integers in models are small; i64 → f64 is exact below 2^53.
-                    #[allow(clippy::cast_precision_loss)]
-                    Ok(v) => Some(v as f64),
-                    Err(_) => {
-                        self.report(
-                            place,
-                            Issue::NotNumeric {
-                                key: key.to_owned(),
-                                at,
-                                found: format!("the integer {i} (out of range)"),
-                            },
-                        );
-                        None
-                    }
-                }
-            }
-            DeValue::Float(f) => {
-                let text = f.as_str().replace('_', "");
-                match text.parse::<f64>() {
-                    Ok(v) if v.is_finite() => Some(v),
-                    Ok(_) => {
-                        self.report(
-                            place,
-                            Issue::NotFinite {
-                                key: key.to_owned(),
-                                at,
-                                text: f.as_str().to_owned(),
-                            },
-                        );
-                        None
-                    }
-                    Err(_) => {
-                        let lower = text.to_ascii_lowercase();
-                        let issue = if lower.contains("nan") || lower.contains("inf") {
-                            Issue::NotFinite {
-                                key: key.to_owned(),
-                                at,
-                                text: f.as_str().to_owned(),
-                            }
-                        } else {
-                            Issue::NotNumeric {
-                                key: key.to_owned(),
-                                at,
-                                found: format!("`{}`", f.as_str()),
-                            }
-                        };
-                        self.report(place, issue);
-                        None
-                    }
-                }
-            }
-            other => {
+            _ => {
+                let found = describe(value, self.text);
                 self.report(
                     place,
                     Issue::NotNumeric {
                         key: key.to_owned(),
                         at,
-                        found: describe(other),
+                        found,
                     },
                 );
                 None
@@ -335,77 +235,23 @@ impl<'a> Parser<'a> {
         }
     }
 
-    /// A number (integer or float, finite) at `key`.
-    fn number(&mut self, table: &DeTable<'_>, key: &str, full: &str) -> Option<f64> {
-        let (k, v) = table.get_key_value(key)?;
-        let place = self.place(&k.span());
-        if let Some(place) = place {
-            self.places.insert(full.to_owned(), place);
-        }
-        self.scalar(v, full, Position::Whole)
+    /// A number (integer or float, finite) at `path`.
+    fn number(&mut self, value: Option<&Value>, path: &str) -> Option<f64> {
+        self.scalar(value?, path, Position::Whole)
     }
 
-    fn string(&mut self, table: &DeTable<'_>, key: &str, full: &str) -> Option<String> {
-        let (k, v) = table.get_key_value(key)?;
-        match v.get_ref() {
-            DeValue::String(s) => Some(s.to_string()),
-            other => {
-                let place = self.place(&k.span());
-                self.report(
-                    place,
-                    Issue::WrongType {
-                        key: full.to_owned(),
-                        expected: "a string".to_owned(),
-                        found: describe(other),
-                    },
-                );
-                None
-            }
-        }
-    }
-
-    fn strings(&mut self, table: &DeTable<'_>, key: &str) -> Vec<String> {
-        let Some((k, v)) = table.get_key_value(key) else {
-            return Vec::new();
-        };
-        let place = self.place(&k.span());
-        let strings = match v.get_ref() {
-            DeValue::Array(items) => items
-                .iter()
-                .map(|item| match item.get_ref() {
-                    DeValue::String(s) => Some(s.to_string()),
-                    _ => None,
-                })
-                .collect::<Option<Vec<String>>>(),
-            _ => None,
-        };
-        strings.unwrap_or_else(|| {
+    /// A flat array of numbers at `path`.
+    fn vector(&mut self, value: Option<&Value>, path: &str) -> Option<Vec<f64>> {
+        let value = value?;
+        let Node::Array(items) = value.get_ref() else {
+            let found = describe(value, self.text);
+            let place = self.key_place(path);
             self.report(
                 place,
                 Issue::WrongType {
-                    key: key.to_owned(),
-                    expected: "an array of strings".to_owned(),
-                    found: describe(v.get_ref()),
-                },
-            );
-            Vec::new()
-        })
-    }
-
-    /// A flat array of numbers at `key`.
-    fn vector(&mut self, table: &DeTable<'_>, key: &str, full: &str) -> Option<Vec<f64>> {
-        let (k, v) = table.get_key_value(key)?;
-        let place = self.place(&k.span());
-        if let Some(place) = place {
-            self.places.insert(full.to_owned(), place);
-        }
-        let DeValue::Array(items) = v.get_ref() else {
-            self.report(
-                place,
-                Issue::WrongType {
-                    key: full.to_owned(),
+                    key: path.to_owned(),
                     expected: "an array of numbers".to_owned(),
-                    found: describe(v.get_ref()),
+                    found,
                 },
             );
             return None;
@@ -413,7 +259,7 @@ impl<'a> Parser<'a> {
         let mut out = Vec::with_capacity(items.len());
         let mut ok = true;
         for (i, item) in items.iter().enumerate() {
-            match self.scalar(item, full, Position::Entry(i + 1)) {
+            match self.scalar(item, path, Position::Entry(i + 1)) {
                 Some(x) => out.push(x),
                 None => ok = false,
             }
@@ -421,29 +267,21 @@ impl<'a> Parser<'a> {
         ok.then_some(out)
     }
 
-    /// A 1-based index at `key`, returned 0-based.
-    fn index(&mut self, table: &DeTable<'_>, key: &str, full: &str) -> Option<usize> {
-        let (k, v) = table.get_key_value(key)?;
-        let place = self.place(&k.span());
-        if let Some(place) = place {
-            self.places.insert(full.to_owned(), place);
-        }
-        let parsed = match v.get_ref() {
-            DeValue::Integer(i) => {
-                i64::from_str_radix(&i.as_str().replace('_', ""), i.radix()).ok()
-            }
-            _ => None,
-        };
-        match parsed.and_then(|i| usize::try_from(i).ok()) {
-            Some(i) if i >= 1 => Some(i - 1),
+    /// A 1-based index at `path`, returned 0-based.
+    fn index(&mut self, value: Option<&Spanned<i64>>, path: &str) -> Option<usize> {
+        let value = value?;
+        match usize::try_from(*value.get_ref()) {
+            Ok(i) if i >= 1 => Some(i - 1),
             _ => {
+                let place = self.key_place(path);
                 self.report(
                     place,
                     Issue::Invalid {
-                        key: full.to_owned(),
+                        key: path.to_owned(),
                         message: format!(
-                            "expected a positive integer (numbering starts at 1), found {}",
-                            describe(v.get_ref())
+                            "expected a positive integer (numbering starts at 1), found an \
+                             integer ({})",
+                            value.get_ref()
                         ),
                     },
                 );
@@ -452,24 +290,20 @@ impl<'a> Parser<'a> {
         }
     }
 
-    /// A matrix written as an array of rows at `key`; records the place of the key under `full`.
-    fn matrix(&mut self, table: &DeTable<'_>, key: &str, full: &str) -> Option<DMatrix<f64>> {
-        let (k, v) = table.get_key_value(key)?;
-        let place = self.place(&k.span());
-        if let Some(place) = place {
-            self.places.insert(full.to_owned(), place);
-        }
-        let DeValue::Array(rows) = v.get_ref() else {
-            let hint = match v.get_ref() {
-                DeValue::Integer(_) | DeValue::Float(_) => {
-                    "; a 1×1 matrix is written [[x]]".to_owned()
-                }
-                _ => format!(", found {}", describe(v.get_ref())),
+    /// A matrix written as an array of rows; `key` names it in messages, `path_of(key)` is
+    /// where it is written.
+    fn matrix(&mut self, value: Option<&Value>, key: &str) -> Option<DMatrix<f64>> {
+        let value = value?;
+        let place = self.key_place(&path_of(key));
+        let Node::Array(rows) = value.get_ref() else {
+            let hint = match value.get_ref() {
+                Node::Integer(_) | Node::Float(_) => "; a 1×1 matrix is written [[x]]".to_owned(),
+                _ => format!(", found {}", describe(value, self.text)),
             };
             self.report(
                 place,
                 Issue::NotMatrix {
-                    key: full.to_owned(),
+                    key: key.to_owned(),
                     hint,
                 },
             );
@@ -479,7 +313,7 @@ impl<'a> Parser<'a> {
             self.report(
                 place,
                 Issue::Empty {
-                    key: full.to_owned(),
+                    key: key.to_owned(),
                     hint: "omit it for a matrix without columns, or give at least one row"
                         .to_owned(),
                 },
@@ -490,20 +324,20 @@ impl<'a> Parser<'a> {
         let mut width: Option<usize> = None;
         let mut ok = true;
         for (r, row) in rows.iter().enumerate() {
-            let row_place = self.place(&row.span()).or(place);
-            let DeValue::Array(cells) = row.get_ref() else {
+            let row_place = Some(row.span().start);
+            let Node::Array(cells) = row.get_ref() else {
                 let hint = match row.get_ref() {
-                    DeValue::Integer(_) | DeValue::Float(_) => {
+                    Node::Integer(_) | Node::Float(_) => {
                         "; write a column vector as [[1.0], [2.0]] and a row vector as \
                          [[1.0, 2.0]]"
                             .to_owned()
                     }
-                    other => format!("; row {} is {}", r + 1, describe(other)),
+                    _ => format!("; row {} is {}", r + 1, describe(row, self.text)),
                 };
                 self.report(
                     row_place,
                     Issue::NotMatrix {
-                        key: full.to_owned(),
+                        key: key.to_owned(),
                         hint,
                     },
                 );
@@ -515,7 +349,7 @@ impl<'a> Parser<'a> {
                     self.report(
                         row_place,
                         Issue::Ragged {
-                            key: full.to_owned(),
+                            key: key.to_owned(),
                             row: r + 1,
                             len: cells.len(),
                             expected: w,
@@ -527,7 +361,7 @@ impl<'a> Parser<'a> {
                 Some(_) => {}
             }
             for (c, cell) in cells.iter().enumerate() {
-                match self.scalar(cell, full, Position::Cell(r + 1, c + 1)) {
+                match self.scalar(cell, key, Position::Cell(r + 1, c + 1)) {
                     Some(x) => entries.push(x),
                     None => ok = false,
                 }
@@ -538,7 +372,7 @@ impl<'a> Parser<'a> {
             self.report(
                 place,
                 Issue::Empty {
-                    key: full.to_owned(),
+                    key: key.to_owned(),
                     hint: "its rows have no entries; omit it for a matrix without columns"
                         .to_owned(),
                 },
@@ -548,32 +382,17 @@ impl<'a> Parser<'a> {
         ok.then(|| DMatrix::from_row_slice(rows.len(), cols, &entries))
     }
 
-    fn model(&mut self, root: &DeTable<'_>) -> Option<Draft> {
-        self.keys(root, ROOT_KEYS, "the top level");
-        let name = self.string(root, "name", "name");
-        let source = self.string(root, "source", "source");
-        let state_names = self.strings(root, "states");
-        let input_names = self.strings(root, "inputs");
-        let output_names = self.strings(root, "outputs");
-
-        let nonlinearity_table = self.table(root, "nonlinearity", "nonlinearity");
-        let class = self.class(nonlinearity_table);
+    #[allow(clippy::too_many_lines)]
+    fn model(&mut self, raw: &RawModel) -> Option<Draft> {
+        let class = self.class(raw.nonlinearity.as_ref());
         let fuzzy_class = matches!(class, Some(Class::TsFuzzy));
 
-        let system = self.table(root, "system", "system");
-        let system_place = system.and_then(|(_, l)| l);
-        let (a, b, c, d) = match system {
-            Some((t, _)) => {
-                let allowed: &[&str] = if fuzzy_class {
-                    &["B", "C", "D", "A"]
-                } else {
-                    &["A", "B", "C", "D"]
-                };
-                self.keys(t, allowed, "[system]");
-                if fuzzy_class && t.contains_key("A") {
-                    let place = t
-                        .get_key_value("A")
-                        .and_then(|(k, _)| self.place(&k.span()));
+        let system_place = self.key_place("system");
+        let (a, b, c, d) = match &raw.system {
+            Some(system) => {
+                self.split_hint("system", system.b_d.is_some(), system.bd.is_some());
+                if fuzzy_class && system.a.is_some() {
+                    let place = self.key_place("system.A");
                     self.report(
                         place,
                         Issue::Invalid {
@@ -587,42 +406,40 @@ impl<'a> Parser<'a> {
                 let a = if fuzzy_class {
                     None
                 } else {
-                    self.matrix(t, "A", "A")
+                    self.matrix(system.a.as_ref(), "A")
                 };
                 (
                     a,
-                    self.matrix(t, "B", "B"),
-                    self.matrix(t, "C", "C"),
-                    self.matrix(t, "D", "D"),
+                    self.matrix(system.b.as_ref(), "B"),
+                    self.matrix(system.c.as_ref(), "C"),
+                    self.matrix(system.d.as_ref(), "D"),
                 )
             }
             None => (None, None, None, None),
         };
 
-        let unknown = self.table(root, "unknown_inputs", "unknown_inputs");
-        let (b_d1, b_d2, d_d) = match unknown {
-            Some((t, _)) => {
-                self.keys(t, &["B_d1", "B_d2", "D_d"], "[unknown_inputs]");
+        let (b_d1, b_d2, d_d) = match &raw.unknown_inputs {
+            Some(t) => {
+                self.split_hint("unknown_inputs", t.b_d.is_some(), t.bd.is_some());
                 (
-                    self.matrix(t, "B_d1", "B_d1"),
-                    self.matrix(t, "B_d2", "B_d2"),
-                    self.matrix(t, "D_d", "D_d"),
+                    self.matrix(t.b_d1.as_ref(), "B_d1"),
+                    self.matrix(t.b_d2.as_ref(), "B_d2"),
+                    self.matrix(t.d_d.as_ref(), "D_d"),
                 )
             }
             None => (None, None, None),
         };
 
-        let stochastic_table = self.table(root, "stochastic", "stochastic");
-        let (w, g) = match stochastic_table {
-            Some((t, _)) => {
-                self.keys(t, &["W", "G"], "[stochastic]");
-                (self.matrix(t, "W", "W"), self.matrix(t, "G", "G"))
-            }
+        let (w, g) = match &raw.stochastic {
+            Some(t) => (
+                self.matrix(t.w.as_ref(), "W"),
+                self.matrix(t.g.as_ref(), "G"),
+            ),
             None => (None, None),
         };
-        let stochastic = stochastic_table.is_some();
+        let stochastic = raw.stochastic.is_some();
         if matches!(class, Some(Class::Stochastic)) && !stochastic {
-            let place = nonlinearity_table.and_then(|(_, l)| l);
+            let place = self.key_place("nonlinearity");
             self.report(
                 place,
                 Issue::MissingMatrix {
@@ -635,10 +452,9 @@ impl<'a> Parser<'a> {
         }
 
         // Rules: one from [system] for a non-fuzzy model, one per [[ts_fuzzy.rule]] otherwise.
-        let ts_table = self.table(root, "ts_fuzzy", "ts_fuzzy");
         let (rule_parts, fuzzy) = if fuzzy_class {
-            let Some((ts, ts_place)) = ts_table else {
-                let place = nonlinearity_table.and_then(|(_, l)| l);
+            let Some(ts) = &raw.ts_fuzzy else {
+                let place = self.key_place("nonlinearity");
                 self.report(
                     place,
                     Issue::MissingValue {
@@ -650,9 +466,10 @@ impl<'a> Parser<'a> {
                 );
                 return None;
             };
-            self.fuzzy(ts, ts_place)?
+            self.fuzzy(ts)?
         } else {
-            if let Some((_, place)) = ts_table {
+            if raw.ts_fuzzy.is_some() {
+                let place = self.key_place("ts_fuzzy");
                 self.report(
                     place,
                     Issue::Invalid {
@@ -663,25 +480,14 @@ impl<'a> Parser<'a> {
                     },
                 );
             }
-            let parts = RuleParts {
-                a: None,
-                b: None,
-                c: None,
-                b_f: None,
-                b_d1: None,
-                b_d2: None,
-                w: None,
-                keys: Vec::new(),
-            };
-            (vec![parts], None)
+            (vec![RuleParts::default()], None)
         };
 
         // Faults: a [[fault]] list or an explicit [faults] table.
-        let fault_list = self.tables(root, "fault", "fault");
-        let explicit = self.table(root, "faults", "faults");
+        let explicit = raw.faults.as_ref();
         let rule_b_f = rule_parts.iter().any(|r| r.b_f.is_some());
-        if !fault_list.is_empty() && (explicit.is_some() || rule_b_f) {
-            let place = fault_list.first().and_then(|(_, l)| *l);
+        if !raw.fault.is_empty() && (explicit.is_some() || rule_b_f) {
+            let place = self.value_place("fault[1]");
             self.report(
                 place,
                 Issue::Invalid {
@@ -693,23 +499,19 @@ impl<'a> Parser<'a> {
                 },
             );
         }
-        let specs = self.fault_specs(&fault_list);
+        let specs = self.fault_specs(&raw.fault);
         let (shared_b_f, shared_d_f, fault_names) = match explicit {
-            Some((t, _)) => {
-                self.keys(t, &["B_f", "D_f", "names"], "[faults]");
-                let names = self.strings(t, "names");
-                (
-                    self.matrix(t, "B_f", "B_f"),
-                    self.matrix(t, "D_f", "D_f"),
-                    names,
-                )
-            }
+            Some(t) => (
+                self.matrix(t.b_f.as_ref(), "B_f"),
+                self.matrix(t.d_f.as_ref(), "D_f"),
+                t.names.clone(),
+            ),
             None => (None, None, Vec::new()),
         };
 
         // Resolve every rule's matrices.
-        let system_has = |key: &str| system.is_some_and(|(t, _)| t.contains_key(key));
-        if !fuzzy_class && !system_has("A") {
+        let system = raw.system.as_ref();
+        if !fuzzy_class && system.is_none_or(|s| s.a.is_none()) {
             self.report(
                 system_place,
                 Issue::MissingMatrix {
@@ -718,7 +520,9 @@ impl<'a> Parser<'a> {
                 },
             );
         }
-        if !system_has("C") && rule_parts.iter().any(|r| !r.keys.iter().any(|k| k == "C")) {
+        if system.is_none_or(|s| s.c.is_none())
+            && rule_parts.iter().any(|r| !r.keys.iter().any(|k| k == "C"))
+        {
             self.report(
                 system_place,
                 Issue::MissingMatrix {
@@ -753,19 +557,13 @@ impl<'a> Parser<'a> {
         if !self.problems.is_empty() {
             return None;
         }
-        let Resolved {
-            a: a0,
-            b: b0,
-            c: c0,
-            ..
-        } = rules.first()?;
-        let n = a0.nrows();
-        let m = b0.ncols();
-        let p = c0.nrows();
+        let first = rules.first()?;
+        let (n, m, p) = (first.a.nrows(), first.b.ncols(), first.c.nrows());
+        let c_cols = first.c.ncols();
 
         // Build the fault distribution.
         let explicit_mode = explicit.is_some() || rules.iter().any(|r| r.b_f.is_some());
-        let (faults, d_f, b_fs): (Vec<Fault>, DMatrix<f64>, Vec<DMatrix<f64>>) = if explicit_mode {
+        let (faults, d_f, b_fs) = if explicit_mode {
             let l_f = shared_d_f
                 .as_ref()
                 .map(DMatrix::ncols)
@@ -775,14 +573,14 @@ impl<'a> Parser<'a> {
                         .find_map(|r| r.b_f.as_ref().map(DMatrix::ncols))
                 })
                 .unwrap_or(0);
+            let faults_place = self.key_place("faults");
             if explicit.is_some()
                 && shared_d_f.is_none()
                 && shared_b_f.is_none()
                 && !rules.iter().any(|r| r.b_f.is_some())
             {
-                let place = explicit.and_then(|(_, l)| l);
                 self.report(
-                    place,
+                    faults_place,
                     Issue::MissingMatrix {
                         key: "B_f".to_owned(),
                         what: "a [faults] table needs `B_f`, `D_f` or both (or use a [[fault]] \
@@ -793,9 +591,8 @@ impl<'a> Parser<'a> {
                 return None;
             }
             if !fault_names.is_empty() && fault_names.len() != l_f {
-                let place = explicit.and_then(|(_, l)| l);
                 self.report(
-                    place,
+                    faults_place,
                     Issue::Invalid {
                         key: "faults.names".to_owned(),
                         message: format!("{} names for {l_f} fault columns", fault_names.len()),
@@ -819,100 +616,7 @@ impl<'a> Parser<'a> {
                 .collect();
             (faults, d_f, b_fs)
         } else {
-            let l_f = specs.len();
-            let mut d_f = DMatrix::zeros(p, l_f);
-            let mut b_fs: Vec<DMatrix<f64>> = rules
-                .iter()
-                .map(|r| DMatrix::zeros(r.a.nrows(), l_f))
-                .collect();
-            let mut faults = Vec::with_capacity(l_f);
-            for (j, spec) in specs.iter().enumerate() {
-                match (&spec.kind, &spec.column) {
-                    (SpecKind::Actuator(_), Some(column)) => {
-                        if column.len() == n {
-                            let column = nalgebra::DVector::from_column_slice(column);
-                            // A rule with another n is reported by the size checks.
-                            for b_f in b_fs.iter_mut().filter(|b_f| b_f.nrows() == n) {
-                                b_f.set_column(j, &column);
-                            }
-                        } else {
-                            self.report(
-                                self.place_of(&format!("{}.column", spec.label), spec.place),
-                                Issue::Invalid {
-                                    key: format!("{}.column", spec.label),
-                                    message: format!(
-                                        "has {} entries but `A` is {n}×{n}: expected {n}",
-                                        column.len()
-                                    ),
-                                },
-                            );
-                        }
-                    }
-                    (SpecKind::Actuator(Some(input)), None) => {
-                        if *input < m {
-                            for (b_f, rule) in b_fs.iter_mut().zip(&rules) {
-                                if *input < rule.b.ncols() && rule.b.nrows() == b_f.nrows() {
-                                    b_f.set_column(j, &rule.b.column(*input));
-                                }
-                            }
-                        } else {
-                            self.report(
-                                self.place_of(&format!("{}.input", spec.label), spec.place),
-                                Issue::Invalid {
-                                    key: format!("{}.input", spec.label),
-                                    message: format!(
-                                        "input {} does not exist: `B` is {n}×{m}",
-                                        input + 1
-                                    ),
-                                },
-                            );
-                        }
-                    }
-                    (SpecKind::Actuator(None), None) => {}
-                    (SpecKind::Sensor(output), column) => {
-                        if *output >= p {
-                            self.report(
-                                self.place_of(&format!("{}.output", spec.label), spec.place),
-                                Issue::Invalid {
-                                    key: format!("{}.output", spec.label),
-                                    message: format!(
-                                        "output {} does not exist: `C` is {p}×{}",
-                                        output + 1,
-                                        c0.ncols()
-                                    ),
-                                },
-                            );
-                        } else if let Some(column) = column {
-                            if column.len() == p {
-                                let column = nalgebra::DVector::from_column_slice(column);
-                                d_f.set_column(j, &column);
-                            } else {
-                                self.report(
-                                    self.place_of(&format!("{}.column", spec.label), spec.place),
-                                    Issue::Invalid {
-                                        key: format!("{}.column", spec.label),
-                                        message: format!(
-                                            "has {} entries but `C` has {p} rows: expected {p}",
-                                            column.len()
-                                        ),
-                                    },
-                                );
-                            }
-                        } else if let Some(cell) = d_f.get_mut((*output, j)) {
-                            *cell = 1.0;
-                        }
-                    }
-                }
-                let kind = match spec.kind {
-                    SpecKind::Actuator(input) => FaultKind::Actuator { input },
-                    SpecKind::Sensor(output) => FaultKind::Sensor { output },
-                };
-                faults.push(Fault {
-                    name: spec.name.clone(),
-                    kind,
-                });
-            }
-            (faults, d_f, b_fs)
+            self.fault_columns(&specs, &rules, (n, m, p, c_cols))
         };
         if !self.problems.is_empty() {
             return None;
@@ -940,12 +644,12 @@ impl<'a> Parser<'a> {
             })
             .collect();
         let model = Model {
-            name,
-            source,
+            name: raw.name.clone(),
+            source: raw.source.clone(),
             origin: self.origin.to_owned(),
-            state_names,
-            input_names,
-            output_names,
+            state_names: raw.states.clone(),
+            input_names: raw.inputs.clone(),
+            output_names: raw.outputs.clone(),
             rules,
             d: d.unwrap_or_else(|| DMatrix::zeros(p, m)),
             d_f,
@@ -959,54 +663,170 @@ impl<'a> Parser<'a> {
         Some(Draft { model, rule_keys })
     }
 
-    fn class(&mut self, table: Option<(&DeTable<'_>, Option<usize>)>) -> Option<Class> {
-        let Some((t, place)) = table else {
-            return Some(Class::Linear);
-        };
-        let Some(name) = self.string(t, "class", "nonlinearity.class") else {
-            if !t.contains_key("class") {
-                self.report(
-                    place,
-                    Issue::MissingValue {
-                        key: "nonlinearity.class".to_owned(),
-                        what: format!("one of {CLASSES}"),
-                    },
-                );
-            }
-            return None;
-        };
-        let class_place = t
-            .get_key_value("class")
-            .and_then(|(k, _)| self.place(&k.span()));
-        match name.as_str() {
-            "linear" => {
-                self.keys(t, &["class"], "[nonlinearity] (class linear)");
-                Some(Class::Linear)
-            }
-            "stochastic" => {
-                self.keys(t, &["class"], "[nonlinearity] (class stochastic)");
-                Some(Class::Stochastic)
-            }
-            "ts_fuzzy" => {
-                self.keys(t, &["class"], "[nonlinearity] (class ts_fuzzy)");
-                Some(Class::TsFuzzy)
-            }
-            "lipschitz" => {
-                self.keys(t, &["class", "theta"], "[nonlinearity] (class lipschitz)");
-                let Some(theta) = self.number(t, "theta", "nonlinearity.theta") else {
-                    if !t.contains_key("theta") {
+    /// `B_f` of every rule and `D_f` from a `[[fault]]` list: an actuator fault takes its
+    /// input's column of `B` (or its own `column`), a sensor fault a unit column on its output
+    /// (or its own `column`). `(n, m, p, c_cols)`: the sizes of the first rule.
+    fn fault_columns(
+        &mut self,
+        specs: &[FaultSpec],
+        rules: &[Resolved],
+        (n, m, p, c_cols): (usize, usize, usize, usize),
+    ) -> (Vec<Fault>, DMatrix<f64>, Vec<DMatrix<f64>>) {
+        let l_f = specs.len();
+        let mut d_f = DMatrix::zeros(p, l_f);
+        let mut b_fs: Vec<DMatrix<f64>> = rules
+            .iter()
+            .map(|r| DMatrix::zeros(r.a.nrows(), l_f))
+            .collect();
+        let mut faults = Vec::with_capacity(l_f);
+        for (j, spec) in specs.iter().enumerate() {
+            let key = |field: &str| format!("{}.{field}", spec.label);
+            let place = |checker: &Self, field: &str| checker.key_place(&key(field)).or(spec.place);
+            match (&spec.kind, &spec.column) {
+                (SpecKind::Actuator(_), Some(column)) => {
+                    if column.len() == n {
+                        let column = DVector::from_column_slice(column);
+                        // A rule with another n is reported by the size checks.
+                        for b_f in b_fs.iter_mut().filter(|b_f| b_f.nrows() == n) {
+                            b_f.set_column(j, &column);
+                        }
+                    } else {
                         self.report(
-                            class_place,
-                            Issue::MissingValue {
-                                key: "nonlinearity.theta".to_owned(),
-                                what: "the Lipschitz constant θ of (3-24)".to_owned(),
+                            place(self, "column"),
+                            Issue::Invalid {
+                                key: key("column"),
+                                message: format!(
+                                    "has {} entries but `A` is {n}×{n}: expected {n}",
+                                    column.len()
+                                ),
                             },
                         );
                     }
+                }
+                (SpecKind::Actuator(Some(input)), None) => {
+                    if *input < m {
+                        for (b_f, rule) in b_fs.iter_mut().zip(rules) {
+                            if *input < rule.b.ncols() && rule.b.nrows() == b_f.nrows() {
+                                b_f.set_column(j, &rule.b.column(*input));
+                            }
+                        }
+                    } else {
+                        self.report(
+                            place(self, "input"),
+                            Issue::Invalid {
+                                key: key("input"),
+                                message: format!(
+                                    "input {} does not exist: `B` is {n}×{m}",
+                                    input + 1
+                                ),
+                            },
+                        );
+                    }
+                }
+                (SpecKind::Actuator(None), None) => {}
+                (SpecKind::Sensor(output), column) => {
+                    if *output >= p {
+                        self.report(
+                            place(self, "output"),
+                            Issue::Invalid {
+                                key: key("output"),
+                                message: format!(
+                                    "output {} does not exist: `C` is {p}×{c_cols}",
+                                    output + 1
+                                ),
+                            },
+                        );
+                    } else if let Some(column) = column {
+                        if column.len() == p {
+                            d_f.set_column(j, &DVector::from_column_slice(column));
+                        } else {
+                            self.report(
+                                place(self, "column"),
+                                Issue::Invalid {
+                                    key: key("column"),
+                                    message: format!(
+                                        "has {} entries but `C` has {p} rows: expected {p}",
+                                        column.len()
+                                    ),
+                                },
+                            );
+                        }
+                    } else if let Some(cell) = d_f.get_mut((*output, j)) {
+                        *cell = 1.0;
+                    }
+                }
+            }
+            let kind = match spec.kind {
+                SpecKind::Actuator(input) => FaultKind::Actuator { input },
+                SpecKind::Sensor(output) => FaultKind::Sensor { output },
+            };
+            faults.push(Fault {
+                name: spec.name.clone(),
+                kind,
+            });
+        }
+        (faults, d_f, b_fs)
+    }
+
+    fn class(&mut self, table: Option<&RawNonlinearity>) -> Option<Class> {
+        let Some(t) = table else {
+            return Some(Class::Linear);
+        };
+        let Some(name) = &t.class else {
+            let place = self.key_place("nonlinearity");
+            self.report(
+                place,
+                Issue::MissingValue {
+                    key: "nonlinearity.class".to_owned(),
+                    what: format!("one of {CLASSES}"),
+                },
+            );
+            return None;
+        };
+        let class_place = self.key_place("nonlinearity.class");
+        let given = [
+            ("theta", t.theta.is_some()),
+            ("rho1", t.rho1.is_some()),
+            ("rho2", t.rho2.is_some()),
+        ];
+        let allow_only = |checker: &mut Self, allowed: &[&str], class: &str| {
+            for (key, present) in given {
+                if present && !allowed.contains(&key) {
+                    let mut all = vec!["class"];
+                    all.extend_from_slice(allowed);
+                    checker.unknown_key(
+                        &format!("nonlinearity.{key}"),
+                        key,
+                        &format!("[nonlinearity] (class {class})"),
+                        format!(" (allowed: {})", all.join(", ")),
+                    );
+                }
+            }
+        };
+        match name.get_ref().as_str() {
+            simple @ ("linear" | "stochastic" | "ts_fuzzy") => {
+                allow_only(self, &[], simple);
+                Some(match simple {
+                    "linear" => Class::Linear,
+                    "stochastic" => Class::Stochastic,
+                    _ => Class::TsFuzzy,
+                })
+            }
+            "lipschitz" => {
+                allow_only(self, &["theta"], "lipschitz");
+                let Some(value) = &t.theta else {
+                    self.report(
+                        class_place,
+                        Issue::MissingValue {
+                            key: "nonlinearity.theta".to_owned(),
+                            what: "the Lipschitz constant θ of (3-24)".to_owned(),
+                        },
+                    );
                     return None;
                 };
+                let theta = self.number(Some(value), "nonlinearity.theta")?;
                 if theta < 0.0 {
-                    let place = self.places.get("nonlinearity.theta").copied();
+                    let place = self.key_place("nonlinearity.theta");
                     self.report(
                         place,
                         Issue::Invalid {
@@ -1019,17 +839,10 @@ impl<'a> Parser<'a> {
                 Some(Class::Lipschitz(theta))
             }
             "quadratic_inner_bounded" => {
-                self.keys(
-                    t,
-                    &["class", "rho1", "rho2"],
-                    "[nonlinearity] (class quadratic_inner_bounded)",
-                );
-                let rho1 = self.number(t, "rho1", "nonlinearity.rho1");
-                let rho2 = self.number(t, "rho2", "nonlinearity.rho2");
-                for (key, present) in [
-                    ("rho1", t.contains_key("rho1")),
-                    ("rho2", t.contains_key("rho2")),
-                ] {
+                allow_only(self, &["rho1", "rho2"], "quadratic_inner_bounded");
+                let rho1 = self.number(t.rho1.as_ref(), "nonlinearity.rho1");
+                let rho2 = self.number(t.rho2.as_ref(), "nonlinearity.rho2");
+                for (key, present) in [("rho1", t.rho1.is_some()), ("rho2", t.rho2.is_some())] {
                     if !present {
                         self.report(
                             class_place,
@@ -1045,11 +858,15 @@ impl<'a> Parser<'a> {
                 Some(Class::QuadraticInnerBounded(rho1?, rho2?))
             }
             other => {
+                let message = format!("unknown class \"{other}\" (expected one of {CLASSES})");
+                let suggestion = textfile::closest(other, CLASSES.split(", "))
+                    .map(|c| format!("; did you mean \"{c}\"?"))
+                    .unwrap_or_default();
                 self.report(
                     class_place,
                     Issue::Invalid {
                         key: "nonlinearity.class".to_owned(),
-                        message: format!("unknown class \"{other}\" (expected one of {CLASSES})"),
+                        message: format!("{message}{suggestion}"),
                     },
                 );
                 None
@@ -1057,36 +874,31 @@ impl<'a> Parser<'a> {
         }
     }
 
-    fn fault_specs(&mut self, list: &[(&DeTable<'_>, Option<usize>)]) -> Vec<FaultSpec> {
+    fn fault_specs(&mut self, list: &[RawFault]) -> Vec<FaultSpec> {
         let mut specs = Vec::new();
-        for (j, (t, place)) in list.iter().enumerate() {
+        for (j, t) in list.iter().enumerate() {
             let label = format!("fault[{}]", j + 1);
-            self.keys(
-                t,
-                &["name", "kind", "input", "output", "column"],
-                &format!("[[fault]] {}", j + 1),
-            );
-            let name = self.string(t, "name", &format!("{label}.name"));
-            let kind = self.string(t, "kind", &format!("{label}.kind"));
-            let column = self.vector(t, "column", &format!("{label}.column"));
-            let kind = match kind.as_deref() {
+            let place = self.value_place(&label);
+            let field = |name: &str| format!("{label}.{name}");
+            let column = self.vector(t.column.as_ref(), &field("column"));
+            let kind = match t.kind.as_ref().map(|k| k.get_ref().as_str()) {
                 Some("actuator") => {
-                    if t.contains_key("output") {
+                    if t.output.is_some() {
                         self.report(
-                            *place,
+                            place,
                             Issue::Invalid {
-                                key: format!("{label}.output"),
+                                key: field("output"),
                                 message: "an actuator fault names an `input`, not an `output`"
                                     .to_owned(),
                             },
                         );
                     }
-                    let input = self.index(t, "input", &format!("{label}.input"));
-                    if input.is_none() && column.is_none() && !t.contains_key("input") {
+                    let input = self.index(t.input.as_ref(), &field("input"));
+                    if t.input.is_none() && column.is_none() {
                         self.report(
-                            *place,
+                            place,
                             Issue::MissingValue {
-                                key: format!("{label}.input"),
+                                key: field("input"),
                                 what: "an actuator fault needs `input` (its column of B) or a \
                                        `column`"
                                     .to_owned(),
@@ -1097,22 +909,22 @@ impl<'a> Parser<'a> {
                     SpecKind::Actuator(input)
                 }
                 Some("sensor") => {
-                    if t.contains_key("input") {
+                    if t.input.is_some() {
                         self.report(
-                            *place,
+                            place,
                             Issue::Invalid {
-                                key: format!("{label}.input"),
+                                key: field("input"),
                                 message: "a sensor fault names an `output`, not an `input`"
                                     .to_owned(),
                             },
                         );
                     }
-                    let Some(output) = self.index(t, "output", &format!("{label}.output")) else {
-                        if !t.contains_key("output") {
+                    let Some(output) = self.index(t.output.as_ref(), &field("output")) else {
+                        if t.output.is_none() {
                             self.report(
-                                *place,
+                                place,
                                 Issue::MissingValue {
-                                    key: format!("{label}.output"),
+                                    key: field("output"),
                                     what: "a sensor fault needs the `output` it corrupts"
                                         .to_owned(),
                                 },
@@ -1123,10 +935,11 @@ impl<'a> Parser<'a> {
                     SpecKind::Sensor(output)
                 }
                 Some(other) => {
+                    let place = self.key_place(&field("kind"));
                     self.report(
-                        *place,
+                        place,
                         Issue::Invalid {
-                            key: format!("{label}.kind"),
+                            key: field("kind"),
                             message: format!(
                                 "unknown kind \"{other}\" (expected \"actuator\" or \"sensor\")"
                             ),
@@ -1135,70 +948,34 @@ impl<'a> Parser<'a> {
                     continue;
                 }
                 None => {
-                    if !t.contains_key("kind") {
-                        self.report(
-                            *place,
-                            Issue::MissingValue {
-                                key: format!("{label}.kind"),
-                                what: "\"actuator\" or \"sensor\"".to_owned(),
-                            },
-                        );
-                    }
+                    self.report(
+                        place,
+                        Issue::MissingValue {
+                            key: field("kind"),
+                            what: "\"actuator\" or \"sensor\"".to_owned(),
+                        },
+                    );
                     continue;
                 }
             };
             specs.push(FaultSpec {
-                name,
+                name: t.name.clone(),
                 kind,
                 column,
-                place: *place,
+                place,
                 label,
             });
         }
         specs
     }
 
-    fn fuzzy(
-        &mut self,
-        ts: &DeTable<'_>,
-        ts_place: Option<usize>,
-    ) -> Option<(Vec<RuleParts>, Option<Fuzzy>)> {
-        self.keys(
-            ts,
-            &["premise", "rule", "output_rule", "membership"],
-            "[ts_fuzzy]",
-        );
-        let membership = self.string(ts, "membership", "ts_fuzzy.membership");
-        if let Some(kind) = membership.filter(|k| k != "triangular") {
-            let place = ts
-                .get_key_value("membership")
-                .and_then(|(k, _)| self.place(&k.span()));
-            self.report(
-                place,
-                Issue::Invalid {
-                    key: "ts_fuzzy.membership".to_owned(),
-                    message: format!("unknown membership \"{kind}\" (only \"triangular\")"),
-                },
-            );
-        }
-        let output_rule = self
-            .index(ts, "output_rule", "ts_fuzzy.output_rule")
-            .unwrap_or(0);
+    fn premises(&mut self, list: &[RawPremise]) -> Vec<Premise> {
         let mut premises = Vec::new();
-        for (j, (t, place)) in self
-            .tables(ts, "premise", "ts_fuzzy.premise")
-            .into_iter()
-            .enumerate()
-        {
+        for (j, t) in list.iter().enumerate() {
             let label = format!("ts_fuzzy.premise[{}]", j + 1);
-            self.keys(
-                t,
-                &["name", "grid"],
-                &format!("[[ts_fuzzy.premise]] {}", j + 1),
-            );
-            let name = self.string(t, "name", &format!("{label}.name"));
-            let grid = self.vector(t, "grid", &format!("{label}.grid"));
-            if !t.contains_key("name") || !t.contains_key("grid") {
+            let place = self.value_place(&label);
+            let grid = self.vector(t.grid.as_ref(), &format!("{label}.grid"));
+            let (Some(name), Some(grid_value)) = (&t.name, &t.grid) else {
                 self.report(
                     place,
                     Issue::MissingValue {
@@ -1207,11 +984,12 @@ impl<'a> Parser<'a> {
                     },
                 );
                 continue;
-            }
-            let (Some(name), Some(grid)) = (name, grid) else {
+            };
+            let Some(grid) = grid else {
                 continue;
             };
             if grid.is_empty() || grid.windows(2).any(|w| matches!(w, [a, b] if b <= a)) {
+                let place = Some(grid_value.span().start).or(place);
                 self.report(
                     place,
                     Issue::Invalid {
@@ -1221,14 +999,62 @@ impl<'a> Parser<'a> {
                 );
                 continue;
             }
-            premises.push(Premise { name, grid });
+            premises.push(Premise {
+                name: name.clone(),
+                grid,
+            });
         }
-        if premises.is_empty()
-            && !self
-                .problems
-                .iter()
-                .any(|p| p.issue.key().starts_with("ts_fuzzy.premise"))
+        premises
+    }
+
+    fn rule(&mut self, i: usize, t: &RawRule) -> RuleParts {
+        let label = |m: &str| format!("ts_fuzzy.rule[{}].{m}", i + 1);
+        if t.a.is_none() {
+            let place = self.value_place(&format!("ts_fuzzy.rule[{}]", i + 1));
+            self.report(
+                place,
+                Issue::MissingMatrix {
+                    key: label("A"),
+                    what: "every [[ts_fuzzy.rule]] needs its state matrix A_i of (4-1)".to_owned(),
+                },
+            );
+        }
+        RuleParts {
+            a: self.matrix(t.a.as_ref(), &label("A")),
+            b: self.matrix(t.b.as_ref(), &label("B")),
+            c: self.matrix(t.c.as_ref(), &label("C")),
+            b_f: self.matrix(t.b_f.as_ref(), &label("B_f")),
+            b_d1: self.matrix(t.b_d1.as_ref(), &label("B_d1")),
+            b_d2: self.matrix(t.b_d2.as_ref(), &label("B_d2")),
+            w: self.matrix(t.w.as_ref(), &label("W")),
+            keys: t.defined(),
+        }
+    }
+
+    fn fuzzy(&mut self, ts: &RawFuzzy) -> Option<(Vec<RuleParts>, Option<Fuzzy>)> {
+        let ts_place = self.key_place("ts_fuzzy");
+        if let Some(kind) = ts
+            .membership
+            .as_ref()
+            .filter(|k| k.get_ref() != "triangular")
         {
+            let place = self.key_place("ts_fuzzy.membership");
+            self.report(
+                place,
+                Issue::Invalid {
+                    key: "ts_fuzzy.membership".to_owned(),
+                    message: format!(
+                        "unknown membership \"{}\" (only \"triangular\")",
+                        kind.get_ref()
+                    ),
+                },
+            );
+        }
+        let output_rule = self
+            .index(ts.output_rule.as_ref(), "ts_fuzzy.output_rule")
+            .unwrap_or(0);
+        let premises = self.premises(&ts.premise);
+        if ts.premise.is_empty() {
             self.report(
                 ts_place,
                 Issue::MissingValue {
@@ -1237,8 +1063,7 @@ impl<'a> Parser<'a> {
                 },
             );
         }
-        let rule_tables = self.tables(ts, "rule", "ts_fuzzy.rule");
-        if rule_tables.is_empty() {
+        if ts.rule.is_empty() {
             self.report(
                 ts_place,
                 Issue::MissingValue {
@@ -1248,42 +1073,18 @@ impl<'a> Parser<'a> {
             );
             return None;
         }
-        let mut parts = Vec::new();
-        let mut ats: Vec<(Option<Vec<f64>>, Option<usize>)> = Vec::new();
-        for (i, (t, place)) in rule_tables.into_iter().enumerate() {
-            let label = |m: &str| format!("ts_fuzzy.rule[{}].{m}", i + 1);
-            let keys = ["name", "at", "A", "B", "C", "B_f", "B_d1", "B_d2", "W"];
-            self.keys(t, &keys, &format!("[[ts_fuzzy.rule]] {}", i + 1));
-            self.string(t, "name", &label("name"));
-            let at = self.vector(t, "at", &label("at"));
-            ats.push((at, place));
-            let a = self.matrix(t, "A", &label("A"));
-            if !t.contains_key("A") {
-                self.report(
-                    place,
-                    Issue::MissingMatrix {
-                        key: label("A"),
-                        what: "every [[ts_fuzzy.rule]] needs its state matrix A_i of (4-1)"
-                            .to_owned(),
-                    },
-                );
-            }
-            let defined: Vec<String> = keys
-                .iter()
-                .filter(|k| k.chars().next().is_some_and(char::is_uppercase) && t.contains_key(**k))
-                .map(|k| (*k).to_owned())
-                .collect();
-            parts.push(RuleParts {
-                a,
-                b: self.matrix(t, "B", &label("B")),
-                c: self.matrix(t, "C", &label("C")),
-                b_f: self.matrix(t, "B_f", &label("B_f")),
-                b_d1: self.matrix(t, "B_d1", &label("B_d1")),
-                b_d2: self.matrix(t, "B_d2", &label("B_d2")),
-                w: self.matrix(t, "W", &label("W")),
-                keys: defined,
-            });
-        }
+        let parts: Vec<RuleParts> = ts
+            .rule
+            .iter()
+            .enumerate()
+            .map(|(i, t)| self.rule(i, t))
+            .collect();
+        let ats: Vec<Option<Vec<f64>>> = ts
+            .rule
+            .iter()
+            .enumerate()
+            .map(|(i, t)| self.vector(t.at.as_ref(), &format!("ts_fuzzy.rule[{}].at", i + 1)))
+            .collect();
         if premises.is_empty() {
             return None;
         }
@@ -1305,88 +1106,9 @@ impl<'a> Parser<'a> {
             );
             return None;
         }
-        let given = ats.iter().filter(|(at, _)| at.is_some()).count();
-        let vertices: Vec<Vec<usize>> = if given == 0 {
-            // Grid order: the first premise varies slowest.
-            (0..total)
-                .map(|mut k| {
-                    let mut v = vec![0; premises.len()];
-                    for (slot, premise) in v.iter_mut().zip(&premises).rev() {
-                        *slot = k % premise.grid.len();
-                        k /= premise.grid.len();
-                    }
-                    v
-                })
-                .collect()
-        } else if given == ats.len() {
-            let mut vertices = Vec::new();
-            for (i, (at, place)) in ats.iter().enumerate() {
-                let Some(at) = at else { continue };
-                let key = format!("ts_fuzzy.rule[{}].at", i + 1);
-                if at.len() != premises.len() {
-                    self.report(
-                        *place,
-                        Issue::Invalid {
-                            key,
-                            message: format!(
-                                "has {} values for {} premises",
-                                at.len(),
-                                premises.len()
-                            ),
-                        },
-                    );
-                    continue;
-                }
-                let mut vertex = Vec::new();
-                for (value, premise) in at.iter().zip(&premises) {
-                    let found = premise
-                        .grid
-                        .iter()
-                        .position(|g| (g - value).abs() <= 1e-9 * (1.0 + g.abs()));
-                    match found {
-                        Some(k) => vertex.push(k),
-                        None => self.report(
-                            *place,
-                            Issue::Invalid {
-                                key: key.clone(),
-                                message: format!(
-                                    "{value} is not on the grid of premise `{}`",
-                                    premise.name
-                                ),
-                            },
-                        ),
-                    }
-                }
-                if vertex.len() == premises.len() {
-                    if vertices.contains(&vertex) {
-                        self.report(
-                            *place,
-                            Issue::Invalid {
-                                key,
-                                message: "another rule sits at the same grid point".to_owned(),
-                            },
-                        );
-                    }
-                    vertices.push(vertex);
-                }
-            }
-            vertices
-        } else {
-            self.report(
-                ts_place,
-                Issue::Invalid {
-                    key: "ts_fuzzy.rule".to_owned(),
-                    message: "give `at` in every rule or in none (then rules follow grid order, \
-                              first premise slowest)"
-                        .to_owned(),
-                },
-            );
-            Vec::new()
-        };
+        let vertices = self.vertices(&ats, &ts.rule, &premises, ts_place);
         if output_rule >= parts.len() {
-            let place = ts
-                .get_key_value("output_rule")
-                .and_then(|(k, _)| self.place(&k.span()));
+            let place = self.key_place("ts_fuzzy.output_rule");
             self.report(
                 place,
                 Issue::Invalid {
@@ -1408,25 +1130,90 @@ impl<'a> Parser<'a> {
             }),
         ))
     }
-}
 
-enum Class {
-    Linear,
-    Stochastic,
-    Lipschitz(f64),
-    QuadraticInnerBounded(f64, f64),
-    TsFuzzy,
-}
-
-fn describe(value: &DeValue<'_>) -> String {
-    match value {
-        DeValue::String(s) if s.chars().count() <= 24 => format!("a string (\"{s}\")"),
-        DeValue::String(_) => "a string".to_owned(),
-        DeValue::Integer(i) => format!("an integer ({i})"),
-        DeValue::Float(f) => format!("a float ({f})"),
-        DeValue::Boolean(b) => format!("a boolean ({b})"),
-        DeValue::Datetime(d) => format!("a date-time ({d})"),
-        DeValue::Array(_) => "an array".to_owned(),
-        DeValue::Table(_) => "a table".to_owned(),
+    /// The grid point of every rule: from their `at` (all or none), else in grid order (the
+    /// first premise varies slowest).
+    fn vertices(
+        &mut self,
+        ats: &[Option<Vec<f64>>],
+        rules: &[RawRule],
+        premises: &[Premise],
+        ts_place: Option<usize>,
+    ) -> Vec<Vec<usize>> {
+        let given = rules.iter().filter(|r| r.at.is_some()).count();
+        if given == 0 {
+            let total = ats.len();
+            return (0..total)
+                .map(|mut k| {
+                    let mut v = vec![0; premises.len()];
+                    for (slot, premise) in v.iter_mut().zip(premises).rev() {
+                        *slot = k % premise.grid.len();
+                        k /= premise.grid.len();
+                    }
+                    v
+                })
+                .collect();
+        }
+        if given != rules.len() {
+            self.report(
+                ts_place,
+                Issue::Invalid {
+                    key: "ts_fuzzy.rule".to_owned(),
+                    message: "give `at` in every rule or in none (then rules follow grid order, \
+                              first premise slowest)"
+                        .to_owned(),
+                },
+            );
+            return Vec::new();
+        }
+        let mut vertices = Vec::new();
+        for (i, at) in ats.iter().enumerate() {
+            let Some(at) = at else { continue };
+            let key = format!("ts_fuzzy.rule[{}].at", i + 1);
+            let place = self.key_place(&key);
+            if at.len() != premises.len() {
+                self.report(
+                    place,
+                    Issue::Invalid {
+                        key,
+                        message: format!("has {} values for {} premises", at.len(), premises.len()),
+                    },
+                );
+                continue;
+            }
+            let mut vertex = Vec::new();
+            for (value, premise) in at.iter().zip(premises) {
+                let found = premise
+                    .grid
+                    .iter()
+                    .position(|g| (g - value).abs() <= 1e-9 * (1.0 + g.abs()));
+                match found {
+                    Some(k) => vertex.push(k),
+                    None => self.report(
+                        place,
+                        Issue::Invalid {
+                            key: key.clone(),
+                            message: format!(
+                                "{value} is not on the grid of premise `{}`",
+                                premise.name
+                            ),
+                        },
+                    ),
+                }
+            }
+            if vertex.len() == premises.len() {
+                if vertices.contains(&vertex) {
+                    self.report(
+                        place,
+                        Issue::Invalid {
+                            key,
+                            message: "another rule sits at the same grid point".to_owned(),
+                        },
+                    );
+                }
+                vertices.push(vertex);
+            }
+        }
+        vertices
     }
 }
