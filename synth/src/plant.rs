@@ -16,7 +16,7 @@
 //! The plant is continuous: its inputs (converter input, pitch-actuator inputs) are held by the
 //! 100 Hz controller, the wind is interpolated linearly between its samples, and the step
 //! `h` is a fraction of the sample time (1 ms by default: the drive-train torsion mode is at
-//! about 28 rad/s; see the convergence test in `synth/tests/plant.rs`).
+//! about 28 rad/s; see the convergence test in `synth/tests/integration/plant.rs`).
 
 use turbine::{AeroModel, TurbineParams};
 

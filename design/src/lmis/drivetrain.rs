@@ -58,7 +58,7 @@ fn matrix<const C: usize>(rows: &[[f64; C]]) -> String {
 
 /// The model file `examples/drivetrain-stochastic-model.toml` of (7-4-1) for turbine
 /// parameters `p` (the shipped file is this text for [`TurbineParams::BENCHMARK`]; the test
-/// `design/tests/drivetrain_stochastic.rs` regenerates and compares it).
+/// `design/tests/integration/drivetrain_stochastic.rs` regenerates and compares it).
 #[must_use]
 pub fn drivetrain_7_4_toml(p: &TurbineParams) -> String {
     let (a, b) = drivetrain_7_4_1(p);
@@ -72,7 +72,8 @@ pub fn drivetrain_7_4_toml(p: &TurbineParams) -> String {
 # GENERATED from the turbine parameters (turbine::TurbineParams::BENCHMARK: J_r = {j_r:e},
 # J_g = {j_g}, K_dt = {k_dt:e}, B_dt = {b_dt}, B_r = {b_r}, B_g = {b_g}, N_g = {n_g},
 # eta_dt = {eta}) by fdid_design::lmis::drivetrain_7_4_toml; the test
-# design/tests/drivetrain_stochastic.rs regenerates it and compares. Do not edit by hand.
+# design/tests/integration/drivetrain_stochastic.rs regenerates it and compares.
+# Do not edit by hand.
 #
 # x = [omega_r omega_g theta_delta] (rad/s, rad/s, rad), u = [tau_r tau_g] (N m),
 # y = [omega_r omega_g]. A and B as printed in section 7.4 (row 2 divided by J_g, as

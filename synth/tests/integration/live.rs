@@ -18,7 +18,7 @@ use synth::scenario::{Scenario, builtin};
 use synth::sensors::{SENSOR_COUNT, SensorId};
 use synth::sim::Simulation;
 
-const DBC_TEXT: &str = include_str!("../../dbc/turbine.dbc");
+const DBC_TEXT: &str = include_str!("../../../dbc/turbine.dbc");
 
 fn dbc() -> Dbc {
     Dbc::parse(DBC_TEXT, "turbine.dbc").unwrap()

@@ -9,9 +9,9 @@ use std::process::Command;
 use fdid::config::Config;
 use fdid::run::Setup;
 
-mod common;
+use crate::common;
 
-use common::root;
+use crate::common::root;
 
 /// A valid configuration's text, with `[files]` pointing at the shipped files.
 fn base(dir: &Path) -> String {

@@ -310,7 +310,7 @@ fn python_reader_reads_a_killed_writers_file_up_to_its_last_flush() {
     let mut process = Command::new(std::env::current_exe().unwrap())
         .args([
             "--exact",
-            "python_reader_reads_a_killed_writers_file_up_to_its_last_flush",
+            &libtest_name("python_reader_reads_a_killed_writers_file_up_to_its_last_flush"),
             "--nocapture",
             "--test-threads=1",
         ])
@@ -502,4 +502,13 @@ fn python_reader_checks_a_log_the_daemon_wrote() {
         "{out}"
     );
     assert_eq!(topic("/events")["invalid"].as_u64(), Some(0));
+}
+
+/// The name libtest knows this module's test `name` by (its path without the crate's name: the
+/// tests are modules of one binary).
+fn libtest_name(name: &str) -> String {
+    match module_path!().split_once("::") {
+        Some((_, module)) => format!("{module}::{name}"),
+        None => name.to_owned(),
+    }
 }

@@ -19,9 +19,7 @@ use fdid_can::{MemoryBus, MemoryConnector};
 use fdid_dbc::Dbc;
 use logformat::{CdrReader, FieldType, MessageDef};
 
-mod common;
-
-use common::{SIGMA, config, root};
+use crate::common::{SIGMA, config, root};
 
 const STEP_NS: u64 = 10_000_000;
 

@@ -18,7 +18,7 @@ use synth::replay::{
     ReplayError, ReplayFrame, ReplayOptions, Routes, Schedule, SendTo, TimingStats, replay,
 };
 
-const SHIPPED_DBC: &str = include_str!("../../dbc/turbine.dbc");
+const SHIPPED_DBC: &str = include_str!("../../../dbc/turbine.dbc");
 const SYNTH: &str = env!("CARGO_BIN_EXE_synth");
 
 fn dbc() -> Dbc {

@@ -134,6 +134,15 @@ fn unit_exposure_is_at_most_2() {
     );
 }
 
+/// The name libtest knows this module's test `name` by (its path without the crate's name: the
+/// tests are modules of one binary).
+fn libtest_name(name: &str) -> String {
+    match module_path!().split_once("::") {
+        Some((_, module)) => format!("{module}::{name}"),
+        None => name.to_owned(),
+    }
+}
+
 /// Runs the `child_*` test `test` of this binary in a child process with `env` set (and the
 /// notify and journal variables of this process removed), with `WATCHDOG_PID` set to the
 /// child's own PID when `own_watchdog_pid` (a shell that `exec`s keeps its PID) and stderr
@@ -156,7 +165,12 @@ fn run_child(
         Command::new(&exe)
     };
     command
-        .args([test, "--exact", "--nocapture", "--test-threads=1"])
+        .args([
+            &libtest_name(test),
+            "--exact",
+            "--nocapture",
+            "--test-threads=1",
+        ])
         .env_remove("NOTIFY_SOCKET")
         .env_remove("WATCHDOG_USEC")
         .env_remove("WATCHDOG_PID")

@@ -108,7 +108,7 @@ fn report(label: &str, d: &Design) {
 }
 
 /// The shipped model file is the generator's output (regenerate it with
-/// `FDID_REGENERATE=1 cargo test -p fdid-design --test drivetrain_stochastic`).
+/// `FDID_REGENERATE=1 cargo test -p fdid-design --test integration drivetrain_stochastic::`).
 #[test]
 fn model_file_is_generated_from_the_turbine_parameters() {
     let text = lmis::drivetrain_7_4_toml(&TurbineParams::BENCHMARK);

@@ -8,7 +8,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
 
-mod common;
+use crate::common;
 
 use fdid::config::Config;
 use fdid::run::{Core, IoCounters, IoTiming, NoEvents, Setup, serve};
