@@ -20,8 +20,6 @@ use std::ops::{Add, Mul, Neg, Sub};
 
 use nalgebra::DMatrix;
 
-use super::values::VarValues;
-
 /// The kind and shape of a decision variable.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum VarKind {
@@ -857,5 +855,43 @@ impl From<Expr> for BlockMatrix {
 impl From<Var> for BlockMatrix {
     fn from(v: Var) -> Self {
         Self::from(Expr::from(v))
+    }
+}
+
+/// The kind of a constraint.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ConstraintKind {
+    /// `F(x) ⪯ −margin·I` (strict `F ≺ 0` with an explicit margin).
+    NegativeDefinite,
+    /// `F(x) ⪰ margin·I` (strict `F ≻ 0` with an explicit margin).
+    PositiveDefinite,
+    /// `F(x) = G(x)`, entry by entry.
+    Equality,
+}
+
+/// One value (a matrix; scalars are 1×1) per decision variable of one problem, in the
+/// variables' declaration order. Returned inside a [`Solution`](super::Solution); can also be
+/// built by hand (e.g. from a stored design) and checked with
+/// [`LmiProblem::verify`](super::LmiProblem::verify).
+#[derive(Clone, Debug, PartialEq)]
+pub struct VarValues {
+    pub(crate) problem: u64,
+    pub(crate) values: Vec<DMatrix<f64>>,
+}
+
+impl VarValues {
+    /// The value of `var`, if it belongs to this problem.
+    #[must_use]
+    pub fn get(&self, var: Var) -> Option<&DMatrix<f64>> {
+        if var.problem != self.problem {
+            return None;
+        }
+        self.values.get(var.index)
+    }
+
+    /// All values, in declaration order.
+    #[must_use]
+    pub fn as_slice(&self) -> &[DMatrix<f64>] {
+        &self.values
     }
 }

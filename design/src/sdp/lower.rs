@@ -19,14 +19,10 @@
 
 use std::collections::BTreeMap;
 
-use clarabel::algebra::CscMatrix;
-use clarabel::solver::SupportedConeT;
 use nalgebra::{DMatrix, DVector, RowDVector};
 
 use super::expr::{Expr, Term, VarKind};
-use super::problem::{Body, ConstraintKind, LmiProblem};
-use super::scaling::Scaling;
-use super::svec::{svec_coord, svec_index, svec_len};
+use super::svec::{svec_coord, svec_len};
 
 /// Position of every variable's unknowns in `x`.
 #[derive(Clone, Debug)]
@@ -37,23 +33,25 @@ pub(crate) struct Layout {
 }
 
 impl Layout {
-    pub(crate) fn new(problem: &LmiProblem) -> Self {
-        let mut offsets = Vec::with_capacity(problem.vars.len());
+    /// The layout of variables of these kinds, in declaration order.
+    pub(crate) fn new(kinds: impl IntoIterator<Item = VarKind>) -> Self {
+        let kinds: Vec<VarKind> = kinds.into_iter().collect();
+        let mut offsets = Vec::with_capacity(kinds.len());
         let mut total = 0;
-        for v in &problem.vars {
+        for kind in &kinds {
             offsets.push(total);
-            total += v.kind.unknowns();
+            total += kind.unknowns();
         }
         Self {
             offsets,
-            kinds: problem.vars.iter().map(|v| v.kind).collect(),
+            kinds,
             total,
         }
     }
 
     /// The value of every variable from the unknown vector `x̃` of the (possibly scaled)
     /// problem: `X = D_l X̃ D_r`.
-    pub(crate) fn unpack(&self, x: &[f64], scaling: Option<&Scaling>) -> Vec<DMatrix<f64>> {
+    pub(crate) fn unpack(&self, x: &[f64], vars: Option<&[Option<Factors>]>) -> Vec<DMatrix<f64>> {
         let mut out = Vec::with_capacity(self.kinds.len());
         for (v, (&kind, &offset)) in self.kinds.iter().zip(&self.offsets).enumerate() {
             let get = |k: usize| x.get(offset + k).copied().unwrap_or(f64::NAN);
@@ -72,7 +70,7 @@ impl Layout {
                 }
                 VarKind::Scalar => DMatrix::from_element(1, 1, get(0)),
             };
-            if let Some((dl, dr)) = scaling.and_then(|s| s.var_scale(v)) {
+            if let Some((dl, dr)) = var_scale(vars, v) {
                 m = scale_rows_cols(&m, Some(dl), Some(dr));
             }
             out.push(m);
@@ -135,12 +133,31 @@ pub(crate) fn scale_rows_cols(
     })
 }
 
+/// Left and right diagonal factors: of a variable substitution `X = D_l X̃ D_r` or of a
+/// constraint's congruence (kept by [`super::Scaling`]).
+#[derive(Clone, Debug)]
+pub(crate) struct Factors {
+    pub(crate) left: Vec<f64>,
+    pub(crate) right: Vec<f64>,
+}
+
+/// `(D_l, D_r)` of variable `index` among `vars` (a scaling's substitutions), if it is scaled.
+pub(crate) fn var_scale(
+    vars: Option<&[Option<Factors>]>,
+    index: usize,
+) -> Option<(&[f64], &[f64])> {
+    vars?
+        .get(index)?
+        .as_ref()
+        .map(|f| (f.left.as_slice(), f.right.as_slice()))
+}
+
 /// Lowers `expr` to an [`Affine`] over the unknowns of `layout`, with the variable
-/// substitutions of `scaling` and the outer factors `diag(left) · F · diag(right)`.
+/// substitutions `vars` (a scaling's) and the outer factors `diag(left) · F · diag(right)`.
 pub(crate) fn lower_expr(
     expr: &Expr,
     layout: &Layout,
-    scaling: Option<&Scaling>,
+    vars: Option<&[Option<Factors>]>,
     left: Option<&[f64]>,
     right: Option<&[f64]>,
 ) -> Affine {
@@ -160,7 +177,7 @@ pub(crate) fn lower_expr(
         else {
             continue; // refused when the constraint was added
         };
-        let sub = scaling.and_then(|s| s.var_scale(var.index));
+        let sub = var_scale(vars, var.index);
         match term {
             Term::Scaled { matrix, .. } => {
                 let s = sub.map_or(1.0, |(dl, dr)| {
@@ -215,184 +232,4 @@ pub(crate) fn lower_expr(
         }
     }
     out
-}
-
-/// clarabel's data `(q, A, b, cones)` (with `P = 0`) for a problem.
-pub(crate) struct ConicData {
-    pub(crate) q: Vec<f64>,
-    pub(crate) objective_constant: f64,
-    pub(crate) a: CscMatrix<f64>,
-    pub(crate) b: Vec<f64>,
-    pub(crate) cones: Vec<SupportedConeT<f64>>,
-}
-
-/// One block of an LMI, lowered: its position in the whole matrix, its shape, its data.
-struct LoweredBlock {
-    offset: (usize, usize),
-    shape: (usize, usize),
-    affine: Affine,
-}
-
-/// Triplet accumulator for `A` and the vector `b`.
-struct Rows {
-    i: Vec<usize>,
-    j: Vec<usize>,
-    v: Vec<f64>,
-    b: Vec<f64>,
-}
-
-impl Rows {
-    fn push_row(&mut self, b: f64, entries: impl IntoIterator<Item = (usize, f64)>) {
-        let row = self.b.len();
-        self.b.push(b);
-        for (col, val) in entries {
-            if val != 0.0 {
-                self.i.push(row);
-                self.j.push(col);
-                self.v.push(val);
-            }
-        }
-    }
-}
-
-/// Assembles clarabel's conic form. Each LMI's margin is imposed as
-/// `margin·(1 + backoff)`. `offdiag` is the factor on off-diagonal entries of the PSD cones'
-/// vectorisation: √2 is clarabel's convention (anything else is a deliberately wrong
-/// vectorisation, used by a test of the verification).
-pub(crate) fn assemble(
-    problem: &LmiProblem,
-    scaling: Option<&Scaling>,
-    backoff: f64,
-    offdiag: f64,
-) -> ConicData {
-    let layout = Layout::new(problem);
-    let mut rows = Rows {
-        i: Vec::new(),
-        j: Vec::new(),
-        v: Vec::new(),
-        b: Vec::new(),
-    };
-    let mut cones = Vec::with_capacity(problem.constraints.len());
-
-    for (index, constraint) in problem.constraints.iter().enumerate() {
-        if !constraint.solved {
-            continue; // verified only
-        }
-        let outer = scaling.and_then(|s| s.constraint_scale(index));
-        match &constraint.body {
-            Body::Lmi(m) => {
-                let d = m.dim();
-                let offsets = m.offsets();
-                // Upper triangle of the full matrix: upper triangles of the diagonal blocks
-                // and all of the blocks above the diagonal.
-                let mut upper = Vec::with_capacity(m.upper_blocks().len());
-                for (bi, bj, f) in m.upper_blocks() {
-                    let (Some(&oi), Some(&oj)) = (offsets.get(*bi), offsets.get(*bj)) else {
-                        continue;
-                    };
-                    let (ri, rj) = (oi..oi + f.shape().0, oj..oj + f.shape().1);
-                    let l = outer.and_then(|(cl, _)| cl.get(ri));
-                    let r = outer.and_then(|(_, cr)| cr.get(rj));
-                    upper.push(LoweredBlock {
-                        offset: (oi, oj),
-                        shape: f.shape(),
-                        affine: lower_expr(f, &layout, scaling, l, r),
-                    });
-                }
-                let sign = match constraint.kind {
-                    ConstraintKind::NegativeDefinite => -1.0,
-                    _ => 1.0,
-                };
-                // Collect per svec position: b and the A entries.
-                let mut b = vec![0.0; svec_len(d)];
-                let mut a_cols: Vec<Vec<(usize, f64)>> = vec![Vec::new(); svec_len(d)];
-                for LoweredBlock {
-                    offset: (oi, oj),
-                    shape: (br, bc),
-                    affine,
-                } in &upper
-                {
-                    for c in 0..*bc {
-                        for r in 0..*br {
-                            let (gr, gc) = (oi + r, oj + c);
-                            if gr > gc {
-                                continue; // lower triangle of a diagonal block
-                            }
-                            let idx = svec_index(gr, gc);
-                            let scale = if gr == gc { 1.0 } else { offdiag };
-                            if let Some(slot) = b.get_mut(idx) {
-                                *slot += sign * scale * affine.constant[(r, c)];
-                            }
-                            if let Some(col) = a_cols.get_mut(idx) {
-                                for (&k, fk) in &affine.coeffs {
-                                    col.push((k, -sign * scale * fk[(r, c)]));
-                                }
-                            }
-                        }
-                    }
-                }
-                for i in 0..d {
-                    if let Some(slot) = b.get_mut(svec_index(i, i)) {
-                        *slot -= constraint.margin * (1.0 + backoff);
-                    }
-                }
-                for (bv, entries) in b.into_iter().zip(a_cols) {
-                    rows.push_row(bv, entries);
-                }
-                cones.push(SupportedConeT::PSDTriangleConeT(d));
-            }
-            Body::Equality(f) => {
-                let l = outer.map(|(cl, _)| cl);
-                let r = outer.map(|(_, cr)| cr);
-                let affine = lower_expr(f, &layout, scaling, l, r);
-                let (fr, fc) = f.shape();
-                let symmetric = fr == fc && affine.asymmetry() == 0.0;
-                let mut count = 0;
-                for c in 0..fc {
-                    for r in 0..fr {
-                        if symmetric && r > c {
-                            continue;
-                        }
-                        let b = -affine.constant[(r, c)];
-                        let entries: Vec<(usize, f64)> = affine
-                            .coeffs
-                            .iter()
-                            .map(|(&k, fk)| (k, fk[(r, c)]))
-                            .filter(|(_, v)| *v != 0.0)
-                            .collect();
-                        if entries.is_empty() && b == 0.0 {
-                            continue;
-                        }
-                        rows.push_row(b, entries);
-                        count += 1;
-                    }
-                }
-                if count > 0 {
-                    cones.push(SupportedConeT::ZeroConeT(count));
-                }
-            }
-        }
-    }
-
-    let mut q = vec![0.0; layout.total];
-    let mut objective_constant = 0.0;
-    if let Some(c) = &problem.objective {
-        let affine = lower_expr(c, &layout, scaling, None, None);
-        objective_constant = affine.constant[(0, 0)];
-        for (&k, ck) in &affine.coeffs {
-            if let Some(slot) = q.get_mut(k) {
-                *slot += ck[(0, 0)];
-            }
-        }
-    }
-
-    let m = rows.b.len();
-    let a = CscMatrix::new_from_triplets(m, layout.total, rows.i, rows.j, rows.v);
-    ConicData {
-        q,
-        objective_constant,
-        a,
-        b: rows.b,
-        cones,
-    }
 }

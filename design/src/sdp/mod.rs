@@ -64,21 +64,22 @@
 //! assert!((gamma - 0.5).abs() < 1e-4); // ‖1/(s + 2)‖∞ = 1/2
 //! ```
 
-mod error;
+// The modules in the order of their dependencies: each uses only those above it.
+mod conic;
 mod expr;
 mod lower;
+mod outcome;
 mod problem;
 pub mod scaling;
 mod solve;
 pub mod svec;
-mod values;
 mod verify;
 
 pub use clarabel::solver::SolverStatus;
-pub use error::SdpError;
-pub use expr::{BlockMatrix, Expr, Var, VarKind, he};
-pub use problem::{ConstraintId, ConstraintKind, LmiProblem};
+pub use expr::{BlockMatrix, ConstraintKind, Expr, Var, VarKind, VarValues, he};
+pub use outcome::{
+    ConstraintCheck, SdpError, Solution, SolveInfo, VerificationReport, VerifyTolerance,
+};
+pub use problem::{ConstraintId, LmiProblem};
 pub use scaling::{Scaling, balancing_scale, balancing_scale_io, half_balancing_scale, stack};
-pub use solve::{EarlyStop, Solution, SolveInfo, SolveSettings};
-pub use values::VarValues;
-pub use verify::{ConstraintCheck, VerificationReport, VerifyTolerance};
+pub use solve::{EarlyStop, SolveSettings};

@@ -4,27 +4,15 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use nalgebra::DMatrix;
 
-use super::error::SdpError;
-use super::expr::{BlockMatrix, Expr, Term, Var, VarKind};
+use super::expr::{BlockMatrix, ConstraintKind, Expr, Term, Var, VarKind, VarValues};
 use super::lower::{Layout, lower_expr};
-use super::values::VarValues;
+use super::outcome::SdpError;
 
 /// Source of unique problem tags (so that a handle of one problem is refused by another).
 static NEXT_PROBLEM: AtomicU64 = AtomicU64::new(1);
 
 /// Relative tolerance of the symmetry check of diagonal blocks.
 const SYMMETRY_TOL: f64 = 1e-12;
-
-/// The kind of a constraint.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum ConstraintKind {
-    /// `F(x) ⪯ −margin·I` (strict `F ≺ 0` with an explicit margin).
-    NegativeDefinite,
-    /// `F(x) ⪰ margin·I` (strict `F ≻ 0` with an explicit margin).
-    PositiveDefinite,
-    /// `F(x) = G(x)`, entry by entry.
-    Equality,
-}
 
 /// Identifies a constraint of one problem (returned when it is added; used by
 /// [`Scaling`](super::Scaling)).
@@ -117,6 +105,11 @@ impl Default for LmiProblem {
 }
 
 impl LmiProblem {
+    /// Where each variable's unknowns sit in clarabel's `x`.
+    pub(crate) fn layout(&self) -> Layout {
+        Layout::new(self.vars.iter().map(|v| v.kind))
+    }
+
     /// An empty feasibility problem.
     #[must_use]
     pub fn new() -> Self {
@@ -326,7 +319,7 @@ impl LmiProblem {
             self.check_expr(name, f)?;
         }
         // Diagonal blocks must be symmetric in every coefficient.
-        let layout = Layout::new(self);
+        let layout = self.layout();
         for (i, j, f) in m.upper_blocks() {
             if i != j {
                 continue;

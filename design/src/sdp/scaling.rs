@@ -67,24 +67,17 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use super::error::SdpError;
-use super::expr::{Var, VarKind};
-use super::problem::{ConstraintId, ConstraintKind, LmiProblem};
+use super::expr::{ConstraintKind, Var, VarKind};
+use super::lower::Factors;
+use super::outcome::SdpError;
+use super::problem::{ConstraintId, LmiProblem};
 
-/// Left and right diagonal factors.
-#[derive(Clone, Debug)]
-struct Factors {
-    left: Vec<f64>,
-    right: Vec<f64>,
-}
-
-impl Factors {
-    fn new(left: &[f64], right: &[f64]) -> Option<Self> {
-        Some(Self {
-            left: left.to_vec(),
-            right: right.to_vec(),
-        })
-    }
+/// The factors `left`, `right` (as given, checked by the caller).
+fn factors(left: &[f64], right: &[f64]) -> Option<Factors> {
+    Some(Factors {
+        left: left.to_vec(),
+        right: right.to_vec(),
+    })
 }
 
 /// Diagonal variable substitutions and constraint congruences for one problem (see the
@@ -162,7 +155,7 @@ impl Scaling {
             });
         };
         check_factors("symmetric variable", d.as_slice(), n)?;
-        *self.var_slot(var)? = Factors::new(d.as_slice(), d.as_slice());
+        *self.var_slot(var)? = factors(d.as_slice(), d.as_slice());
         Ok(self)
     }
 
@@ -183,7 +176,7 @@ impl Scaling {
         };
         check_factors("full variable (left)", left.as_slice(), rows)?;
         check_factors("full variable (right)", right.as_slice(), cols)?;
-        *self.var_slot(var)? = Factors::new(left.as_slice(), right.as_slice());
+        *self.var_slot(var)? = factors(left.as_slice(), right.as_slice());
         Ok(self)
     }
 
@@ -198,7 +191,7 @@ impl Scaling {
             });
         }
         check_factors("scalar variable", &[s], 1)?;
-        *self.var_slot(var)? = Factors::new(&[s], &[1.0]);
+        *self.var_slot(var)? = factors(&[s], &[1.0]);
         Ok(self)
     }
 
@@ -235,7 +228,7 @@ impl Scaling {
             });
         }
         check_factors("LMI congruence", d.as_slice(), n)?;
-        *slot = Factors::new(d.as_slice(), d.as_slice());
+        *slot = factors(d.as_slice(), d.as_slice());
         Ok(self)
     }
 
@@ -258,7 +251,7 @@ impl Scaling {
         }
         check_factors("equality (left)", left.as_slice(), r)?;
         check_factors("equality (right)", right.as_slice(), c)?;
-        *slot = Factors::new(left.as_slice(), right.as_slice());
+        *slot = factors(left.as_slice(), right.as_slice());
         Ok(self)
     }
 
@@ -272,12 +265,9 @@ impl Scaling {
         Ok(())
     }
 
-    /// `(D_l, D_r)` of variable `index`, if it is substituted.
-    pub(crate) fn var_scale(&self, index: usize) -> Option<(&[f64], &[f64])> {
-        self.vars
-            .get(index)?
-            .as_ref()
-            .map(|f| (f.left.as_slice(), f.right.as_slice()))
+    /// The substitution `(D_l, D_r)` of each variable, `None` where there is none.
+    pub(crate) fn var_factors(&self) -> &[Option<Factors>] {
+        &self.vars
     }
 
     /// `(C_l, C_r)` of constraint `index`, if it is scaled.

@@ -1,19 +1,15 @@
 //! Solving with clarabel, mapping the solution back, and checking it.
 
-use std::fmt;
 use std::time::{Duration, Instant};
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultInfo, DefaultSettings, DefaultSolver, IPSolver as _, SolverStatus};
-use nalgebra::DMatrix;
 
-use super::error::SdpError;
-use super::expr::Var;
-use super::lower::{Layout, assemble};
+use super::conic::assemble;
+use super::expr::VarValues;
+use super::outcome::{SdpError, Solution, SolveInfo, VerifyTolerance};
 use super::problem::LmiProblem;
 use super::scaling::Scaling;
-use super::values::VarValues;
-use super::verify::{VerificationReport, VerifyTolerance};
 
 /// Settings of a solve: the clarabel options that matter for LMI design, and the tolerances of
 /// the verification that follows every solve.
@@ -107,110 +103,6 @@ impl SolveSettings {
     }
 }
 
-/// What the solver reported, and how long each stage took.
-#[derive(Clone, Debug, PartialEq)]
-pub struct SolveInfo {
-    /// clarabel's termination status.
-    pub status: SolverStatus,
-    /// Interior-point iterations.
-    pub iterations: u32,
-    /// Primal objective (`qᵀx` plus the objective's constant; 0 for a feasibility problem).
-    pub primal_objective: f64,
-    /// Dual objective (plus the objective's constant).
-    pub dual_objective: f64,
-    /// clarabel's relative primal residual.
-    pub primal_residual: f64,
-    /// clarabel's relative dual residual.
-    pub dual_residual: f64,
-    /// Time clarabel reports for setup and solve.
-    pub solve_time: Duration,
-    /// Time to lower the expressions to `(q, A, b, cones)`.
-    pub build_time: Duration,
-    /// Time of the verification.
-    pub verify_time: Duration,
-    /// Wall-clock time of the whole call (build, clarabel, mapping back, verification).
-    pub wall_time: Duration,
-    /// Number of scalar unknowns.
-    pub unknowns: usize,
-    /// Rows of `A` (the total cone dimension).
-    pub rows: usize,
-    /// Side of each PSD cone, in constraint order.
-    pub psd_sides: Vec<usize>,
-}
-
-impl SolveInfo {
-    /// The status in words: clarabel's name, or `"stopped early"` when an [`EarlyStop`] rule
-    /// ended the iteration (clarabel's `CallbackTerminated`; the answer was verified like any
-    /// other).
-    #[must_use]
-    pub fn status_label(&self) -> String {
-        match self.status {
-            SolverStatus::CallbackTerminated => "stopped early".to_owned(),
-            other => format!("{other:?}"),
-        }
-    }
-}
-
-impl fmt::Display for SolveInfo {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(
-            f,
-            "{} in {} iterations; primal {:.10e}, dual {:.10e}; residuals {:.1e}/{:.1e}; \
-             {} unknowns, {} rows, PSD sides {:?}; build {:.2?}, clarabel {:.2?}, verify {:.2?}, \
-             total {:.2?}",
-            self.status_label(),
-            self.iterations,
-            self.primal_objective,
-            self.dual_objective,
-            self.primal_residual,
-            self.dual_residual,
-            self.unknowns,
-            self.rows,
-            self.psd_sides,
-            self.build_time,
-            self.solve_time,
-            self.verify_time,
-            self.wall_time
-        )
-    }
-}
-
-/// A verified solution: the variables' values, the solver's report and the verification.
-#[derive(Clone, Debug)]
-pub struct Solution {
-    /// The value of every variable (in original coordinates when the problem was scaled).
-    pub values: VarValues,
-    /// What the solver reported.
-    pub info: SolveInfo,
-    /// The independent check of every constraint at `values`.
-    pub verification: VerificationReport,
-}
-
-impl Solution {
-    /// The value of a variable.
-    ///
-    /// # Errors
-    /// [`SdpError::ForeignVariable`] if `var` is not a variable of the solved problem.
-    pub fn value(&self, var: Var) -> Result<&DMatrix<f64>, SdpError> {
-        self.values
-            .get(var)
-            .ok_or_else(|| SdpError::ForeignVariable {
-                context: "Solution::value".into(),
-            })
-    }
-
-    /// The value of a scalar variable (or entry (0, 0) of a matrix one).
-    ///
-    /// # Errors
-    /// As [`value`](Self::value).
-    pub fn scalar(&self, var: Var) -> Result<f64, SdpError> {
-        let m = self.value(var)?;
-        m.get(0).copied().ok_or_else(|| SdpError::ForeignVariable {
-            context: "Solution::scalar".into(),
-        })
-    }
-}
-
 impl LmiProblem {
     /// Solves the problem with clarabel and verifies the answer.
     ///
@@ -257,7 +149,7 @@ impl LmiProblem {
         let wall = Instant::now();
         let start = Instant::now();
         let data = assemble(self, scaling, settings.margin_backoff, offdiag);
-        let layout = Layout::new(self);
+        let layout = self.layout();
         let build_time = start.elapsed();
 
         let p = CscMatrix::zeros((layout.total, layout.total));
@@ -281,7 +173,7 @@ impl LmiProblem {
 
         let values = VarValues {
             problem: self.tag,
-            values: layout.unpack(&sol.x, scaling),
+            values: layout.unpack(&sol.x, scaling.map(Scaling::var_factors)),
         };
         let start = Instant::now();
         let verification = self.verify(&values, scaling, settings.verify)?;
@@ -347,7 +239,8 @@ impl LmiProblem {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sdp::{BlockMatrix, Expr, he};
+    use crate::sdp::{BlockMatrix, Expr, Var, he};
+    use nalgebra::DMatrix;
     use nalgebra::dmatrix;
 
     /// The bounded-real LMI of `1/(s² + 0.2s + 1)`, `min γ²` (‖G‖∞ ≈ 5.025).

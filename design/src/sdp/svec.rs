@@ -20,7 +20,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use super::error::SdpError;
+use super::outcome::SdpError;
 
 /// √2, the factor on off-diagonal entries.
 const SQRT_2: f64 = std::f64::consts::SQRT_2;

@@ -7,122 +7,13 @@
 //! returned variable values**, with nalgebra, never from clarabel's slack `s`, and its extreme
 //! eigenvalue is compared with the margin.
 
-use std::fmt;
-
 use nalgebra::{DMatrix, SymmetricEigen};
 
-use super::error::SdpError;
+use super::expr::{ConstraintKind, VarValues};
 use super::lower::scale_rows_cols;
-use super::problem::{Body, ConstraintKind, LmiProblem};
+use super::outcome::{ConstraintCheck, SdpError, VerificationReport, VerifyTolerance};
+use super::problem::{Body, LmiProblem};
 use super::scaling::Scaling;
-use super::values::VarValues;
-
-/// Tolerances of the verification.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct VerifyTolerance {
-    /// Relative slack on the margin: `F ⪯ −margin·I` passes if `λ_max(F) ≤ −margin·(1 −
-    /// margin_rel) + abs`.
-    pub margin_rel: f64,
-    /// Absolute slack (matters only for margin 0, i.e. non-strict inequalities).
-    pub abs: f64,
-    /// Equalities pass if `max |F − G| ≤ equality_rel · (largest entry of any term) + abs`.
-    pub equality_rel: f64,
-}
-
-impl Default for VerifyTolerance {
-    fn default() -> Self {
-        Self {
-            margin_rel: 1e-2,
-            abs: 1e-9,
-            equality_rel: 1e-6,
-        }
-    }
-}
-
-/// The check of one constraint.
-#[derive(Clone, Debug, PartialEq)]
-pub struct ConstraintCheck {
-    /// The constraint's name.
-    pub name: String,
-    /// Its kind.
-    pub kind: ConstraintKind,
-    /// `(rows, cols)` of its matrix.
-    pub shape: (usize, usize),
-    /// Its margin.
-    pub margin: f64,
-    /// The worst value found: `λ_max` for `⪯ −margin·I`, `λ_min` for `⪰ margin·I` (of the
-    /// matrix the margin applies to, i.e. `D F D` when the constraint is scaled), the largest
-    /// absolute residual for an equality. NaN if the matrix could not be evaluated.
-    pub worst: f64,
-    /// The bound `worst` was compared with.
-    pub bound: f64,
-    /// For a scaled constraint, the same quantity for the unscaled matrix `F` (for
-    /// information: on badly scaled data its small eigenvalues are not accurate in f64).
-    pub original_worst: Option<f64>,
-    /// Whether the constraint holds.
-    pub passed: bool,
-}
-
-/// The result of [`LmiProblem::verify`]: one [`ConstraintCheck`] per constraint.
-#[derive(Clone, Debug, PartialEq)]
-pub struct VerificationReport {
-    /// One check per constraint, in declaration order.
-    pub checks: Vec<ConstraintCheck>,
-    /// The objective evaluated at the values (`None` for a feasibility problem).
-    pub objective: Option<f64>,
-    /// The tolerances used.
-    pub tolerance: VerifyTolerance,
-}
-
-impl VerificationReport {
-    /// Whether every constraint holds.
-    #[must_use]
-    pub fn passed(&self) -> bool {
-        self.checks.iter().all(|c| c.passed)
-    }
-
-    /// The failing checks.
-    pub fn failures(&self) -> impl Iterator<Item = &ConstraintCheck> {
-        self.checks.iter().filter(|c| !c.passed)
-    }
-
-    /// The check of the constraint called `name`.
-    #[must_use]
-    pub fn check(&self, name: &str) -> Option<&ConstraintCheck> {
-        self.checks.iter().find(|c| c.name == name)
-    }
-}
-
-impl fmt::Display for VerificationReport {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        for c in &self.checks {
-            let (what, op) = match c.kind {
-                ConstraintKind::NegativeDefinite => ("λ_max", "≤"),
-                ConstraintKind::PositiveDefinite => ("λ_min", "≥"),
-                ConstraintKind::Equality => ("max|res|", "≤"),
-            };
-            write!(
-                f,
-                "  [{}] {} ({}×{}, margin {:e}): {what} = {:.6e} {op} {:.6e}",
-                if c.passed { "ok" } else { "FAIL" },
-                c.name,
-                c.shape.0,
-                c.shape.1,
-                c.margin,
-                c.worst,
-                c.bound
-            )?;
-            if let Some(o) = c.original_worst {
-                write!(f, " (unscaled: {o:.6e})")?;
-            }
-            writeln!(f)?;
-        }
-        if let Some(o) = self.objective {
-            writeln!(f, "  objective = {o:.12e}")?;
-        }
-        Ok(())
-    }
-}
 
 /// Extreme eigenvalue of the symmetric part of `m`: the largest if `largest`, else the
 /// smallest. NaN if `m` has non-finite entries or the eigensolver does not converge.

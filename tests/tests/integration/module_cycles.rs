@@ -524,22 +524,7 @@ fn workspace() -> PathBuf {
 /// the crate root and the tangle's modules. A tangle listed here and found exactly so is
 /// printed, not failed; one that changed (grew, shrank, split) or is gone fails the test, so
 /// that the list is kept true (remove an entry when its tangle is untied).
-const KNOWN: &[(&str, &[&str])] = &[(
-    // `sdp::error` carries `solve::Solution` and `verify::VerificationReport`, and every
-    // stage returns `error::SdpError`; `lower` and `scaling`/`problem` use each other.
-    "design/src/lib.rs",
-    &[
-        "sdp::error",
-        "sdp::expr",
-        "sdp::lower",
-        "sdp::problem",
-        "sdp::scaling",
-        "sdp::solve",
-        "sdp::svec",
-        "sdp::values",
-        "sdp::verify",
-    ],
-)];
+const KNOWN: &[(&str, &[&str])] = &[];
 
 /// `root: a → b → a (a uses b, in file); …`, then the tangle's other members.
 fn describe(graph: &Graph, tangle: &Tangle, workspace: &Path) -> String {
