@@ -5,7 +5,8 @@
 # At the end (also after a failure) it prints the wall time of each stage.
 #
 # The test build is its own stage (`cargo test --no-run`), so that the table shows compiling
-# apart from running; `cargo test` then only runs. Clippy checks every target (with the vcan
+# apart from running; `cargo test` then only runs. Its per-crate timings are written to
+# target/cargo-timings/cargo-timing.html. Clippy checks every target (with the vcan
 # feature) without code generation: what it builds (metadata) cannot serve the test build, but
 # the build scripts and proc macros it compiles are the test build's too.
 set -euo pipefail
@@ -29,6 +30,7 @@ run_start=$(now_ms)
 # Prints the table of the stages run so far; on a failure, names the stage that failed.
 report() {
   local status=$?
+  kill "${prepare_pid:-}" 2>/dev/null || true
   echo
   echo "== stage timings (wall)"
   local i
@@ -56,8 +58,24 @@ stage() {
   current_stage=""
 }
 
+# The vcan suite's bus (the VM: a download of Debian packages and an initramfs to build) is
+# got ready in the background while the workspace builds; the vcan stage waits for it.
+mkdir -p target
+prepare_log=target/vcan-prepare.log
+tests/vcan/run.sh --prepare > "$prepare_log" 2>&1 &
+prepare_pid=$!
+vcan_suite() {
+  if ! wait "$prepare_pid"; then
+    cat "$prepare_log" >&2
+    echo "error: the vcan bus could not be prepared (log above, $prepare_log)" >&2
+    return 1
+  fi
+  cat "$prepare_log"
+  tests/vcan/run.sh
+}
+
 stage fmt cargo fmt --all -- --check
 stage clippy cargo clippy --workspace --all-targets --locked --features fdid-e2e/vcan -- -D warnings
-stage "test build" cargo test --workspace --locked --no-run
+stage "test build" cargo test --workspace --locked --no-run --timings
 stage "test run" cargo test --workspace --locked
-stage "vcan suite" tests/vcan/run.sh
+stage "vcan suite" vcan_suite

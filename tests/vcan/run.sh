@@ -15,6 +15,11 @@
 # timeouts, by that factor (VCAN_SLOWNESS, at least 1), so that what they check does not
 # depend on how fast the emulated CPU runs that day.
 #
+# `run.sh --prepare` only gets the bus ready (the host's vcan0, or the VM set up in
+# target/vcan-vm) and exits: tests/run-all.sh runs it in the background while it builds.
+#
+# VCAN_BENCH=0 leaves the bench out (its figures mean nothing on a machine slowed on purpose).
+#
 # VCAN_HOGS=N (default 0) runs N busy loops on the host beside the VM, to slow it down on
 # purpose (with 2 cores, 4 hogs beside qemu's 2 vCPU threads leave it about a third of them).
 set -euo pipefail
@@ -24,12 +29,45 @@ cd "$repo"
 target=${CARGO_TARGET_DIR:-$repo/target}
 case "$target" in /*) ;; *) target=$repo/$target ;; esac
 
-# vcan-probe's median inside the VM on a day of normal speed [ms], for the dev profile. On
-# 2026-12-19 the VM measured 209.5 ms on a quiet machine (host 6.5 ms) and 383–2335 ms beside
-# builds; the release build's is within a few per cent of it (the probe is floating-point work
-# that opt-level 2 and 3 compile alike). Set it again when the probe or the VM changes.
+# vcan-probe's median inside the VM on a day of normal speed [ms]. On 2026-12-19 the VM
+# measured 209.5 ms on a quiet machine (host 6.5 ms) and 383–2335 ms beside builds, with the
+# release build. The dev build's probe took 9.8 ms on the host against 7.2–9.4 ms for the
+# release build's (2026-12-20): against this reference it errs on the slow side, pacing the
+# tests a little more cautiously. Set it again when the probe or the VM changes.
 REFERENCE_PROBE_MS=${VCAN_REFERENCE_PROBE_MS:-210}
 hogs=${VCAN_HOGS:-0}
+bench=${VCAN_BENCH:-1}
+
+# Where: the host's vcan if the kernel has it (needs root and iproute2), else the VM. The VM's
+# folder also holds can-utils (canplayer) from Debian; on the host it is installed if missing.
+where=""
+if command -v ip >/dev/null 2>&1; then
+  if ip link show vcan0 >/dev/null 2>&1 \
+    || { ip link add dev vcan0 type vcan 2>/dev/null && ip link set up vcan0; }; then
+    where=host
+  fi
+fi
+vm=$target/vcan-vm
+if [ "$where" = host ]; then
+  if ! command -v canplayer >/dev/null 2>&1; then
+    echo "== vcan: installing can-utils (canplayer)"
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends can-utils
+  fi
+  canplayer=$(command -v canplayer)
+else
+  if [ ! -f "$vm/vmlinux" ] || [ ! -f "$vm/initramfs.gz" ] || [ ! -x "$vm/root/usr/bin/canplayer" ] \
+    || [ "$here/init" -nt "$vm/initramfs.gz" ] || [ "$here/setup.sh" -nt "$vm/initramfs.gz" ]; then
+    echo "== vcan: the host kernel has no vcan; setting up the VM in $vm (Debian kernel, busybox, qemu)"
+    rm -rf "$vm"
+    sh "$here/setup.sh" "$vm"
+  fi
+  canplayer=$vm/root/usr/bin/canplayer
+fi
+
+if [ "${1:-}" = --prepare ]; then
+  echo "== vcan: $where ready (prepared only)"
+  exit 0
+fi
 
 # The profile: `dev` by default, the test build's own (tests/run-all.sh has just built every
 # dependency in it, so only the vcan feature's crates are compiled here); VCAN_PROFILE=release
@@ -67,32 +105,6 @@ mkdir -p "$job/fixtures"
 "$bin/synth" generate --quiet --scenario thesis --out "$job/fixtures/thesis.mcap"
 "$bin/synth" generate --quiet --scenario fault-free --duration 120 \
   --out "$job/fixtures/steady.mcap" --candump "$job/fixtures/steady.log"
-
-# Where: the host's vcan if the kernel has it (needs root and iproute2), else the VM. The VM's
-# folder also holds can-utils (canplayer) from Debian; on the host it is installed if missing.
-where=""
-if command -v ip >/dev/null 2>&1; then
-  if ip link show vcan0 >/dev/null 2>&1 \
-    || { ip link add dev vcan0 type vcan 2>/dev/null && ip link set up vcan0; }; then
-    where=host
-  fi
-fi
-vm=$target/vcan-vm
-if [ "$where" = host ]; then
-  if ! command -v canplayer >/dev/null 2>&1; then
-    echo "== vcan: installing can-utils (canplayer)"
-    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends can-utils
-  fi
-  canplayer=$(command -v canplayer)
-else
-  if [ ! -f "$vm/vmlinux" ] || [ ! -f "$vm/initramfs.gz" ] || [ ! -x "$vm/root/usr/bin/canplayer" ] \
-    || [ "$here/init" -nt "$vm/initramfs.gz" ] || [ "$here/setup.sh" -nt "$vm/initramfs.gz" ]; then
-    echo "== vcan: the host kernel has no vcan; setting up the VM in $vm (Debian kernel, busybox, qemu)"
-    rm -rf "$vm"
-    sh "$here/setup.sh" "$vm"
-  fi
-  canplayer=$vm/root/usr/bin/canplayer
-fi
 
 # Folders that the VM's chroot must still see when they live under /tmp or /run (which it
 # mounts afresh): the checkout, its target folder and ../shared beside it.
@@ -137,8 +149,12 @@ echo "\$probe_ms \$VCAN_SLOWNESS" > "$job/slowness"
 echo "== vcan tests"
 "$test_bin" --test-threads=1 --nocapture
 rc=\$?
-echo "== vcan bench (reports its figures, does not fail the suite)"
-"$bin/vcan-bench" || echo "== vcan bench: could not finish (exit \$?); its figures are incomplete"
+if [ "$bench" = 0 ]; then
+  echo "== vcan bench: not run (VCAN_BENCH=0)"
+else
+  echo "== vcan bench (reports its figures, does not fail the suite)"
+  "$bin/vcan-bench" || echo "== vcan bench: could not finish (exit \$?); its figures are incomplete"
+fi
 exit \$rc
 EOF
 chmod +x "$job/cmd"
