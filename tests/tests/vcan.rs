@@ -123,6 +123,31 @@ fn fresh_steps(dbc: &fdid_dbc::Dbc, frames: &[Captured]) -> usize {
         .count()
 }
 
+/// Sends `samples` on the bus, each sample's inputs followed by `extra(k)`, paced by the
+/// slowness factor, without a send error; prints the rate that `frames_per_sample` frames per
+/// sample make at that pace (the test's load: its junk, or its whole flood). Returns every frame
+/// sent, in order.
+fn send_with_extra(
+    env: &Env,
+    samples: Vec<Vec<BusFrame>>,
+    extra: impl Fn(usize) -> Vec<BusFrame> + Send + 'static,
+    frames_per_sample: f64,
+    what: &str,
+) -> Vec<BusFrame> {
+    let period = sample_period(env);
+    let stop = Arc::new(AtomicBool::new(false));
+    let (sent, errors) = send_samples(&env.iface, period, samples, extra, stop)
+        .join()
+        .unwrap();
+    eprintln!(
+        "{what}: {:.0} frames/s on the bus ({} ms per sample)",
+        frames_per_sample / period.as_secs_f64(),
+        period.as_millis()
+    );
+    assert_eq!(errors, 0);
+    sent
+}
+
 /// Starts a capture and a daemon; returns them and the first `n` steady samples.
 fn started(env: &Env, dir: &std::path::Path, n: usize) -> (Capture, Daemon, Vec<Vec<BusFrame>>) {
     let capture = Capture::start(&env.iface).unwrap();
@@ -361,22 +386,7 @@ fn junk_and_malformed_frames_at_high_rate_are_counted_and_logged() {
         }
         out
     };
-    let period = sample_period(&env);
-    let (sent, errors) = send_samples(
-        &env.iface,
-        period,
-        samples,
-        junk,
-        Arc::new(AtomicBool::new(false)),
-    )
-    .join()
-    .unwrap();
-    eprintln!(
-        "{:.0} frames/s of junk ({} ms per sample)",
-        40.0 / period.as_secs_f64(),
-        period.as_millis()
-    );
-    assert_eq!(errors, 0);
+    let sent = send_with_extra(&env, samples, junk, 40.0, "junk");
     assert!(capture.wait_for(COMMANDS_ID, 500, env.scaled(Duration::from_secs(10))));
     assert!(daemon.running());
     assert_eq!(daemon.terminate().unwrap(), Some(0));
@@ -403,22 +413,7 @@ fn flood_at_the_bus_limit_the_daemon_keeps_up_and_logs_every_frame() {
             Vec::new()
         }
     };
-    let period = sample_period(&env);
-    let (sent, errors) = send_samples(
-        &env.iface,
-        period,
-        samples,
-        junk,
-        Arc::new(AtomicBool::new(false)),
-    )
-    .join()
-    .unwrap();
-    eprintln!(
-        "flood of {:.0} frames/s ({} ms per sample)",
-        80.0 / period.as_secs_f64(),
-        period.as_millis()
-    );
-    assert_eq!(errors, 0);
+    let sent = send_with_extra(&env, samples, junk, 80.0, "flood");
     assert!(
         capture.wait_for(COMMANDS_ID, 600, env.scaled(Duration::from_secs(20))),
         "{} outputs",
@@ -541,8 +536,8 @@ fn synth_replay(
         report.to_str().unwrap(),
     ];
     all.extend_from_slice(args);
-    let log = fdid_e2e::vcan::run_to_end(&env.synth, &all, dir, "replay", Duration::from_secs(600))
-        .unwrap();
+    let limit = env.scaled(Duration::from_secs(600));
+    let log = fdid_e2e::vcan::run_to_end(&env.synth, &all, dir, "replay", limit).unwrap();
     eprintln!("{}", log.trim());
     serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap()
 }
@@ -553,11 +548,20 @@ fn monitoring() -> String {
     format!("{VM_BUS}\n[engine]\nplant_receives = \"raw\"\n")
 }
 
-/// Speed of the replays: 5 (600 frames/s recorded, 3000 frames/s on the bus) on a machine of
-/// normal speed, divided by the slowness factor (at least 1, real time), so that the daemon in
-/// the VM keeps up with the replay whatever the day.
+/// Speed of the replays: 2 (600 frames/s recorded, 1200 frames/s on the bus) on a machine of
+/// normal speed, divided by the slowness factor, so that the daemon in the VM keeps up with the
+/// replay whatever the day. Below 1 (slower than recorded) is fine: the daemon steps by the
+/// configured sample time, not by the clock, and at speed 0.2 the samples are still 50 ms
+/// apart, far inside the input timeout.
+///
+/// Why 2 and not more: the slowness factor is a single-threaded probe, but the replay keeps
+/// three processes busy on the VM's two vCPUs (replay, daemon, capture), and under host load
+/// that work slows more than the probe does. With 6 busy loops beside the VM (factor 4.29,
+/// 2026-12-20) speed 5 ÷ 4.29 = 1.17 asked 700 frames/s of replay and the VM carried 600: the
+/// replay fell 17 s behind and samples were lost. Speed 2 ÷ the factor leaves about twice
+/// that margin on such a day and 2.5× on a quiet one (speed 5 held there).
 fn replay_speed(env: &Env) -> f64 {
-    (5.0 / env.slowness).max(1.0)
+    2.0 / env.slowness
 }
 
 /// Replays `[from_s, to_s)` of the thesis recording to a fresh daemon at [`replay_speed`],
@@ -884,7 +888,7 @@ fn closed_loop_in_lockstep_the_compensated_turbine_follows_the_fault_free_run() 
     );
     assert_eq!(compensated.len(), healthy.len());
     // The deviation of the generator power from the fault-free run, from 10 s after the
-    // fault's onset to its end (the same criterion as tests/tests/closed_loop_engine.rs).
+    // fault's onset to its end (the same criterion as tests/tests/integration/closed_loop_engine.rs).
     let rms = |run: &[fdid::analyze::recording::RecordedSample]| {
         let (sum, count) = run
             .iter()
