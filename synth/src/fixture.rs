@@ -9,14 +9,15 @@
 //! which is compared on reading: a stale or foreign file is never used, it is regenerated.
 //!
 //! Files go to `<target>/test-fixtures/`, `<target>` being the cargo target folder that holds
-//! the running test binary (found by its `CACHEDIR.TAG`); if there is none, the run is kept in
-//! memory only. A file is written under a temporary name and renamed into place when complete,
-//! and a lock file (created exclusively, holding the writer's process id) makes a second
-//! process that needs the same recording wait for the first instead of simulating it twice; a
-//! lock left by a process that died is taken over. Within one process each recording is read
-//! or simulated once ([`samples`] returns the same slice to every caller). Writing a recording
-//! removes those of the same scenario name, seed and duration that other builds left, so the
-//! folder holds one file per run, not one per change of the simulator.
+//! the running test binary (found by cargo's `CACHEDIR.TAG` or `.rustc_info.json`); if there is
+//! none, the run is kept in memory only. A file is written under a temporary name and renamed
+//! into place when complete, and a lock file (created exclusively, holding the writer's process
+//! id) makes a second process that needs the same recording wait for the first instead of
+//! simulating it twice; a lock left by a process that died is taken over. Within one process
+//! each recording is read or simulated once ([`samples`] returns the same slice to every
+//! caller). Writing a recording removes those of the same scenario name, seed and duration
+//! that other builds left, so the folder holds one file per run, not one per change of the
+//! simulator.
 //!
 //! A scenario whose aerodynamics come from a table file is keyed by the table's path, not its
 //! contents: [`samples`] refuses it ([`FixtureError::ExternalTable`]).
@@ -125,15 +126,19 @@ fn file_name(scenario: &Scenario, key: &str) -> String {
 }
 
 /// The folder recordings go to: `<target>/test-fixtures`, `<target>` the nearest ancestor of
-/// the running executable that has cargo's `CACHEDIR.TAG`.
+/// the running executable that has cargo's `CACHEDIR.TAG` (written only when cargo creates the
+/// folder itself) or its `.rustc_info.json` (written at every build).
 #[must_use]
 pub fn fixture_dir() -> Option<PathBuf> {
     let exe = std::env::current_exe().ok()?;
-    let target = exe
-        .ancestors()
+    Some(target_folder(&exe)?.join("test-fixtures"))
+}
+
+/// The cargo target folder that holds `exe`: its nearest ancestor with cargo's marks.
+fn target_folder(exe: &Path) -> Option<&Path> {
+    exe.ancestors()
         .skip(1)
-        .find(|dir| dir.join("CACHEDIR.TAG").is_file())?;
-    Some(target.join("test-fixtures"))
+        .find(|dir| dir.join("CACHEDIR.TAG").is_file() || dir.join(".rustc_info.json").is_file())
 }
 
 fn simulate(scenario: &Scenario) -> Result<Vec<Sample>, FixtureError> {
@@ -574,6 +579,25 @@ mod tests {
         let left: Vec<bool> = names.iter().map(|n| dir.join(n).exists()).collect();
         assert_eq!(left, [true, false, true, true, true]);
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn the_target_folder_is_found_by_either_of_cargos_marks() {
+        let root = tempfile::tempdir().unwrap();
+        let exe = root.path().join("target/debug/deps/integration-0123");
+        std::fs::create_dir_all(exe.parent().unwrap()).unwrap();
+        assert_eq!(target_folder(&exe), None, "no mark: no target folder");
+        // A target folder made before cargo ran (by a script) has no CACHEDIR.TAG.
+        let target = root.path().join("target");
+        std::fs::write(target.join(".rustc_info.json"), "{}").unwrap();
+        assert_eq!(target_folder(&exe), Some(target.as_path()));
+        std::fs::remove_file(target.join(".rustc_info.json")).unwrap();
+        std::fs::write(
+            target.join("CACHEDIR.TAG"),
+            "Signature: 8a477f597d28d172789f06886806bc55",
+        )
+        .unwrap();
+        assert_eq!(target_folder(&exe), Some(target.as_path()));
     }
 
     #[test]

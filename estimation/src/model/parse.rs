@@ -4,7 +4,6 @@
 //! `MODELS.md`.
 
 use nalgebra::{DMatrix, DVector};
-use toml::Spanned;
 
 use super::raw::{
     Node, RawFault, RawFuzzy, RawModel, RawNonlinearity, RawPremise, RawRule, Value, describe,
@@ -268,20 +267,18 @@ impl<'a> Checker<'a> {
     }
 
     /// A 1-based index at `path`, returned 0-based.
-    fn index(&mut self, value: Option<&Spanned<i64>>, path: &str) -> Option<usize> {
+    fn index(&mut self, value: Option<&Value>, path: &str) -> Option<usize> {
         let value = value?;
-        match usize::try_from(*value.get_ref()) {
-            Ok(i) if i >= 1 => Some(i - 1),
+        match value.get_ref() {
+            Node::Integer(i) if *i >= 1 => usize::try_from(*i - 1).ok(),
             _ => {
-                let place = self.key_place(path);
+                let found = describe(value, self.text);
                 self.report(
-                    place,
+                    Some(value.span().start),
                     Issue::Invalid {
                         key: path.to_owned(),
                         message: format!(
-                            "expected a positive integer (numbering starts at 1), found an \
-                             integer ({})",
-                            value.get_ref()
+                            "expected a positive integer (numbering starts at 1), found {found}"
                         ),
                     },
                 );

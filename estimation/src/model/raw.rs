@@ -188,8 +188,8 @@ pub(super) struct RawFaults {
 pub(super) struct RawFault {
     pub name: Option<String>,
     pub kind: Option<Spanned<String>>,
-    pub input: Option<Spanned<i64>>,
-    pub output: Option<Spanned<i64>>,
+    pub input: Option<Value>,
+    pub output: Option<Value>,
     pub column: Option<Value>,
 }
 
@@ -211,7 +211,7 @@ pub(super) struct RawFuzzy {
     pub premise: Vec<RawPremise>,
     #[serde(default)]
     pub rule: Vec<RawRule>,
-    pub output_rule: Option<Spanned<i64>>,
+    pub output_rule: Option<Value>,
     pub membership: Option<Spanned<String>>,
 }
 

@@ -279,3 +279,22 @@ fn validate_catches_code_built_mistakes() {
         "min.toml: `B_d1` is 2×1 but `A` is 1×1: expected 1 row"
     );
 }
+
+#[test]
+fn indices_are_positive_integers_and_say_so() {
+    let text = |output: &str| {
+        format!(
+            "[system]\nA = [[-1.0]]\nC = [[1.0]]\n\n[[fault]]\nkind = \"sensor\"\noutput = {output}\n"
+        )
+    };
+    assert_eq!(
+        headlines(&bad_text(&text("0"))),
+        "inline.toml:7:10: `fault[1].output`: expected a positive integer (numbering starts at \
+         1), found an integer (0)"
+    );
+    assert_eq!(
+        headlines(&bad_text(&text("\"1\""))),
+        "inline.toml:7:10: `fault[1].output`: expected a positive integer (numbering starts at \
+         1), found a string (\"1\")"
+    );
+}
