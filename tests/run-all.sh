@@ -60,7 +60,12 @@ stage() {
 
 # The vcan suite's bus (the VM: a download of Debian packages and an initramfs to build) is
 # got ready in the background while the workspace builds; the vcan stage waits for it.
-mkdir -p target
+# The target folder is made here, before cargo, so cargo will not tag it: tag it as cargo does.
+if [ ! -d target ]; then
+  mkdir -p target
+  printf 'Signature: 8a477f597d28d172789f06886806bc55\n# This file is a cache directory tag created by cargo.\n' \
+    > target/CACHEDIR.TAG
+fi
 prepare_log=target/vcan-prepare.log
 tests/vcan/run.sh --prepare > "$prepare_log" 2>&1 &
 prepare_pid=$!

@@ -65,7 +65,7 @@ else
 fi
 
 if [ "${1:-}" = --prepare ]; then
-  echo "== vcan: $where ready (prepared only)"
+  if [ "$where" = host ]; then echo "== vcan: the host's vcan0 is ready"; else echo "== vcan: the VM is ready in $vm"; fi
   exit 0
 fi
 
