@@ -69,20 +69,21 @@ if [ "${1:-}" = --prepare ]; then
   exit 0
 fi
 
-# The profile: `dev` by default, the test build's own (tests/run-all.sh has just built every
-# dependency in it, so only the vcan feature's crates are compiled here); VCAN_PROFILE=release
-# for the figures of a release build. `--workspace` keeps the features of every dependency what
-# the test build resolved, so that none is rebuilt.
+# The profile: `dev` by default, the test build's own; VCAN_PROFILE=release for the figures of a
+# release build. The binaries are built as `cargo test --no-run` builds them (for the tests that
+# run them), with every dependency's features as the test build resolved them (dev-dependencies
+# included): after tests/run-all.sh's test build only the vcan feature's crates are compiled.
+# (`cargo build --bins` would resolve other features and rebuild most dependencies.)
 profile=${VCAN_PROFILE:-dev}
 case "$profile" in
-  dev) profile_dir=debug; test_profile=() ;;   # `cargo test` builds in `test`, which is dev's
-  release) profile_dir=release; test_profile=(--release) ;;
+  dev) profile_dir=debug; profile_args=() ;;   # `cargo test` builds in `test`, which is dev's
+  release) profile_dir=release; profile_args=(--release) ;;
   *) echo "error: VCAN_PROFILE must be dev or release, not '$profile'" >&2; exit 1 ;;
 esac
 echo "== vcan: building fdid, synth, can-echo, vcan-bench, vcan-probe and the vcan tests ($profile profile)"
-cargo build --profile "$profile" --locked --workspace --features fdid-e2e/vcan --bins
-test_bin=$(cargo test "${test_profile[@]}" --locked --workspace --features fdid-e2e/vcan --test vcan \
-  --no-run --message-format=json 2>/dev/null | python3 -c '
+build_log=$(cargo test "${profile_args[@]}" --locked --workspace --features fdid-e2e/vcan --no-run \
+  --message-format=json-render-diagnostics) || { echo "error: the vcan build failed" >&2; exit 1; }
+test_bin=$(echo "$build_log" | python3 -c '
 import json, sys
 for line in sys.stdin:
     m = json.loads(line)
@@ -90,6 +91,9 @@ for line in sys.stdin:
         print(m["executable"])')
 [ -x "$test_bin" ] || { echo "error: the vcan test binary was not built" >&2; exit 1; }
 bin=$target/$profile_dir
+for b in fdid synth can-echo vcan-bench vcan-probe; do
+  [ -x "$bin/$b" ] || { echo "error: $bin/$b was not built" >&2; exit 1; }
+done
 
 # The job folder: writable by the VM (shared at the same path), removed at the end.
 mkdir -p "$target"

@@ -30,7 +30,7 @@ pub(super) fn parse(text: &str, origin: &str) -> Result<Model, ModelError> {
     let raw: Option<RawModel> = reading.read_toml();
     let mut checker = Checker::new(text, origin);
     for problem in reading.as_slice() {
-        checker.problems.push(Problem::from_reading(problem));
+        checker.problems.push(split_hint(problem));
     }
     let Some(raw) = raw else {
         return Err(checker.finish());
@@ -60,6 +60,30 @@ pub(super) fn parse(text: &str, origin: &str) -> Result<Model, ModelError> {
         }
         _ => Err(checker.finish()),
     }
+}
+
+/// A problem of the reading, as the model's: an unknown `B_d` or `Bd` (a single unknown-input
+/// matrix, as some papers write) is told how the format splits it instead of a did-you-mean.
+fn split_hint(problem: &textfile::Problem) -> Problem {
+    let mut shown = Problem::from_reading(problem);
+    let (table, key) = problem
+        .field
+        .rsplit_once('.')
+        .unwrap_or(("", &problem.field));
+    if matches!(key, "B_d" | "Bd") && problem.message.starts_with("unknown key") {
+        let context = if table.is_empty() {
+            "the top level".to_owned()
+        } else {
+            format!("[{table}]")
+        };
+        shown.issue = Issue::UnknownKey {
+            key: key.to_owned(),
+            context,
+            hint: ": split the unknown inputs into `B_d1` (decoupled) and `B_d2` (un-decoupled)"
+                .to_owned(),
+        };
+    }
+    shown
 }
 
 /// Where a matrix key of the messages (`A`, `ts_fuzzy.rule[2].B`) is written in the file.
@@ -176,6 +200,39 @@ impl<'a> Checker<'a> {
         });
     }
 
+    /// An [`Issue::Invalid`] of `key` at `place`.
+    fn invalid(
+        &mut self,
+        place: Option<usize>,
+        key: impl Into<String>,
+        message: impl Into<String>,
+    ) {
+        let (key, message) = (key.into(), message.into());
+        self.report(place, Issue::Invalid { key, message });
+    }
+
+    /// An [`Issue::MissingValue`]: `key`, which is `what`, is not given.
+    fn missing_value(
+        &mut self,
+        place: Option<usize>,
+        key: impl Into<String>,
+        what: impl Into<String>,
+    ) {
+        let (key, what) = (key.into(), what.into());
+        self.report(place, Issue::MissingValue { key, what });
+    }
+
+    /// An [`Issue::MissingMatrix`]: the matrix `key`, which is `what`, is not given.
+    fn missing_matrix(
+        &mut self,
+        place: Option<usize>,
+        key: impl Into<String>,
+        what: impl Into<String>,
+    ) {
+        let (key, what) = (key.into(), what.into());
+        self.report(place, Issue::MissingMatrix { key, what });
+    }
+
     /// Reports a key written in `table` (at `path`) that the context does not take.
     fn unknown_key(&mut self, path: &str, key: &str, context: &str, hint: String) {
         let place = self.key_place(path);
@@ -187,17 +244,6 @@ impl<'a> Checker<'a> {
                 hint,
             },
         );
-    }
-
-    /// `B_d` or `Bd` written in `table`: the unknown inputs come in two parts.
-    fn split_hint(&mut self, table: &str, b_d: bool, bd: bool) {
-        let hint = ": split the unknown inputs into `B_d1` (decoupled) and `B_d2` (un-decoupled)";
-        for (key, present) in [("B_d", b_d), ("Bd", bd)] {
-            if present {
-                let context = format!("[{table}]");
-                self.unknown_key(&format!("{table}.{key}"), key, &context, hint.to_owned());
-            }
-        }
     }
 
     fn scalar(&mut self, value: &Value, key: &str, at: Position) -> Option<f64> {
@@ -273,14 +319,10 @@ impl<'a> Checker<'a> {
             Node::Integer(i) if *i >= 1 => usize::try_from(*i - 1).ok(),
             _ => {
                 let found = describe(value, self.text);
-                self.report(
+                self.invalid(
                     Some(value.span().start),
-                    Issue::Invalid {
-                        key: path.to_owned(),
-                        message: format!(
-                            "expected a positive integer (numbering starts at 1), found {found}"
-                        ),
-                    },
+                    path.to_owned(),
+                    format!("expected a positive integer (numbering starts at 1), found {found}"),
                 );
                 None
             }
@@ -387,17 +429,14 @@ impl<'a> Checker<'a> {
         let system_place = self.key_place("system");
         let (a, b, c, d) = match &raw.system {
             Some(system) => {
-                self.split_hint("system", system.b_d.is_some(), system.bd.is_some());
                 if fuzzy_class && system.a.is_some() {
                     let place = self.key_place("system.A");
-                    self.report(
+                    self.invalid(
                         place,
-                        Issue::Invalid {
-                            key: "A".to_owned(),
-                            message: "a ts_fuzzy model gives `A` in each [[ts_fuzzy.rule]], not \
+                        "A".to_owned(),
+                        "a ts_fuzzy model gives `A` in each [[ts_fuzzy.rule]], not \
                                       in [system]"
-                                .to_owned(),
-                        },
+                            .to_owned(),
                     );
                 }
                 let a = if fuzzy_class {
@@ -416,14 +455,11 @@ impl<'a> Checker<'a> {
         };
 
         let (b_d1, b_d2, d_d) = match &raw.unknown_inputs {
-            Some(t) => {
-                self.split_hint("unknown_inputs", t.b_d.is_some(), t.bd.is_some());
-                (
-                    self.matrix(t.b_d1.as_ref(), "B_d1"),
-                    self.matrix(t.b_d2.as_ref(), "B_d2"),
-                    self.matrix(t.d_d.as_ref(), "D_d"),
-                )
-            }
+            Some(t) => (
+                self.matrix(t.b_d1.as_ref(), "B_d1"),
+                self.matrix(t.b_d2.as_ref(), "B_d2"),
+                self.matrix(t.d_d.as_ref(), "D_d"),
+            ),
             None => (None, None, None),
         };
 
@@ -437,14 +473,12 @@ impl<'a> Checker<'a> {
         let stochastic = raw.stochastic.is_some();
         if matches!(class, Some(Class::Stochastic)) && !stochastic {
             let place = self.key_place("nonlinearity");
-            self.report(
+            self.missing_matrix(
                 place,
-                Issue::MissingMatrix {
-                    key: "W".to_owned(),
-                    what: "class = \"stochastic\" needs a [stochastic] table with `W` (and \
+                "W".to_owned(),
+                "class = \"stochastic\" needs a [stochastic] table with `W` (and \
                            optionally `G`), the Brownian terms of (5-3-1)"
-                        .to_owned(),
-                },
+                    .to_owned(),
             );
         }
 
@@ -452,14 +486,12 @@ impl<'a> Checker<'a> {
         let (rule_parts, fuzzy) = if fuzzy_class {
             let Some(ts) = &raw.ts_fuzzy else {
                 let place = self.key_place("nonlinearity");
-                self.report(
+                self.missing_value(
                     place,
-                    Issue::MissingValue {
-                        key: "ts_fuzzy".to_owned(),
-                        what: "class = \"ts_fuzzy\" needs a [ts_fuzzy] table with premises and \
+                    "ts_fuzzy".to_owned(),
+                    "class = \"ts_fuzzy\" needs a [ts_fuzzy] table with premises and \
                                [[ts_fuzzy.rule]] entries"
-                            .to_owned(),
-                    },
+                        .to_owned(),
                 );
                 return None;
             };
@@ -467,14 +499,12 @@ impl<'a> Checker<'a> {
         } else {
             if raw.ts_fuzzy.is_some() {
                 let place = self.key_place("ts_fuzzy");
-                self.report(
+                self.invalid(
                     place,
-                    Issue::Invalid {
-                        key: "ts_fuzzy".to_owned(),
-                        message: "a [ts_fuzzy] table needs class = \"ts_fuzzy\" in \
+                    "ts_fuzzy".to_owned(),
+                    "a [ts_fuzzy] table needs class = \"ts_fuzzy\" in \
                                   [nonlinearity]"
-                            .to_owned(),
-                    },
+                        .to_owned(),
                 );
             }
             (vec![RuleParts::default()], None)
@@ -485,15 +515,12 @@ impl<'a> Checker<'a> {
         let rule_b_f = rule_parts.iter().any(|r| r.b_f.is_some());
         if !raw.fault.is_empty() && (explicit.is_some() || rule_b_f) {
             let place = self.value_place("fault[1]");
-            self.report(
+            self.invalid(
                 place,
-                Issue::Invalid {
-                    key: "fault".to_owned(),
-                    message:
-                        "give the faults either as a [[fault]] list or as explicit `B_f`/`D_f` \
+                "fault".to_owned(),
+                "give the faults either as a [[fault]] list or as explicit `B_f`/`D_f` \
                               ([faults] table or per rule), not both"
-                            .to_owned(),
-                },
+                    .to_owned(),
             );
         }
         let specs = self.fault_specs(&raw.fault);
@@ -509,25 +536,21 @@ impl<'a> Checker<'a> {
         // Resolve every rule's matrices.
         let system = raw.system.as_ref();
         if !fuzzy_class && system.is_none_or(|s| s.a.is_none()) {
-            self.report(
+            self.missing_matrix(
                 system_place,
-                Issue::MissingMatrix {
-                    key: "A".to_owned(),
-                    what: "the state matrix of (3-1), in [system]".to_owned(),
-                },
+                "A".to_owned(),
+                "the state matrix of (3-1), in [system]".to_owned(),
             );
         }
         if system.is_none_or(|s| s.c.is_none())
             && rule_parts.iter().any(|r| !r.keys.iter().any(|k| k == "C"))
         {
-            self.report(
+            self.missing_matrix(
                 system_place,
-                Issue::MissingMatrix {
-                    key: "C".to_owned(),
-                    what: "the output matrix of (3-1), in [system] (or in every \
+                "C".to_owned(),
+                "the output matrix of (3-1), in [system] (or in every \
                            [[ts_fuzzy.rule]])"
-                        .to_owned(),
-                },
+                    .to_owned(),
             );
         }
         let mut rules: Vec<Resolved> = Vec::new();
@@ -576,24 +599,20 @@ impl<'a> Checker<'a> {
                 && shared_b_f.is_none()
                 && !rules.iter().any(|r| r.b_f.is_some())
             {
-                self.report(
+                self.missing_matrix(
                     faults_place,
-                    Issue::MissingMatrix {
-                        key: "B_f".to_owned(),
-                        what: "a [faults] table needs `B_f`, `D_f` or both (or use a [[fault]] \
+                    "B_f".to_owned(),
+                    "a [faults] table needs `B_f`, `D_f` or both (or use a [[fault]] \
                                list)"
-                            .to_owned(),
-                    },
+                        .to_owned(),
                 );
                 return None;
             }
             if !fault_names.is_empty() && fault_names.len() != l_f {
-                self.report(
+                self.invalid(
                     faults_place,
-                    Issue::Invalid {
-                        key: "faults.names".to_owned(),
-                        message: format!("{} names for {l_f} fault columns", fault_names.len()),
-                    },
+                    "faults.names".to_owned(),
+                    format!("{} names for {l_f} fault columns", fault_names.len()),
                 );
             }
             let faults = (0..l_f)
@@ -688,15 +707,13 @@ impl<'a> Checker<'a> {
                             b_f.set_column(j, &column);
                         }
                     } else {
-                        self.report(
+                        self.invalid(
                             place(self, "column"),
-                            Issue::Invalid {
-                                key: key("column"),
-                                message: format!(
-                                    "has {} entries but `A` is {n}×{n}: expected {n}",
-                                    column.len()
-                                ),
-                            },
+                            key("column"),
+                            format!(
+                                "has {} entries but `A` is {n}×{n}: expected {n}",
+                                column.len()
+                            ),
                         );
                     }
                 }
@@ -708,44 +725,32 @@ impl<'a> Checker<'a> {
                             }
                         }
                     } else {
-                        self.report(
+                        self.invalid(
                             place(self, "input"),
-                            Issue::Invalid {
-                                key: key("input"),
-                                message: format!(
-                                    "input {} does not exist: `B` is {n}×{m}",
-                                    input + 1
-                                ),
-                            },
+                            key("input"),
+                            format!("input {} does not exist: `B` is {n}×{m}", input + 1),
                         );
                     }
                 }
                 (SpecKind::Actuator(None), None) => {}
                 (SpecKind::Sensor(output), column) => {
                     if *output >= p {
-                        self.report(
+                        self.invalid(
                             place(self, "output"),
-                            Issue::Invalid {
-                                key: key("output"),
-                                message: format!(
-                                    "output {} does not exist: `C` is {p}×{c_cols}",
-                                    output + 1
-                                ),
-                            },
+                            key("output"),
+                            format!("output {} does not exist: `C` is {p}×{c_cols}", output + 1),
                         );
                     } else if let Some(column) = column {
                         if column.len() == p {
                             d_f.set_column(j, &DVector::from_column_slice(column));
                         } else {
-                            self.report(
+                            self.invalid(
                                 place(self, "column"),
-                                Issue::Invalid {
-                                    key: key("column"),
-                                    message: format!(
-                                        "has {} entries but `C` has {p} rows: expected {p}",
-                                        column.len()
-                                    ),
-                                },
+                                key("column"),
+                                format!(
+                                    "has {} entries but `C` has {p} rows: expected {p}",
+                                    column.len()
+                                ),
                             );
                         }
                     } else if let Some(cell) = d_f.get_mut((*output, j)) {
@@ -771,12 +776,10 @@ impl<'a> Checker<'a> {
         };
         let Some(name) = &t.class else {
             let place = self.key_place("nonlinearity");
-            self.report(
+            self.missing_value(
                 place,
-                Issue::MissingValue {
-                    key: "nonlinearity.class".to_owned(),
-                    what: format!("one of {CLASSES}"),
-                },
+                "nonlinearity.class".to_owned(),
+                format!("one of {CLASSES}"),
             );
             return None;
         };
@@ -812,24 +815,20 @@ impl<'a> Checker<'a> {
             "lipschitz" => {
                 allow_only(self, &["theta"], "lipschitz");
                 let Some(value) = &t.theta else {
-                    self.report(
+                    self.missing_value(
                         class_place,
-                        Issue::MissingValue {
-                            key: "nonlinearity.theta".to_owned(),
-                            what: "the Lipschitz constant θ of (3-24)".to_owned(),
-                        },
+                        "nonlinearity.theta".to_owned(),
+                        "the Lipschitz constant θ of (3-24)".to_owned(),
                     );
                     return None;
                 };
                 let theta = self.number(Some(value), "nonlinearity.theta")?;
                 if theta < 0.0 {
                     let place = self.key_place("nonlinearity.theta");
-                    self.report(
+                    self.invalid(
                         place,
-                        Issue::Invalid {
-                            key: "nonlinearity.theta".to_owned(),
-                            message: format!("a Lipschitz constant is ≥ 0, found {theta}"),
-                        },
+                        "nonlinearity.theta".to_owned(),
+                        format!("a Lipschitz constant is ≥ 0, found {theta}"),
                     );
                     return None;
                 }
@@ -841,14 +840,12 @@ impl<'a> Checker<'a> {
                 let rho2 = self.number(t.rho2.as_ref(), "nonlinearity.rho2");
                 for (key, present) in [("rho1", t.rho1.is_some()), ("rho2", t.rho2.is_some())] {
                     if !present {
-                        self.report(
+                        self.missing_value(
                             class_place,
-                            Issue::MissingValue {
-                                key: format!("nonlinearity.{key}"),
-                                what: "ρ1 and ρ2 of the quadratic inner-bounded condition \
+                            format!("nonlinearity.{key}"),
+                            "ρ1 and ρ2 of the quadratic inner-bounded condition \
                                        (5-3-3)"
-                                    .to_owned(),
-                            },
+                                .to_owned(),
                         );
                     }
                 }
@@ -859,12 +856,10 @@ impl<'a> Checker<'a> {
                 let suggestion = textfile::closest(other, CLASSES.split(", "))
                     .map(|c| format!("; did you mean \"{c}\"?"))
                     .unwrap_or_default();
-                self.report(
+                self.invalid(
                     class_place,
-                    Issue::Invalid {
-                        key: "nonlinearity.class".to_owned(),
-                        message: format!("{message}{suggestion}"),
-                    },
+                    "nonlinearity.class".to_owned(),
+                    format!("{message}{suggestion}"),
                 );
                 None
             }
@@ -881,25 +876,20 @@ impl<'a> Checker<'a> {
             let kind = match t.kind.as_ref().map(|k| k.get_ref().as_str()) {
                 Some("actuator") => {
                     if t.output.is_some() {
-                        self.report(
+                        self.invalid(
                             place,
-                            Issue::Invalid {
-                                key: field("output"),
-                                message: "an actuator fault names an `input`, not an `output`"
-                                    .to_owned(),
-                            },
+                            field("output"),
+                            "an actuator fault names an `input`, not an `output`".to_owned(),
                         );
                     }
                     let input = self.index(t.input.as_ref(), &field("input"));
                     if t.input.is_none() && column.is_none() {
-                        self.report(
+                        self.missing_value(
                             place,
-                            Issue::MissingValue {
-                                key: field("input"),
-                                what: "an actuator fault needs `input` (its column of B) or a \
+                            field("input"),
+                            "an actuator fault needs `input` (its column of B) or a \
                                        `column`"
-                                    .to_owned(),
-                            },
+                                .to_owned(),
                         );
                         continue;
                     }
@@ -907,24 +897,18 @@ impl<'a> Checker<'a> {
                 }
                 Some("sensor") => {
                     if t.input.is_some() {
-                        self.report(
+                        self.invalid(
                             place,
-                            Issue::Invalid {
-                                key: field("input"),
-                                message: "a sensor fault names an `output`, not an `input`"
-                                    .to_owned(),
-                            },
+                            field("input"),
+                            "a sensor fault names an `output`, not an `input`".to_owned(),
                         );
                     }
                     let Some(output) = self.index(t.output.as_ref(), &field("output")) else {
                         if t.output.is_none() {
-                            self.report(
+                            self.missing_value(
                                 place,
-                                Issue::MissingValue {
-                                    key: field("output"),
-                                    what: "a sensor fault needs the `output` it corrupts"
-                                        .to_owned(),
-                                },
+                                field("output"),
+                                "a sensor fault needs the `output` it corrupts".to_owned(),
                             );
                         }
                         continue;
@@ -933,24 +917,18 @@ impl<'a> Checker<'a> {
                 }
                 Some(other) => {
                     let place = self.key_place(&field("kind"));
-                    self.report(
+                    self.invalid(
                         place,
-                        Issue::Invalid {
-                            key: field("kind"),
-                            message: format!(
-                                "unknown kind \"{other}\" (expected \"actuator\" or \"sensor\")"
-                            ),
-                        },
+                        field("kind"),
+                        format!("unknown kind \"{other}\" (expected \"actuator\" or \"sensor\")"),
                     );
                     continue;
                 }
                 None => {
-                    self.report(
+                    self.missing_value(
                         place,
-                        Issue::MissingValue {
-                            key: field("kind"),
-                            what: "\"actuator\" or \"sensor\"".to_owned(),
-                        },
+                        field("kind"),
+                        "\"actuator\" or \"sensor\"".to_owned(),
                     );
                     continue;
                 }
@@ -973,12 +951,10 @@ impl<'a> Checker<'a> {
             let place = self.value_place(&label);
             let grid = self.vector(t.grid.as_ref(), &format!("{label}.grid"));
             let (Some(name), Some(grid_value)) = (&t.name, &t.grid) else {
-                self.report(
+                self.missing_value(
                     place,
-                    Issue::MissingValue {
-                        key: label.clone(),
-                        what: "a premise needs a `name` and a `grid` of values".to_owned(),
-                    },
+                    label.clone(),
+                    "a premise needs a `name` and a `grid` of values".to_owned(),
                 );
                 continue;
             };
@@ -987,12 +963,10 @@ impl<'a> Checker<'a> {
             };
             if grid.is_empty() || grid.windows(2).any(|w| matches!(w, [a, b] if b <= a)) {
                 let place = Some(grid_value.span().start).or(place);
-                self.report(
+                self.invalid(
                     place,
-                    Issue::Invalid {
-                        key: format!("{label}.grid"),
-                        message: "a grid needs at least one value, strictly increasing".to_owned(),
-                    },
+                    format!("{label}.grid"),
+                    "a grid needs at least one value, strictly increasing".to_owned(),
                 );
                 continue;
             }
@@ -1008,12 +982,10 @@ impl<'a> Checker<'a> {
         let label = |m: &str| format!("ts_fuzzy.rule[{}].{m}", i + 1);
         if t.a.is_none() {
             let place = self.value_place(&format!("ts_fuzzy.rule[{}]", i + 1));
-            self.report(
+            self.missing_matrix(
                 place,
-                Issue::MissingMatrix {
-                    key: label("A"),
-                    what: "every [[ts_fuzzy.rule]] needs its state matrix A_i of (4-1)".to_owned(),
-                },
+                label("A"),
+                "every [[ts_fuzzy.rule]] needs its state matrix A_i of (4-1)".to_owned(),
             );
         }
         RuleParts {
@@ -1036,15 +1008,13 @@ impl<'a> Checker<'a> {
             .filter(|k| k.get_ref() != "triangular")
         {
             let place = self.key_place("ts_fuzzy.membership");
-            self.report(
+            self.invalid(
                 place,
-                Issue::Invalid {
-                    key: "ts_fuzzy.membership".to_owned(),
-                    message: format!(
-                        "unknown membership \"{}\" (only \"triangular\")",
-                        kind.get_ref()
-                    ),
-                },
+                "ts_fuzzy.membership".to_owned(),
+                format!(
+                    "unknown membership \"{}\" (only \"triangular\")",
+                    kind.get_ref()
+                ),
             );
         }
         let output_rule = self
@@ -1052,21 +1022,17 @@ impl<'a> Checker<'a> {
             .unwrap_or(0);
         let premises = self.premises(&ts.premise);
         if ts.premise.is_empty() {
-            self.report(
+            self.missing_value(
                 ts_place,
-                Issue::MissingValue {
-                    key: "ts_fuzzy.premise".to_owned(),
-                    what: "at least one [[ts_fuzzy.premise]] with `name` and `grid`".to_owned(),
-                },
+                "ts_fuzzy.premise".to_owned(),
+                "at least one [[ts_fuzzy.premise]] with `name` and `grid`".to_owned(),
             );
         }
         if ts.rule.is_empty() {
-            self.report(
+            self.missing_value(
                 ts_place,
-                Issue::MissingValue {
-                    key: "ts_fuzzy.rule".to_owned(),
-                    what: "one [[ts_fuzzy.rule]] per grid point, each with its `A`".to_owned(),
-                },
+                "ts_fuzzy.rule".to_owned(),
+                "one [[ts_fuzzy.rule]] per grid point, each with its `A`".to_owned(),
             );
             return None;
         }
@@ -1089,33 +1055,29 @@ impl<'a> Checker<'a> {
         let total: usize = premises.iter().map(|p| p.grid.len()).product();
         if parts.len() != total {
             let sizes: Vec<String> = premises.iter().map(|p| p.grid.len().to_string()).collect();
-            self.report(
+            self.invalid(
                 ts_place,
-                Issue::Invalid {
-                    key: "ts_fuzzy.rule".to_owned(),
-                    message: format!(
-                        "{} rules but the grid has {} = {} points (one rule per grid point)",
-                        parts.len(),
-                        sizes.join(" × "),
-                        total
-                    ),
-                },
+                "ts_fuzzy.rule".to_owned(),
+                format!(
+                    "{} rules but the grid has {} = {} points (one rule per grid point)",
+                    parts.len(),
+                    sizes.join(" × "),
+                    total
+                ),
             );
             return None;
         }
         let vertices = self.vertices(&ats, &ts.rule, &premises, ts_place);
         if output_rule >= parts.len() {
             let place = self.key_place("ts_fuzzy.output_rule");
-            self.report(
+            self.invalid(
                 place,
-                Issue::Invalid {
-                    key: "ts_fuzzy.output_rule".to_owned(),
-                    message: format!(
-                        "rule {} does not exist ({} rules)",
-                        output_rule + 1,
-                        parts.len()
-                    ),
-                },
+                "ts_fuzzy.output_rule".to_owned(),
+                format!(
+                    "rule {} does not exist ({} rules)",
+                    output_rule + 1,
+                    parts.len()
+                ),
             );
         }
         Some((
@@ -1152,14 +1114,12 @@ impl<'a> Checker<'a> {
                 .collect();
         }
         if given != rules.len() {
-            self.report(
+            self.invalid(
                 ts_place,
-                Issue::Invalid {
-                    key: "ts_fuzzy.rule".to_owned(),
-                    message: "give `at` in every rule or in none (then rules follow grid order, \
+                "ts_fuzzy.rule".to_owned(),
+                "give `at` in every rule or in none (then rules follow grid order, \
                               first premise slowest)"
-                        .to_owned(),
-                },
+                    .to_owned(),
             );
             return Vec::new();
         }
@@ -1169,12 +1129,10 @@ impl<'a> Checker<'a> {
             let key = format!("ts_fuzzy.rule[{}].at", i + 1);
             let place = self.key_place(&key);
             if at.len() != premises.len() {
-                self.report(
+                self.invalid(
                     place,
-                    Issue::Invalid {
-                        key,
-                        message: format!("has {} values for {} premises", at.len(), premises.len()),
-                    },
+                    key,
+                    format!("has {} values for {} premises", at.len(), premises.len()),
                 );
                 continue;
             }
@@ -1186,26 +1144,19 @@ impl<'a> Checker<'a> {
                     .position(|g| (g - value).abs() <= 1e-9 * (1.0 + g.abs()));
                 match found {
                     Some(k) => vertex.push(k),
-                    None => self.report(
+                    None => self.invalid(
                         place,
-                        Issue::Invalid {
-                            key: key.clone(),
-                            message: format!(
-                                "{value} is not on the grid of premise `{}`",
-                                premise.name
-                            ),
-                        },
+                        key.clone(),
+                        format!("{value} is not on the grid of premise `{}`", premise.name),
                     ),
                 }
             }
             if vertex.len() == premises.len() {
                 if vertices.contains(&vertex) {
-                    self.report(
+                    self.invalid(
                         place,
-                        Issue::Invalid {
-                            key,
-                            message: "another rule sits at the same grid point".to_owned(),
-                        },
+                        key,
+                        "another rule sits at the same grid point".to_owned(),
                     );
                 }
                 vertices.push(vertex);

@@ -126,7 +126,7 @@ pub(super) struct RawModel {
     pub ts_fuzzy: Option<RawFuzzy>,
 }
 
-/// `[system]`: the matrices of (3-1). `B_d` / `Bd` are caught to say how to split them.
+/// `[system]`: the matrices of (3-1).
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(super) struct RawSystem {
@@ -138,10 +138,6 @@ pub(super) struct RawSystem {
     pub c: Option<Value>,
     #[serde(rename = "D")]
     pub d: Option<Value>,
-    #[serde(rename = "B_d")]
-    pub b_d: Option<IgnoredAny>,
-    #[serde(rename = "Bd")]
-    pub bd: Option<IgnoredAny>,
 }
 
 /// `[unknown_inputs]`: the decoupled and un-decoupled unknown inputs of (4-1).
@@ -154,10 +150,6 @@ pub(super) struct RawUnknownInputs {
     pub b_d2: Option<Value>,
     #[serde(rename = "D_d")]
     pub d_d: Option<Value>,
-    #[serde(rename = "B_d")]
-    pub b_d: Option<IgnoredAny>,
-    #[serde(rename = "Bd")]
-    pub bd: Option<IgnoredAny>,
 }
 
 /// `[stochastic]`: the Brownian terms of (5-3-1).
