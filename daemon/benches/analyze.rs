@@ -34,22 +34,26 @@ fn main() -> anyhow::Result<()> {
     }
     writer.finish()?;
 
-    let options = |out: Option<PathBuf>| AnalyzeOptions {
+    let config = root.join("examples/fdid.toml");
+    let options = |(out, diagnosis): (Option<PathBuf>, bool)| AnalyzeOptions {
         input: input.clone(),
         model: root.join("examples/turbine-ts-model.toml"),
         gains: root.join("examples/turbine-gains.toml"),
         out,
-        calibration: None,
+        config: diagnosis.then(|| config.clone()),
+        calibration: Vec::new(),
         alarm_sigma: Some(vec![21.0, 0.012]),
+        diagnosis: None,
         settling_s: 10.0,
         fault_filter_s: Some(1.0),
     };
     let cases = [
-        ("score only", None),
+        ("score only", (None, false)),
         (
             "with the estimates file",
-            Some(dir.path().join("estimates.mcap")),
+            (Some(dir.path().join("estimates.mcap")), false),
         ),
+        ("score with the diagnosis bank", (None, true)),
     ];
     let mut criterion = Criterion::default()
         .sample_size(10)
@@ -57,8 +61,8 @@ fn main() -> anyhow::Result<()> {
         .measurement_time(std::time::Duration::from_secs(12))
         .configure_from_args();
     let mut group = criterion.benchmark_group("analyze_benchmark_4400s");
-    for (label, out) in &cases {
-        let o = options(out.clone());
+    for (label, case) in &cases {
+        let o = options(case.clone());
         group.bench_function(*label, |b| {
             b.iter(|| {
                 if let Err(e) = analyze(&o) {
@@ -71,16 +75,18 @@ fn main() -> anyhow::Result<()> {
     group.finish();
     criterion.final_summary();
     println!();
-    for (label, out) in cases {
+    let mut medians = Vec::with_capacity(cases.len());
+    for (label, case) in cases {
         // (wall, report) of each run; the run of median wall time is shown.
         let mut runs = Vec::with_capacity(RUNS);
         for _ in 0..RUNS {
             let started = Instant::now();
-            let report = analyze(&options(out.clone()))?;
+            let report = analyze(&options(case.clone()))?;
             runs.push((started.elapsed().as_secs_f64(), report));
         }
         runs.sort_by(|a, b| a.0.total_cmp(&b.0));
         let (w, r) = &runs[RUNS / 2];
+        medians.push(*w);
         println!(
             "fdid analyze, benchmark scenario ({:.0} s simulated), {label}: median of {RUNS} \
              {w:.3} s = {:.0}× real time (target < {TARGET_S} s: {}); model and gains {:.3} s, \
@@ -96,6 +102,24 @@ fn main() -> anyhow::Result<()> {
             r.write_s,
             w - r.load_s - r.read_s - r.engine_s - r.write_s,
         );
+        if let Some(d) = &r.diagnosis {
+            println!(
+                "  diagnosis bank: {:.3} s for {} samples ({:.2} µs per step)",
+                d.bank_s,
+                r.samples,
+                d.bank_s / r.samples as f64 * 1e6
+            );
+        }
     }
+    // Target of the diagnosis issue: the score with the bank at most 1.5× the score without,
+    // both measured here in this run (the machine's speed varies from day to day).
+    let ratio = medians[2] / medians[0];
+    println!(
+        "score with the bank / score without, same run: {:.3} / {:.3} s = {ratio:.2}× (target \
+         ≤ 1.5×: {})",
+        medians[2],
+        medians[0],
+        if ratio <= 1.5 { "met" } else { "missed" }
+    );
     Ok(())
 }

@@ -185,6 +185,229 @@ impl Default for LogSection {
     }
 }
 
+/// `[diagnosis.plant]`: the plant constants of the residual generators (benchmark defaults).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DiagnosisPlant {
+    /// Gear ratio `N_g` [-].
+    pub gear_ratio: f64,
+    /// Converter bandwidth `α_gc` [rad/s].
+    pub converter_bandwidth_rad_s: f64,
+    /// Generator efficiency `η_gc` [-].
+    pub generator_efficiency: f64,
+    /// Pitch actuator natural frequency `ω_n` [rad/s].
+    pub pitch_natural_frequency_rad_s: f64,
+    /// Pitch actuator damping ratio `ζ` [-].
+    pub pitch_damping_ratio: f64,
+}
+
+impl Default for DiagnosisPlant {
+    fn default() -> Self {
+        let p = turbine::TurbineParams::BENCHMARK;
+        Self {
+            gear_ratio: p.gear_ratio,
+            converter_bandwidth_rad_s: p.converter_bandwidth_rad_s,
+            generator_efficiency: p.generator_efficiency,
+            pitch_natural_frequency_rad_s: p.pitch_natural_frequency_rad_s,
+            pitch_damping_ratio: p.pitch_damping_ratio,
+        }
+    }
+}
+
+/// `[diagnosis]` as written: the bank of residual generators (`estimation::diagnosis`).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct DiagnosisFile {
+    #[serde(default = "default_warm_up_s")]
+    warm_up_s: f64,
+    #[serde(default = "default_clear_after_s")]
+    clear_after_s: f64,
+    residual_sigma: BTreeMap<String, f64>,
+    sensor_sigma: BTreeMap<String, f64>,
+    #[serde(default)]
+    plant: DiagnosisPlant,
+}
+
+fn default_warm_up_s() -> f64 {
+    1.0
+}
+
+fn default_clear_after_s() -> f64 {
+    3.0
+}
+
+/// `[diagnosis]`, checked: every residual and sensor has its fault-free σ, in the bank's order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DiagnosisSection {
+    /// Time after start-up before the detectors run [s].
+    pub warm_up_s: f64,
+    /// Quiet time after which an episode's alarms clear [s].
+    pub clear_after_s: f64,
+    /// Fault-free σ of each residual, by `estimation::diagnosis::RESIDUAL_NAMES`.
+    pub residual_sigma: [f64; estimation::diagnosis::RESIDUAL_COUNT],
+    /// Fault-free noise of each sensor, by `estimation::diagnosis::SENSOR_NAMES`.
+    pub sensor_sigma: [f64; estimation::diagnosis::SENSOR_COUNT],
+    /// The plant constants.
+    pub plant_gear_ratio: f64,
+    /// Converter bandwidth [rad/s].
+    pub plant_converter_bandwidth_rad_s: f64,
+    /// Generator efficiency [-].
+    pub plant_generator_efficiency: f64,
+    /// Pitch natural frequency [rad/s].
+    pub plant_pitch_natural_frequency_rad_s: f64,
+    /// Pitch damping ratio [-].
+    pub plant_pitch_damping_ratio: f64,
+}
+
+impl DiagnosisSection {
+    /// The bank's configuration at `sample_time_s` with the bus resolution of each sensor.
+    #[must_use]
+    pub fn bank_config(
+        &self,
+        sample_time_s: f64,
+        sensor_quantum: [f64; estimation::diagnosis::SENSOR_COUNT],
+    ) -> estimation::diagnosis::DiagnosisConfig {
+        estimation::diagnosis::DiagnosisConfig {
+            constants: self.constants(sample_time_s),
+            residual_sigma: self.residual_sigma,
+            sensor_sigma: self.sensor_sigma,
+            sensor_quantum,
+            warm_up_s: self.warm_up_s,
+            clear_after_s: self.clear_after_s,
+        }
+    }
+
+    /// The plant constants at `sample_time_s`.
+    #[must_use]
+    pub fn constants(&self, sample_time_s: f64) -> estimation::diagnosis::PlantConstants {
+        estimation::diagnosis::PlantConstants {
+            sample_time_s,
+            gear_ratio: self.plant_gear_ratio,
+            converter_bandwidth_rad_s: self.plant_converter_bandwidth_rad_s,
+            generator_efficiency: self.plant_generator_efficiency,
+            pitch_natural_frequency_rad_s: self.plant_pitch_natural_frequency_rad_s,
+            pitch_damping_ratio: self.plant_pitch_damping_ratio,
+        }
+    }
+
+    /// The section as TOML, for a configuration file (what `fdid analyze --calibrate` prints).
+    #[must_use]
+    pub fn to_toml(config: &estimation::diagnosis::DiagnosisConfig) -> String {
+        use std::fmt::Write as _;
+        let mut out = String::from("[diagnosis]\n");
+        let _ = writeln!(out, "warm_up_s = {:?}", config.warm_up_s);
+        let _ = writeln!(out, "clear_after_s = {:?}", config.clear_after_s);
+        out.push_str("\n[diagnosis.residual_sigma]\n");
+        for (name, v) in estimation::diagnosis::RESIDUAL_NAMES
+            .iter()
+            .zip(config.residual_sigma)
+        {
+            let _ = writeln!(out, "{name} = {v:.6e}");
+        }
+        out.push_str("\n[diagnosis.sensor_sigma]\n");
+        for (name, v) in estimation::diagnosis::SENSOR_NAMES
+            .iter()
+            .zip(config.sensor_sigma)
+        {
+            let _ = writeln!(out, "{name} = {v:.6e}");
+        }
+        out
+    }
+}
+
+/// The values of `table` for every one of `names`, in that order: unknown and missing names
+/// and values that are not finite and positive are problems.
+fn named_values<const N: usize>(
+    problems: &mut Problems<'_>,
+    table: &str,
+    given: &BTreeMap<String, f64>,
+    names: &[&str; N],
+    allow_zero: bool,
+) -> [f64; N] {
+    for unknown in given.keys().filter(|k| !names.contains(&k.as_str())) {
+        let key = format!("{table}.{unknown}");
+        let span = textfile::key_span_of(problems.text(), &key).unwrap_or_default();
+        problems.unknown(span, key, unknown, "name", names);
+    }
+    let mut out = [0.0; N];
+    for (slot, name) in out.iter_mut().zip(names) {
+        let key = format!("{table}.{name}");
+        match given.get(*name) {
+            None => problems.key(
+                table,
+                format!("`{name}` is missing (give every one of {N})"),
+            ),
+            Some(&v) if v.is_finite() && (v > 0.0 || (allow_zero && v == 0.0)) => *slot = v,
+            Some(&v) => problems.key(
+                &key,
+                format!(
+                    "{v} must be a finite number {}",
+                    if allow_zero { "≥ 0" } else { "> 0" }
+                ),
+            ),
+        }
+    }
+    out
+}
+
+/// Checks `[diagnosis]`.
+fn diagnosis_section(problems: &mut Problems<'_>, raw: &DiagnosisFile) -> DiagnosisSection {
+    let residual_sigma = named_values(
+        problems,
+        "diagnosis.residual_sigma",
+        &raw.residual_sigma,
+        &estimation::diagnosis::RESIDUAL_NAMES,
+        false,
+    );
+    let sensor_sigma = named_values(
+        problems,
+        "diagnosis.sensor_sigma",
+        &raw.sensor_sigma,
+        &estimation::diagnosis::SENSOR_NAMES,
+        true,
+    );
+    for (name, value) in [
+        ("diagnosis.warm_up_s", raw.warm_up_s),
+        ("diagnosis.clear_after_s", raw.clear_after_s),
+    ] {
+        if !(value.is_finite() && value >= 0.0) {
+            problems.key(name, format!("{value} must be a finite number ≥ 0"));
+        }
+    }
+    let p = &raw.plant;
+    for (name, value) in [
+        ("diagnosis.plant.gear_ratio", p.gear_ratio),
+        (
+            "diagnosis.plant.converter_bandwidth_rad_s",
+            p.converter_bandwidth_rad_s,
+        ),
+        (
+            "diagnosis.plant.generator_efficiency",
+            p.generator_efficiency,
+        ),
+        (
+            "diagnosis.plant.pitch_natural_frequency_rad_s",
+            p.pitch_natural_frequency_rad_s,
+        ),
+        ("diagnosis.plant.pitch_damping_ratio", p.pitch_damping_ratio),
+    ] {
+        if !(value.is_finite() && value > 0.0) {
+            problems.key(name, format!("{value} must be a finite number > 0"));
+        }
+    }
+    DiagnosisSection {
+        warm_up_s: raw.warm_up_s,
+        clear_after_s: raw.clear_after_s,
+        residual_sigma,
+        sensor_sigma,
+        plant_gear_ratio: p.gear_ratio,
+        plant_converter_bandwidth_rad_s: p.converter_bandwidth_rad_s,
+        plant_generator_efficiency: p.generator_efficiency,
+        plant_pitch_natural_frequency_rad_s: p.pitch_natural_frequency_rad_s,
+        plant_pitch_damping_ratio: p.pitch_damping_ratio,
+    }
+}
+
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct FileConfig {
@@ -196,6 +419,8 @@ struct FileConfig {
     alarms: AlarmsConfig,
     #[serde(default)]
     compensation: CompensationSection,
+    #[serde(default)]
+    diagnosis: Option<DiagnosisFile>,
     #[serde(default)]
     log: LogSection,
     /// Model signal → `Message.Signal` of the DBC (defaults: the shipped `turbine.dbc`).
@@ -232,6 +457,8 @@ pub struct Config {
     pub alarms: AlarmsConfig,
     /// `[compensation]`.
     pub compensation: CompensationSection,
+    /// `[diagnosis]`, if given: the bank of residual generators runs beside the observer.
+    pub diagnosis: Option<DiagnosisSection>,
     /// `[log]`, the folder resolved against the file's folder.
     pub log: LogSection,
     /// Every input of [`INPUTS`] with its DBC signal.
@@ -492,6 +719,10 @@ impl Config {
         validate(&raw, &mut problems);
         let inputs = mapping(&mut problems, "inputs", &raw.inputs, &INPUTS);
         let outputs = mapping(&mut problems, "outputs", &raw.outputs, &OUTPUTS);
+        let diagnosis = raw
+            .diagnosis
+            .as_ref()
+            .map(|d| diagnosis_section(&mut problems, d));
         problems.finish()?;
         let base = path.parent().unwrap_or(Path::new("."));
         let resolve = |p: &Path| {
@@ -516,6 +747,7 @@ impl Config {
             engine: raw.engine,
             alarms: raw.alarms,
             compensation: raw.compensation,
+            diagnosis,
             log,
             inputs,
             outputs,

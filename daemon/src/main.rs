@@ -64,9 +64,16 @@ enum Command {
         /// Where to write the estimates (MCAP); omitted: score only.
         #[arg(long, value_name = "FILE")]
         out: Option<PathBuf>,
-        /// A fault-free recording that sets the alarm thresholds (6σ of each fault estimate).
+        /// The daemon configuration: its [alarms] σ and [diagnosis] section are the
+        /// thresholds used unless --calibrate or --alarm-sigma replace them, its DBC gives the
+        /// sensors' resolutions.
+        #[arg(long, value_name = "FILE", default_value = "examples/fdid.toml")]
+        config: PathBuf,
+        /// A fault-free recording that sets the thresholds instead: 6σ of each fault estimate
+        /// (from the first) and the diagnosis bank's σ per residual (from all); repeat for
+        /// several runs. The new [alarms] and [diagnosis] sections are printed.
         #[arg(long, value_name = "FILE", conflicts_with = "alarm_sigma")]
-        calibrate: Option<PathBuf>,
+        calibrate: Vec<PathBuf>,
         /// The fault-free σ of each fault estimate instead, comma-separated (channel units).
         #[arg(long, value_name = "S1,S2", value_delimiter = ',')]
         alarm_sigma: Option<Vec<f64>>,
@@ -77,6 +84,9 @@ enum Command {
         /// the alarms [s]; 0: the raw estimates.
         #[arg(long, value_name = "SECONDS", default_value_t = 1.0)]
         fault_filter: f64,
+        /// Also write the diagnosis score as JSON to this file (`faults`, `false_alarms`).
+        #[arg(long, value_name = "FILE")]
+        json: Option<PathBuf>,
     },
 }
 
@@ -90,20 +100,27 @@ fn main() -> ExitCode {
             model,
             gains,
             out,
+            config,
             calibrate,
             alarm_sigma,
             settling,
             fault_filter,
-        } => run_analyze(&AnalyzeOptions {
-            input,
-            model,
-            gains,
-            out,
-            calibration: calibrate,
-            alarm_sigma,
-            settling_s: settling,
-            fault_filter_s: (fault_filter > 0.0).then_some(fault_filter),
-        }),
+            json,
+        } => run_analyze(
+            &AnalyzeOptions {
+                input,
+                model,
+                gains,
+                out,
+                config: Some(config),
+                calibration: calibrate,
+                alarm_sigma,
+                diagnosis: None,
+                settling_s: settling,
+                fault_filter_s: (fault_filter > 0.0).then_some(fault_filter),
+            },
+            json.as_deref(),
+        ),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -254,12 +271,109 @@ fn run_daemon(path: &Path) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn run_analyze(options: &AnalyzeOptions) -> anyhow::Result<()> {
+fn run_analyze(options: &AnalyzeOptions, json: Option<&Path>) -> anyhow::Result<()> {
     let started = std::time::Instant::now();
     let report =
         analyze(options).with_context(|| format!("analysis of {}", options.input.display()))?;
     print_report(options, &report, started.elapsed().as_secs_f64());
+    print_diagnosis(&report);
+    if let Some(path) = json {
+        let score = report
+            .diagnosis
+            .as_ref()
+            .and_then(|d| d.score.as_ref())
+            .context("--json: the recording has no true faults to score the diagnosis against")?;
+        let text = serde_json::to_string_pretty(score).context("encoding the score")?;
+        std::fs::write(path, text + "\n").with_context(|| format!("writing {}", path.display()))?;
+        println!("diagnosis score written to {}", path.display());
+    }
     Ok(())
+}
+
+/// The diagnosis bank's part of the report: per injected fault and the false alarms.
+fn print_diagnosis(r: &AnalyzeReport) {
+    let Some(d) = &r.diagnosis else {
+        println!("\ndiagnosis bank: not run (no [diagnosis] in the configuration)");
+        return;
+    };
+    let simulated = r.samples as f64 * r.sample_time_s;
+    println!(
+        "\ndiagnosis bank: {} residuals, {} detectors, {:.3} s ({:.0}× real time); {} samples \
+         with an alarm",
+        estimation::diagnosis::RESIDUAL_COUNT,
+        estimation::diagnosis::DETECTOR_COUNT,
+        d.bank_s,
+        simulated / d.bank_s.max(1e-9),
+        d.alarmed_samples
+    );
+    if let Some(text) = &d.calibrated {
+        println!("calibrated; for the configuration:\n\n{text}");
+    }
+    let Some(score) = &d.score else {
+        return;
+    };
+    println!(
+        "{:<30} {:<22} {:>8} {:>8} {:>6} {:>7}  {:<40} {:<5} {:<12} {:>10} {:>7}",
+        "fault",
+        "target",
+        "start s",
+        "end s",
+        "delay",
+        "delay s",
+        "first alarm",
+        "isol.",
+        "class",
+        "estimate",
+        "clear s"
+    );
+    for f in &score.faults {
+        let first = if f.first_alarm.is_empty() {
+            "missed".to_owned()
+        } else {
+            f.first_alarm.join("+")
+        };
+        println!(
+            "{:<30} {:<22} {:>8.1} {:>8.1} {:>6} {:>7}  {:<40} {:<5} {:<12} {:>10} {:>7}",
+            f.name,
+            f.target,
+            f.start_s,
+            f.end_s,
+            f.delay_samples
+                .map_or_else(|| "—".to_owned(), |d| d.to_string()),
+            opt(f.delay_s),
+            first,
+            if f.isolated { "yes" } else { "no" },
+            f.class.as_deref().unwrap_or("—"),
+            f.estimate
+                .map_or_else(|| "—".to_owned(), |v| format!("{v:.4}")),
+            opt(f.clearing_delay_s),
+        );
+        if !f.other_alarms.is_empty() {
+            println!(
+                "    also alarmed in the window: {}",
+                f.other_alarms.join(", ")
+            );
+        }
+    }
+    if score.false_alarms.is_empty() {
+        println!(
+            "no false alarm (outside the windows and {} s after each)",
+            score.clear_allowance_s
+        );
+    } else {
+        let shown: Vec<String> = score
+            .false_alarms
+            .iter()
+            .take(20)
+            .map(|a| format!("{} at {:.2} s", a.alarm, a.start_s))
+            .collect();
+        println!(
+            "{} false alarms (outside the windows and {} s after each): {}",
+            score.false_alarms.len(),
+            score.clear_allowance_s,
+            shown.join(", ")
+        );
+    }
 }
 
 fn opt(v: Option<f64>) -> String {

@@ -43,6 +43,7 @@
 
 pub mod analysis;
 pub mod augmented;
+pub mod diagnosis;
 pub mod discrete;
 pub mod gains;
 pub mod gains_file;

@@ -8,6 +8,11 @@
 //! | `/estimates/residual` | `fdid/msg/OutputResidual` | `omega_r`, `omega_g`, `beta`, `tau_g` (`y − C̄x̂`) |
 //! | `/compensation` | `fdid/msg/Compensation` | `u_c` (4-26), `y_c` (4-22), `compensating`, one `bool` per pass-through reason |
 //! | `/alarms` | `fdid/msg/Alarms` | per fault channel `<name>_active`, `<name>_latched`, `<name>_severity` (`uint8`: `NORMAL`, `WARNING`, `CRITICAL`) |
+//! | `/diagnosis/residuals` | `fdid/msg/DiagnosisResiduals` | one `float64` per residual of the diagnosis bank, by name (`estimation::diagnosis::RESIDUAL_NAMES`), then `z_<name>`, the same whitened |
+//! | `/diagnosis/alarms` | `fdid/msg/DiagnosisAlarms` | per component (`estimation::diagnosis::COMPONENT_NAMES`) `<name>_active`, `<name>_suspect`, `<name>_class` (`uint8`, `FaultClass::code`), `<name>_estimate`; then `unexplained` |
+//!
+//! The two diagnosis topics are written when the bank runs (a configuration with
+//! `[diagnosis]`, or `--calibrate`).
 //!
 //! Field names are the model's names made valid for ros2msg ([`logformat::field_name`]).
 
@@ -16,6 +21,7 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
+use estimation::diagnosis::{COMPONENT_NAMES, DiagnosisBank, FaultClass, RESIDUAL_NAMES};
 use estimation::runtime::alarm::Severity;
 use estimation::runtime::compensation::HealthIssue;
 use estimation::runtime::engine::EngineStep;
@@ -222,6 +228,79 @@ pub fn message_defs(
     Ok(defs)
 }
 
+/// Topic of the diagnosis bank's residuals.
+pub const TOPIC_DIAGNOSIS_RESIDUALS: &str = "/diagnosis/residuals";
+/// Topic of the diagnosis bank's alarms.
+pub const TOPIC_DIAGNOSIS_ALARMS: &str = "/diagnosis/alarms";
+
+/// The two message definitions of the diagnosis bank's topics.
+///
+/// # Errors
+/// [`logformat::SchemaError`] (not for the shipped names; checked by a test).
+pub fn diagnosis_message_defs() -> Result<[(&'static str, MessageDef); 2], logformat::SchemaError> {
+    let mut residuals = with_time(MessageDef::new(
+        "fdid/msg/DiagnosisResiduals",
+        "Residuals of the diagnosis bank (estimation/DIAGNOSIS.md), raw and whitened",
+    ));
+    for name in RESIDUAL_NAMES {
+        residuals = residuals.field(
+            name,
+            FieldType::Float64,
+            &format!("Residual {name} [unit of its signal]"),
+        );
+    }
+    for name in RESIDUAL_NAMES {
+        residuals = residuals.field(
+            &format!("z_{name}"),
+            FieldType::Float64,
+            &format!("Residual {name} over its fault-free σ [-]"),
+        );
+    }
+    let mut alarms = with_time(MessageDef::new(
+        "fdid/msg/DiagnosisAlarms",
+        "Components isolated as faulty by the diagnosis bank, with the fault's class and size",
+    ));
+    for (code, class) in FaultClass::ALL.iter().map(|c| (c.code(), c.name())) {
+        alarms = alarms.constant(&class.to_uppercase(), code, &format!("class {class}"));
+    }
+    for name in COMPONENT_NAMES {
+        alarms = alarms
+            .field(
+                &format!("{name}_active"),
+                FieldType::Bool,
+                &format!("{name} isolated as faulty"),
+            )
+            .field(
+                &format!("{name}_suspect"),
+                FieldType::Bool,
+                &format!("{name} among the candidates, not yet isolated"),
+            )
+            .field(
+                &format!("{name}_class"),
+                FieldType::Uint8,
+                &format!("Class of {name}'s fault"),
+            )
+            .field(
+                &format!("{name}_estimate"),
+                FieldType::Float64,
+                &format!("Size of {name}'s fault (value, offset, gain or rate per s)"),
+            );
+    }
+    alarms = alarms.field(
+        "unexplained",
+        FieldType::Bool,
+        "The evidence needs more than three faulty components",
+    );
+    let defs = [
+        (TOPIC_DIAGNOSIS_RESIDUALS, residuals),
+        (TOPIC_DIAGNOSIS_ALARMS, alarms),
+    ];
+    for (_, d) in &defs {
+        d.validate()?;
+    }
+    Ok(defs)
+}
+
 /// Samples per batch handed from the engine's thread to the writer's.
 const BATCH_SAMPLES: usize = 1024;
 /// Batches in flight between the two threads.
@@ -252,7 +331,7 @@ pub struct EstimatesWriter {
 fn write_batches(
     path: &Path,
     mut writer: Writer<BufWriter<File>>,
-    channels: [u16; 5],
+    channels: Vec<u16>,
     batches: &std::sync::mpsc::Receiver<Batch>,
     recycle: &std::sync::mpsc::Sender<Batch>,
 ) -> Result<(), OutputError> {
@@ -286,8 +365,9 @@ fn write_batches(
 }
 
 impl EstimatesWriter {
-    /// Creates `path` with the five topics (schemas and channels written up front) and the
-    /// metadata `analysis` (input, model, gains …), and starts the writer thread.
+    /// Creates `path` with the five topics, and the two of the diagnosis bank when
+    /// `with_diagnosis` (schemas and channels written up front), and the metadata `analysis`
+    /// (input, model, gains …), and starts the writer thread.
     ///
     /// # Errors
     /// [`OutputError`] naming the file.
@@ -295,17 +375,23 @@ impl EstimatesWriter {
         path: &Path,
         state_names: &[String],
         fault_names: &[String],
+        with_diagnosis: bool,
         metadata: BTreeMap<String, String>,
     ) -> Result<Self, OutputError> {
         let mcap_err = |source| OutputError::Mcap {
             path: path.to_owned(),
             source,
         };
-        let defs =
-            message_defs(state_names, fault_names).map_err(|source| OutputError::Schema {
-                path: path.to_owned(),
-                source,
-            })?;
+        let schema_err = |source| OutputError::Schema {
+            path: path.to_owned(),
+            source,
+        };
+        let mut defs = message_defs(state_names, fault_names)
+            .map_err(schema_err)?
+            .to_vec();
+        if with_diagnosis {
+            defs.extend(diagnosis_message_defs().map_err(schema_err)?);
+        }
         let file = File::create(path).map_err(|source| OutputError::Io {
             path: path.to_owned(),
             source,
@@ -331,7 +417,7 @@ impl EstimatesWriter {
                 metadata,
             })
             .map_err(mcap_err)?;
-        let mut channels = [0_u16; 5];
+        let mut channels = vec![0_u16; defs.len()];
         for (channel, (topic, def)) in channels.iter_mut().zip(&defs) {
             let schema = writer
                 .add_schema(
@@ -459,6 +545,41 @@ impl EstimatesWriter {
         if self.batch.messages.len() >= 5 * BATCH_SAMPLES {
             self.send()?;
         }
+        Ok(())
+    }
+
+    /// Writes the two diagnosis messages of the bank's last step at `log_time_ns` (after
+    /// [`EstimatesWriter::write_step`] of the same sample; the file must have been created
+    /// with the diagnosis topics).
+    ///
+    /// # Errors
+    /// [`OutputError`].
+    pub fn write_diagnosis(
+        &mut self,
+        log_time_ns: u64,
+        bank: &DiagnosisBank,
+    ) -> Result<(), OutputError> {
+        let t = log_time_ns as f64 * 1e-9;
+        self.batch
+            .bytes
+            .append()
+            .f64(t)
+            .f64s(bank.residuals().iter().copied())
+            .f64s(bank.whitened().iter().copied());
+        self.put(5, log_time_ns);
+        let step = bank.last();
+        self.batch.bytes.append().f64(t);
+        for (c, estimate) in step.estimates.iter().enumerate() {
+            let bit = 1 << c;
+            self.batch
+                .bytes
+                .bool(step.faulty & bit != 0)
+                .bool(step.ambiguous & bit != 0)
+                .u8(estimate.class.code())
+                .f64(estimate.value);
+        }
+        self.batch.bytes.bool(step.unexplained);
+        self.put(6, log_time_ns);
         Ok(())
     }
 

@@ -10,6 +10,9 @@ use estimation::runtime::alarm::{AlarmConfig, RAISE_SIGMAS, estimate_noise};
 use estimation::runtime::compensation::{ChannelLimits, CompensationConfig, HealthIssue};
 use estimation::runtime::engine::{AppliedCommand, Engine, EngineConfig, EngineStep};
 
+use estimation::diagnosis::{DiagnosisBank, DiagnosisConfig, SENSOR_COUNT, SENSOR_NAMES};
+
+use super::diagnosis::{DiagnosisScore, DiagnosisSeries, plant_sample};
 use super::output::EstimatesWriter;
 use super::recording::{RecordedSample, Recording};
 use super::score::{ChannelScore, ChannelSeries, score_channel};
@@ -88,11 +91,20 @@ pub struct AnalyzeOptions {
     pub gains: PathBuf,
     /// The estimates file to write (none: score only).
     pub out: Option<PathBuf>,
-    /// A fault-free recording whose estimates set the alarm thresholds
-    /// ([`AlarmConfig::from_noise`]); without it, `alarm_sigma` must be given.
-    pub calibration: Option<PathBuf>,
-    /// Fault-free standard deviation of each `f̂_j` (instead of a calibration run).
+    /// The daemon configuration whose `[alarms]` σ and `[diagnosis]` section are the
+    /// defaults, and whose DBC gives the sensors' bus resolutions (none: both must come from
+    /// a calibration or the options).
+    pub config: Option<PathBuf>,
+    /// Fault-free recordings whose estimates set the alarm thresholds
+    /// ([`AlarmConfig::from_noise`], from the first) and whose residuals calibrate the
+    /// diagnosis bank (all of them); they replace the configuration's values.
+    pub calibration: Vec<PathBuf>,
+    /// Fault-free standard deviation of each `f̂_j` (instead of a calibration run or the
+    /// configuration).
     pub alarm_sigma: Option<Vec<f64>>,
+    /// The diagnosis bank to run beside the engine (set by [`analyze`] from the configuration
+    /// or the calibration; `None`: the engine only).
+    pub diagnosis: Option<DiagnosisConfig>,
     /// Time after a fault's onset that the RMS inside the window skips [s].
     pub settling_s: f64,
     /// Time constant of the engine's low-pass on `f̂` [s] (`None`: raw estimate).
@@ -118,6 +130,8 @@ pub struct AnalyzeReport {
     pub pass_through: Vec<(String, usize)>,
     /// Per fault channel, the score (when the recording carries the truth).
     pub scores: Option<Vec<ChannelScore>>,
+    /// The diagnosis bank's result, when it ran.
+    pub diagnosis: Option<DiagnosisReport>,
     /// Wall time of the engine loop (without reading and writing) [s].
     pub engine_s: f64,
     /// Wall time of loading the model and the gains [s] (0 for [`analyze_recording`]).
@@ -128,6 +142,21 @@ pub struct AnalyzeReport {
     /// Wall time of writing the estimates file [s] (inside the engine loop's span but not in
     /// [`AnalyzeReport::engine_s`]).
     pub write_s: f64,
+}
+
+/// What the diagnosis bank did over the recording.
+#[derive(Debug, Clone)]
+pub struct DiagnosisReport {
+    /// The bank's configuration.
+    pub config: DiagnosisConfig,
+    /// The score per injected fault (when the recording carries the truth).
+    pub score: Option<DiagnosisScore>,
+    /// Samples with a component alarmed.
+    pub alarmed_samples: usize,
+    /// Wall time of the bank's steps [s].
+    pub bank_s: f64,
+    /// When the bank was calibrated by this analysis: its `[diagnosis]` section as TOML.
+    pub calibrated: Option<String>,
 }
 
 /// Why an analysis failed.
@@ -161,6 +190,23 @@ pub enum AnalyzeError {
     /// Options that do not fit.
     #[error("{0}")]
     Options(String),
+    /// The configuration file.
+    #[error(transparent)]
+    Config(#[from] crate::config::ConfigError),
+    /// The DBC the configuration names.
+    #[error("DBC {path}: {detail}")]
+    Dbc {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        detail: String,
+    },
+    /// The diagnosis bank's configuration.
+    #[error("diagnosis: {0}")]
+    Diagnosis(#[from] estimation::diagnosis::DiagnosisConfigError),
+    /// The diagnosis bank's calibration.
+    #[error("diagnosis calibration: {0}")]
+    Calibration(#[from] estimation::diagnosis::CalibrationError),
 }
 
 fn load_inputs(options: &AnalyzeOptions) -> Result<(Model, GainsFile), AnalyzeError> {
@@ -276,34 +322,133 @@ const PEAK_MARGIN: f64 = 1.25;
 pub fn analyze(options: &AnalyzeOptions) -> Result<AnalyzeReport, AnalyzeError> {
     let started = std::time::Instant::now();
     let (model, gains) = load_inputs(options)?;
+    let settings = options.config.as_deref().map(Settings::load).transpose()?;
     let load_s = started.elapsed().as_secs_f64();
     let l_f = model.faults.len();
-    let sigma = match (&options.calibration, &options.alarm_sigma) {
-        (Some(path), _) => {
-            let calibration = Recording::load(path)?;
-            calibration_sigma(&model, &gains, &calibration, options)?
-        }
-        (None, Some(s)) if s.len() == l_f => s.clone(),
-        (None, Some(s)) => {
+    let calibrations = options
+        .calibration
+        .iter()
+        .map(|p| Recording::load(p))
+        .collect::<Result<Vec<_>, _>>()?;
+    let configured_sigma = settings.as_ref().map(|s| s.config.alarms.sigma.clone());
+    let sigma = match (
+        calibrations.first(),
+        &options.alarm_sigma,
+        &configured_sigma,
+    ) {
+        (Some(calibration), _, _) => calibration_sigma(&model, &gains, calibration, options)?,
+        (None, Some(s), _) | (None, None, Some(s)) if s.len() == l_f => s.clone(),
+        (None, Some(s), _) | (None, None, Some(s)) => {
             return Err(AnalyzeError::Options(format!(
                 "{} alarm σ values for {l_f} fault channels",
                 s.len()
             )));
         }
-        (None, None) => {
+        (None, None, None) => {
             return Err(AnalyzeError::Options(
-                "the alarm thresholds need the fault-free noise level: give a fault-free \
-                 recording (--calibrate) or σ per channel (--alarm-sigma)"
+                "the alarm thresholds need the fault-free noise level: give a configuration \
+                 with [alarms] sigma (--config), a fault-free recording (--calibrate) or σ per \
+                 channel (--alarm-sigma)"
                     .to_owned(),
             ));
         }
     };
     let recording = Recording::load(&options.input)?;
     let read_s = started.elapsed().as_secs_f64() - load_s;
-    let mut report = analyze_recording(&model, &gains, &recording, sigma, options)?;
+    let ts = recording.sample_time_s;
+    if let Some(s) = &settings {
+        let configured = s.config.engine.sample_time_ms as f64 * 1e-3;
+        if (configured - ts).abs() > 1e-6 * ts.max(configured) {
+            return Err(s
+                .config
+                .error(
+                    "engine.sample_time_ms",
+                    format!(
+                        "{} ms, but the recording {} is sampled every {:.3} ms",
+                        s.config.engine.sample_time_ms,
+                        options.input.display(),
+                        ts * 1e3
+                    ),
+                )
+                .into());
+        }
+    }
+    let quantum = settings
+        .as_ref()
+        .map_or([0.0; SENSOR_COUNT], |s| s.sensor_quantum);
+    let section = settings.as_ref().and_then(|s| s.config.diagnosis.clone());
+    let (diagnosis, calibrated) = if calibrations.is_empty() {
+        (section.map(|d| d.bank_config(ts, quantum)), None)
+    } else {
+        let (constants, warm_up_s, clear_after_s) = match &section {
+            Some(d) => (d.constants(ts), d.warm_up_s, d.clear_after_s),
+            None => (
+                estimation::diagnosis::PlantConstants {
+                    sample_time_s: ts,
+                    ..estimation::diagnosis::PlantConstants::benchmark()
+                },
+                1.0,
+                3.0,
+            ),
+        };
+        let config = super::diagnosis::calibrate(
+            constants,
+            &calibrations,
+            quantum,
+            warm_up_s,
+            clear_after_s,
+        )?;
+        let text = crate::config::DiagnosisSection::to_toml(&config);
+        (Some(config), Some(text))
+    };
+    let options = AnalyzeOptions {
+        diagnosis,
+        ..options.clone()
+    };
+    let mut report = analyze_recording(&model, &gains, &recording, sigma, &options)?;
     report.load_s = load_s;
     report.read_s = read_s;
+    if let Some(d) = report.diagnosis.as_mut() {
+        d.calibrated = calibrated;
+    }
     Ok(report)
+}
+
+/// What `fdid analyze` takes from a daemon configuration.
+struct Settings {
+    config: crate::config::Config,
+    /// The DBC resolution of each sensor's input signal.
+    sensor_quantum: [f64; SENSOR_COUNT],
+}
+
+impl Settings {
+    fn load(path: &std::path::Path) -> Result<Self, AnalyzeError> {
+        let config = crate::config::Config::load(path)?;
+        let dbc_path = &config.files.dbc;
+        let dbc = fdid_dbc::Dbc::load(dbc_path).map_err(|e| AnalyzeError::Dbc {
+            path: dbc_path.clone(),
+            detail: e.to_string(),
+        })?;
+        let mut sensor_quantum = [0.0; SENSOR_COUNT];
+        for (slot, name) in sensor_quantum.iter_mut().zip(SENSOR_NAMES) {
+            let key = format!("inputs.{name}");
+            let signal = config.inputs.get(name).and_then(|r| {
+                let message = dbc.message(&r.message)?;
+                let index = message.signal_index(&r.signal)?;
+                message.signals().get(index)
+            });
+            let Some(signal) = signal else {
+                return Err(config
+                    .error(&key, format!("no such signal in {}", dbc_path.display()))
+                    .into());
+            };
+            *slot = signal.step();
+        }
+        Ok(Self {
+            config,
+            sensor_quantum,
+        })
+    }
 }
 
 /// The analysis of a recording already in memory, with the alarm thresholds from `sigma` (one
@@ -359,6 +504,7 @@ pub fn analyze_recording(
                 path,
                 &state_names,
                 &fault_names,
+                options.diagnosis.is_some(),
                 metadata,
             )?)
         }
@@ -370,6 +516,13 @@ pub fn analyze_recording(
     let mut active = vec![Vec::with_capacity(n); l_f];
     let mut estimate = vec![Vec::with_capacity(n); l_f];
     let mut alarm = vec![Vec::with_capacity(n); l_f];
+    let mut bank = options
+        .diagnosis
+        .clone()
+        .map(DiagnosisBank::new)
+        .transpose()?;
+    let mut diagnosis_series = DiagnosisSeries::with_capacity(if bank.is_some() { n } else { 0 });
+    let mut bank_s = 0.0;
     let mut refused = 0;
     let mut reasons = [0_usize; HealthIssue::ALL.len()];
     let mut engine_s = 0.0;
@@ -413,14 +566,23 @@ pub fn analyze_recording(
             );
             push(&mut alarm, j, step.alarms.get(j).is_some_and(|a| a.active));
         }
+        if let Some(bank) = bank.as_mut() {
+            let t0 = std::time::Instant::now();
+            let conclusion = bank.step(&plant_sample(s));
+            diagnosis_series.push(conclusion);
+            bank_s += t0.elapsed().as_secs_f64();
+        }
         if let Some(w) = writer.as_mut() {
             let t0 = std::time::Instant::now();
             w.write_step(s.log_time_ns, step)?;
+            if let Some(bank) = bank.as_ref() {
+                w.write_diagnosis(s.log_time_ns, bank)?;
+            }
             write_s += t0.elapsed().as_secs_f64();
         }
         Ok(())
     })?;
-    engine_s += started.elapsed().as_secs_f64() - write_s;
+    engine_s += started.elapsed().as_secs_f64() - write_s - bank_s;
     if let Some(w) = writer {
         let t0 = std::time::Instant::now();
         w.finish()?;
@@ -442,6 +604,16 @@ pub fn analyze_recording(
             })
             .collect()
     });
+    diagnosis_series.bank_s = bank_s;
+    let diagnosis = options.diagnosis.clone().map(|config| DiagnosisReport {
+        config,
+        score: recording
+            .has_truth
+            .then(|| super::diagnosis::score(recording, &diagnosis_series)),
+        alarmed_samples: diagnosis_series.faulty.iter().filter(|&&f| f != 0).count(),
+        bank_s,
+        calibrated: None,
+    });
     Ok(AnalyzeReport {
         samples: n,
         sample_time_s: recording.sample_time_s,
@@ -456,6 +628,7 @@ pub fn analyze_recording(
             .map(|(i, c)| (format!("{i:?}"), c))
             .collect(),
         scores,
+        diagnosis,
         engine_s,
         load_s: 0.0,
         read_s: 0.0,

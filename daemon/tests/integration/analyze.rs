@@ -155,6 +155,8 @@ fn analyze_scores_a_recording_and_writes_the_estimates() {
         "/estimates/residual",
         "/compensation",
         "/alarms",
+        "/diagnosis/residuals",
+        "/diagnosis/alarms",
     ] {
         assert_eq!(counts.get(topic), Some(&26_000), "{topic}: {counts:?}");
     }
@@ -162,19 +164,63 @@ fn analyze_scores_a_recording_and_writes_the_estimates() {
 }
 
 #[test]
-fn analyze_without_thresholds_or_with_a_bad_gains_file_is_a_clear_error() {
+fn analyze_takes_its_thresholds_from_the_configuration_and_names_a_bad_file() {
     let dir = tempfile::tempdir().unwrap();
     let run = dir.path().join("run.mcap");
     record(&run, 5, false);
+    // Without --calibrate or --alarm-sigma: the shipped configuration's σ, and its bank.
     let output = Command::new(env!("CARGO_BIN_EXE_fdid"))
         .current_dir(root())
         .args(["analyze", "--input"])
         .arg(&run)
         .output()
         .unwrap();
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(output.status.success(), "{stdout}");
+    assert!(stdout.contains("fault-free σ 2.1094e1"), "{stdout}");
+    assert!(stdout.contains("diagnosis bank: 23 residuals"), "{stdout}");
+
+    // A configuration that is not there, and one whose [diagnosis] misses a residual.
+    let output = Command::new(env!("CARGO_BIN_EXE_fdid"))
+        .current_dir(root())
+        .args(["analyze", "--config", "no-such-fdid.toml", "--input"])
+        .arg(&run)
+        .output()
+        .unwrap();
     assert!(!output.status.success());
     let stderr = String::from_utf8_lossy(&output.stderr);
-    assert!(stderr.contains("--calibrate"), "{stderr}");
+    assert!(stderr.contains("no-such-fdid.toml"), "{stderr}");
+    let shipped = std::fs::read_to_string(root().join("examples/fdid.toml")).unwrap();
+    let broken = shipped
+        .lines()
+        .filter(|l| !l.starts_with("pitch2_m2_model ="))
+        .collect::<Vec<_>>()
+        .join("\n")
+        .replace("../dbc/turbine.dbc", &root().join("dbc/turbine.dbc").display().to_string())
+        .replace(
+            "\"turbine-ts-model.toml\"",
+            &format!("{:?}", root().join("examples/turbine-ts-model.toml")),
+        )
+        .replace(
+            "\"turbine-gains.toml\"",
+            &format!("{:?}", root().join("examples/turbine-gains.toml")),
+        );
+    let config = dir.path().join("fdid.toml");
+    std::fs::write(&config, broken).unwrap();
+    let output = Command::new(env!("CARGO_BIN_EXE_fdid"))
+        .current_dir(root())
+        .args(["analyze", "--config"])
+        .arg(&config)
+        .arg("--input")
+        .arg(&run)
+        .output()
+        .unwrap();
+    assert!(!output.status.success());
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        stderr.contains("fdid.toml") && stderr.contains("`pitch2_m2_model` is missing"),
+        "{stderr}"
+    );
 
     let bad = dir.path().join("bad-gains.toml");
     std::fs::write(&bad, "format = \"fdid-gains\"\nversion = 99\n").unwrap();

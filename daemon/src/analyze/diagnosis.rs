@@ -1,0 +1,389 @@
+//! The diagnosis bank (`estimation::diagnosis`) over a recording, and its score per injected
+//! fault.
+//!
+//! Score definitions (`Ts` the sample time):
+//! - a fault's *window*: the samples where the recording's truth marks it active;
+//! - its *expected components*: the component its target and kind name
+//!   ([`expected_component`]) and those of every fault whose window contains its start
+//!   (benchmark fault 5 is two sensors at once);
+//! - *detected*: an alarm is active in the window; *delay*: from the window's start to the
+//!   first such sample; *first alarm*: the components alarmed then; *isolated*: the first
+//!   alarm names only expected components;
+//! - *other alarms*: components alarmed in the window besides the first alarm's;
+//! - *clearing delay*: from the window's end to the first sample without any alarm;
+//! - *false alarm*: a component alarm rising outside every window and its clearing
+//!   allowance, [`CLEAR_ALLOWANCE_S`] after the window's end.
+
+use estimation::diagnosis::{
+    COMPONENT_COUNT, COMPONENT_NAMES, Calibration, CalibrationError, Components, DiagnosisBank,
+    DiagnosisConfig, DiagnosisConfigError, DiagnosisStep, FaultClass, PlantConstants, PlantSample,
+    SENSOR_COUNT,
+};
+
+use super::recording::{DeclaredFault, RecordedSample, Recording};
+
+/// Time after a fault's window during which alarms still belong to it [s]: the bank's
+/// `clear_after_s` (3 s) plus the re-absorption of the fault's end by the pitch observers
+/// (about 1 s, `PITCH_ABSORPTION_S`) and their CUSUM fall-back; the benchmark runs here clear
+/// within 7.6 s.
+pub const CLEAR_ALLOWANCE_S: f64 = 10.0;
+
+/// The bank's input at one sample of a `synth` recording: the measured sensors and the
+/// controller's commands, which are the setpoints the plant received (a recording without a
+/// loop element).
+#[must_use]
+pub fn plant_sample(s: &RecordedSample) -> PlantSample {
+    let m = &s.sensors;
+    PlantSample {
+        wind_speed_m_s: m.wind_speed,
+        rotor_speed_rad_s: [m.rotor_speed_m1, m.rotor_speed_m2],
+        generator_speed_rad_s: [m.generator_speed_m1, m.generator_speed_m2],
+        generator_torque_nm: m.generator_torque,
+        generator_power_w: m.generator_power,
+        pitch_deg: [
+            [m.pitch1_m1, m.pitch1_m2],
+            [m.pitch2_m1, m.pitch2_m2],
+            [m.pitch3_m1, m.pitch3_m2],
+        ],
+        torque_setpoint_nm: s.commands.generator_torque_ref_nm,
+        pitch_setpoint_deg: [s.commands.pitch_ref_deg; 3],
+    }
+}
+
+/// The component a scenario fault is on, by its target and kind (`synth/SCENARIOS.md`): a
+/// sensor fault on the sensor, an actuator fault on the converter or the blade's pitch
+/// actuator, a pitch-dynamics change on the pitch actuator; `None` for a fault the bank has no
+/// component for (the drive train's efficiency).
+#[must_use]
+pub fn expected_component(fault: &DeclaredFault) -> Option<usize> {
+    let name = match (fault.kind.as_str(), fault.target.as_str()) {
+        (kind, "generator_torque") if kind.starts_with("sensor_") => "generator_torque_sensor",
+        (kind, "generator_power") if kind.starts_with("sensor_") => "generator_power_sensor",
+        (kind, "wind_speed") if kind.starts_with("sensor_") => "wind_speed_sensor",
+        (kind, target) if kind.starts_with("sensor_") => target,
+        (kind, "generator_torque") if kind.starts_with("actuator_") => "converter",
+        ("pitch_dynamics" | "actuator_loss" | "actuator_offset", "pitch1") => "pitch_actuator_1",
+        ("pitch_dynamics" | "actuator_loss" | "actuator_offset", "pitch2") => "pitch_actuator_2",
+        ("pitch_dynamics" | "actuator_loss" | "actuator_offset", "pitch3") => "pitch_actuator_3",
+        _ => return None,
+    };
+    COMPONENT_NAMES.iter().position(|&n| n == name)
+}
+
+/// What the bank concluded at every sample of a run.
+#[derive(Debug, Clone, Default)]
+pub struct DiagnosisSeries {
+    /// Components isolated as faulty, per sample.
+    pub faulty: Vec<Components>,
+    /// Components in question but not yet isolated, per sample.
+    pub ambiguous: Vec<Components>,
+    /// At every sample with an isolated component: the sample and the class and value of each
+    /// component's fault.
+    pub estimates: Vec<(usize, [(FaultClass, f64); COMPONENT_COUNT])>,
+    /// Samples where the evidence needed more than three faults.
+    pub unexplained_samples: usize,
+    /// Wall time of the bank's steps [s].
+    pub bank_s: f64,
+}
+
+impl DiagnosisSeries {
+    /// An empty series for `n` samples.
+    #[must_use]
+    pub fn with_capacity(n: usize) -> Self {
+        Self {
+            faulty: Vec::with_capacity(n),
+            ambiguous: Vec::with_capacity(n),
+            ..Self::default()
+        }
+    }
+
+    /// Appends the bank's conclusion at the next sample.
+    pub fn push(&mut self, step: &DiagnosisStep) {
+        let k = self.faulty.len();
+        self.faulty.push(step.faulty);
+        self.ambiguous.push(step.ambiguous);
+        if step.faulty != 0 {
+            self.estimates.push((
+                k,
+                core::array::from_fn(|c| (step.estimates[c].class, step.estimates[c].value)),
+            ));
+        }
+        if step.unexplained {
+            self.unexplained_samples += 1;
+        }
+    }
+
+    /// The estimates at sample `k`, if a component was isolated there.
+    #[must_use]
+    pub fn estimates_at(&self, k: usize) -> Option<&[(FaultClass, f64); COMPONENT_COUNT]> {
+        self.estimates
+            .binary_search_by_key(&k, |(at, _)| *at)
+            .ok()
+            .and_then(|i| self.estimates.get(i))
+            .map(|(_, e)| e)
+    }
+}
+
+/// Runs `config`'s bank over `recording`.
+///
+/// # Errors
+/// A configuration value out of range.
+pub fn run_bank(
+    config: &DiagnosisConfig,
+    recording: &Recording,
+) -> Result<DiagnosisSeries, DiagnosisConfigError> {
+    let mut bank = DiagnosisBank::new(config.clone())?;
+    let mut series = DiagnosisSeries::with_capacity(recording.samples.len());
+    let started = std::time::Instant::now();
+    for s in &recording.samples {
+        let step = bank.step(&plant_sample(s));
+        series.push(step);
+    }
+    series.bank_s = started.elapsed().as_secs_f64();
+    Ok(series)
+}
+
+/// Calibrates the bank on fault-free recordings (see `estimation::diagnosis::Calibration`).
+///
+/// # Errors
+/// Too short a calibration or one without noise.
+pub fn calibrate(
+    constants: PlantConstants,
+    recordings: &[Recording],
+    sensor_quantum: [f64; SENSOR_COUNT],
+    warm_up_s: f64,
+    clear_after_s: f64,
+) -> Result<DiagnosisConfig, CalibrationError> {
+    let mut calibration = Calibration::new(constants, warm_up_s);
+    for recording in recordings {
+        calibration.start_run();
+        for s in &recording.samples {
+            calibration.add(&plant_sample(s));
+        }
+    }
+    calibration.finish(sensor_quantum, warm_up_s, clear_after_s)
+}
+
+/// The score of one injected fault.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct FaultScore {
+    /// Fault name (the scenario's).
+    pub name: String,
+    /// Its target.
+    pub target: String,
+    /// Its kind.
+    pub kind: String,
+    /// Window start [s].
+    pub start_s: f64,
+    /// Window end [s].
+    pub end_s: f64,
+    /// Components the alarm should name (its own and those of concurrent faults).
+    pub expected: Vec<String>,
+    /// An alarm was active inside the window.
+    pub detected: bool,
+    /// Detection delay [samples].
+    pub delay_samples: Option<u64>,
+    /// Detection delay [s].
+    pub delay_s: Option<f64>,
+    /// Components of the first alarm.
+    pub first_alarm: Vec<String>,
+    /// The first alarm names only expected components.
+    pub isolated: bool,
+    /// The fault's own component was alarmed in the window.
+    pub own_component_alarmed: bool,
+    /// Delay until the fault's own component was alarmed [samples].
+    pub own_component_delay_samples: Option<u64>,
+    /// Other components alarmed inside the window.
+    pub other_alarms: Vec<String>,
+    /// From the window's end to the first sample without any alarm [s].
+    pub clearing_delay_s: Option<f64>,
+    /// Class of the own component's fault at the window's last sample.
+    pub class: Option<String>,
+    /// Its size there (see `estimation::diagnosis::estimate`).
+    pub estimate: Option<f64>,
+}
+
+/// An alarm outside every window.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct FalseAlarm {
+    /// The component alarmed.
+    pub alarm: String,
+    /// When it rose [s].
+    pub start_s: f64,
+}
+
+/// The score of a run.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct DiagnosisScore {
+    /// Per injected fault, in the recording's order.
+    pub faults: Vec<FaultScore>,
+    /// Alarms outside every window and its allowance.
+    pub false_alarms: Vec<FalseAlarm>,
+    /// The allowance after each window [s].
+    pub clear_allowance_s: f64,
+    /// Samples whose evidence needed more than three faults.
+    pub unexplained_samples: usize,
+}
+
+fn names(set: Components) -> Vec<String> {
+    (0..COMPONENT_COUNT)
+        .filter(|c| set & (1 << c) != 0)
+        .map(|c| COMPONENT_NAMES[c].to_owned())
+        .collect()
+}
+
+/// Window `[start, end)` of fault `i`, if it is ever active.
+fn window(recording: &Recording, i: usize) -> Option<(usize, usize)> {
+    let active = |k: usize| {
+        recording
+            .samples
+            .get(k)
+            .and_then(|s| s.faults.get(i))
+            .is_some_and(|f| f.active)
+    };
+    let n = recording.samples.len();
+    let start = (0..n).find(|&k| active(k))?;
+    let end = (start..n).find(|&k| !active(k)).unwrap_or(n);
+    Some((start, end))
+}
+
+/// Scores `series` against the truth of `recording`.
+#[must_use]
+pub fn score(recording: &Recording, series: &DiagnosisSeries) -> DiagnosisScore {
+    let ts = recording.sample_time_s;
+    let n = series.faulty.len().min(recording.samples.len());
+    let windows: Vec<Option<(usize, usize)>> = (0..recording.faults.len())
+        .map(|i| window(recording, i))
+        .collect();
+    let allowance = (CLEAR_ALLOWANCE_S / ts).round() as usize;
+    let mut excused = vec![false; n];
+    for &(start, end) in windows.iter().flatten() {
+        for slot in excused
+            .iter_mut()
+            .take((end + allowance).min(n))
+            .skip(start)
+        {
+            *slot = true;
+        }
+    }
+    let own: Vec<Option<usize>> = recording.faults.iter().map(expected_component).collect();
+    let mut faults = Vec::new();
+    for (i, fault) in recording.faults.iter().enumerate() {
+        let Some((start, end)) = windows[i] else {
+            continue;
+        };
+        let end = end.min(n);
+        let mut expected: Components = 0;
+        for (j, w) in windows.iter().enumerate() {
+            if let (Some((s, e)), Some(c)) = (w, own[j]) {
+                if *s <= start && start < *e {
+                    expected |= 1 << c;
+                }
+            }
+        }
+        let first = (start..end).find(|&k| series.faulty[k] != 0);
+        let first_set = first.map_or(0, |k| series.faulty[k]);
+        let all = (start..end).fold(0, |a, k| a | series.faulty[k]);
+        let own_bit = own[i].map_or(0, |c| 1 << c);
+        let own_first = (start..end).find(|&k| series.faulty[k] & own_bit != 0);
+        let clearing = (end..n).find(|&k| series.faulty[k] == 0);
+        let last = end.saturating_sub(1);
+        let (class, estimate) = match (own[i], series.estimates_at(last)) {
+            (Some(c), Some(e)) if series.faulty[last] & own_bit != 0 => (
+                Some(e[c].0.name().to_owned()),
+                Some(e[c].1).filter(|v| v.is_finite()),
+            ),
+            _ => (None, None),
+        };
+        faults.push(FaultScore {
+            name: fault.name.clone(),
+            target: fault.target.clone(),
+            kind: fault.kind.clone(),
+            start_s: start as f64 * ts,
+            end_s: end as f64 * ts,
+            expected: names(expected),
+            detected: first.is_some(),
+            delay_samples: first.map(|k| (k - start) as u64),
+            delay_s: first.map(|k| (k - start) as f64 * ts),
+            first_alarm: names(first_set),
+            isolated: first_set != 0 && first_set & !expected == 0,
+            own_component_alarmed: own_first.is_some(),
+            own_component_delay_samples: own_first.map(|k| (k - start) as u64),
+            other_alarms: names(all & !first_set),
+            clearing_delay_s: clearing.map(|k| (k - end) as f64 * ts),
+            class,
+            estimate,
+        });
+    }
+    let mut false_alarms = Vec::new();
+    for k in 0..n {
+        if excused[k] {
+            continue;
+        }
+        let previous = if k == 0 || excused[k - 1] {
+            0
+        } else {
+            series.faulty[k - 1]
+        };
+        let rose = series.faulty[k] & !previous;
+        for (c, name) in COMPONENT_NAMES.iter().enumerate() {
+            if rose & (1 << c) != 0 {
+                false_alarms.push(FalseAlarm {
+                    alarm: (*name).to_owned(),
+                    start_s: k as f64 * ts,
+                });
+            }
+        }
+    }
+    DiagnosisScore {
+        faults,
+        false_alarms,
+        clear_allowance_s: CLEAR_ALLOWANCE_S,
+        unexplained_samples: series.unexplained_samples,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn declared(kind: &str, target: &str) -> DeclaredFault {
+        DeclaredFault {
+            name: "f".into(),
+            kind: kind.into(),
+            target: target.into(),
+        }
+    }
+
+    #[test]
+    fn every_benchmark_fault_kind_maps_to_its_component() {
+        let component =
+            |k: &str, t: &str| expected_component(&declared(k, t)).map(|c| COMPONENT_NAMES[c]);
+        assert_eq!(component("sensor_fixed", "pitch1_m1"), Some("pitch1_m1"));
+        assert_eq!(
+            component("sensor_gain", "rotor_speed_m2"),
+            Some("rotor_speed_m2")
+        );
+        assert_eq!(
+            component("sensor_offset", "generator_torque"),
+            Some("generator_torque_sensor")
+        );
+        assert_eq!(
+            component("actuator_offset", "generator_torque"),
+            Some("converter")
+        );
+        assert_eq!(
+            component("actuator_loss", "generator_torque"),
+            Some("converter")
+        );
+        assert_eq!(
+            component("pitch_dynamics", "pitch3"),
+            Some("pitch_actuator_3")
+        );
+        assert_eq!(
+            component("actuator_offset", "pitch2"),
+            Some("pitch_actuator_2")
+        );
+        assert_eq!(component("drivetrain_efficiency", ""), None);
+    }
+}

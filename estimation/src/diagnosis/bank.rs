@@ -1,0 +1,459 @@
+//! The diagnosis bank: residual generators → detectors → isolation, once per sample.
+
+use super::SENSOR_COUNT;
+use super::detect::{FrozenReading, MeanShift, VarianceIncrease};
+use super::estimate::{ErrorFit, FaultClass, FaultEstimate};
+use super::isolate::{
+    COMPONENT_COUNT, CONVERTER, Components, Diagnosis, POWER_SENSOR, SENSOR_COMPONENT, SUPPORT,
+    TORQUE_SENSOR, WIND_SENSOR, diagnose, generator_speed, pitch_actuator, pitch_sensor,
+    rotor_speed,
+};
+use super::plant::{PlantConstants, PlantSample};
+use super::residuals::{CONVERTER_MODEL, RESIDUAL_COUNT, ResidualBank, pitch_base};
+
+/// Number of variance tests: the three model residuals of each blade.
+const VARIANCE_TESTS: usize = 9;
+/// Number of detectors: a mean test per residual, the variance tests, a frozen-reading test per
+/// sensor.
+pub const DETECTOR_COUNT: usize = RESIDUAL_COUNT + VARIANCE_TESTS + SENSOR_COUNT;
+
+/// Per-sample false-alarm probability the frozen-reading tests are sized for (13 sensors over
+/// 8.8·10⁶ samples: 10⁻⁴ expected false alarms).
+pub const FROZEN_FALSE_ALARM_PER_SAMPLE: f64 = 1.0e-12;
+/// Shortest run of equal readings the frozen-reading test accepts.
+pub const FROZEN_MIN_SAMPLES: u32 = 3;
+/// A sensor whose fault-free noise is below this many bus resolutions gets no frozen-reading
+/// test (its healthy readings repeat).
+pub const FROZEN_MIN_NOISE_QUANTA: f64 = 10.0;
+
+/// Configuration of the bank: the plant, the calibrated noise of each residual and sensor,
+/// the bus resolution of each sensor and the clearing time.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DiagnosisConfig {
+    /// Plant constants of the residual generators.
+    pub constants: PlantConstants,
+    /// Fault-free standard deviation of each residual after its operating-point scale [unit of
+    /// the residual], by [`super::RESIDUAL_NAMES`].
+    pub residual_sigma: [f64; RESIDUAL_COUNT],
+    /// Fault-free noise of each sensor [sensor unit], by [`super::SENSOR_NAMES`].
+    pub sensor_sigma: [f64; SENSOR_COUNT],
+    /// Resolution of each sensor on the bus [sensor unit] (the DBC factor).
+    pub sensor_quantum: [f64; SENSOR_COUNT],
+    /// Time from start-up during which no detector runs (the observers settle) [s].
+    pub warm_up_s: f64,
+    /// Time without any active detector after which an episode ends and its alarms clear [s].
+    pub clear_after_s: f64,
+}
+
+/// Error in a [`DiagnosisConfig`].
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DiagnosisConfigError {
+    /// A plant constant is not finite and positive.
+    #[error("plant constant `{0}` must be finite and positive")]
+    Constant(&'static str),
+    /// A residual's σ is not finite and positive.
+    #[error("noise of residual `{name}` must be finite and positive, found {value}")]
+    ResidualSigma {
+        /// Residual name.
+        name: &'static str,
+        /// The value found.
+        value: f64,
+    },
+    /// A sensor's σ or resolution is negative or not finite.
+    #[error("noise and resolution of sensor `{name}` must be finite and ≥ 0")]
+    Sensor {
+        /// Sensor name.
+        name: &'static str,
+    },
+    /// A time is negative or not finite.
+    #[error("`{0}` must be finite and ≥ 0")]
+    Time(&'static str),
+}
+
+impl DiagnosisConfig {
+    /// Checks every value.
+    ///
+    /// # Errors
+    ///
+    /// The first value out of range.
+    pub fn validate(&self) -> Result<(), DiagnosisConfigError> {
+        if let Some(name) = self.constants.problem() {
+            return Err(DiagnosisConfigError::Constant(name));
+        }
+        for (name, &value) in super::RESIDUAL_NAMES.iter().zip(&self.residual_sigma) {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(DiagnosisConfigError::ResidualSigma { name, value });
+            }
+        }
+        for ((name, sigma), quantum) in super::SENSOR_NAMES
+            .iter()
+            .zip(&self.sensor_sigma)
+            .zip(&self.sensor_quantum)
+        {
+            if !(sigma.is_finite() && *sigma >= 0.0 && quantum.is_finite() && *quantum >= 0.0) {
+                return Err(DiagnosisConfigError::Sensor { name });
+            }
+        }
+        for (value, name) in [
+            (self.warm_up_s, "warm_up_s"),
+            (self.clear_after_s, "clear_after_s"),
+        ] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(DiagnosisConfigError::Time(name));
+            }
+        }
+        Ok(())
+    }
+
+    /// Length of the frozen-reading test of each sensor: the shortest run (at least
+    /// [`FROZEN_MIN_SAMPLES`]) whose false-alarm probability per sample is at most
+    /// [`FROZEN_FALSE_ALARM_PER_SAMPLE`]; 0 (off) when the sensor's noise is below
+    /// [`FROZEN_MIN_NOISE_QUANTA`] resolutions.
+    #[must_use]
+    pub fn frozen_samples(&self) -> [u32; SENSOR_COUNT] {
+        core::array::from_fn(|s| {
+            let (sigma, quantum) = (self.sensor_sigma[s], self.sensor_quantum[s]);
+            if sigma.is_nan() || sigma <= 0.0 || sigma < FROZEN_MIN_NOISE_QUANTA * quantum {
+                return 0;
+            }
+            (FROZEN_MIN_SAMPLES..=64)
+                .find(|&n| {
+                    FrozenReading::false_alarm_probability(sigma, quantum, n)
+                        <= FROZEN_FALSE_ALARM_PER_SAMPLE
+                })
+                .unwrap_or(0)
+        })
+    }
+}
+
+/// What the bank concluded at one sample.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DiagnosisStep {
+    /// Components isolated as faulty (bits by [`super::COMPONENT_NAMES`]).
+    pub faulty: Components,
+    /// Components still in question when the evidence does not yet single them out.
+    pub ambiguous: Components,
+    /// The evidence of the episode cannot be explained by up to three faults.
+    pub unexplained: bool,
+    /// Detectors active at this sample (bits by detector index).
+    pub active_detectors: u64,
+    /// Detectors that fired since the episode began.
+    pub episode_detectors: u64,
+    /// Whether the detectors ran (after the warm-up, on a finite sample).
+    pub valid: bool,
+    /// Class and size of each isolated component's fault, by component.
+    pub estimates: [FaultEstimate; COMPONENT_COUNT],
+}
+
+impl DiagnosisStep {
+    /// Whether `component` is isolated as faulty.
+    #[must_use]
+    pub fn is_faulty(&self, component: usize) -> bool {
+        component < COMPONENT_COUNT && self.faulty & (1 << component) != 0
+    }
+}
+
+/// The bank of residual generators with their detectors and the isolation logic.
+#[derive(Debug, Clone)]
+pub struct DiagnosisBank {
+    config: DiagnosisConfig,
+    residuals: ResidualBank,
+    mean_tests: [MeanShift; RESIDUAL_COUNT],
+    variance_tests: [VarianceIncrease; VARIANCE_TESTS],
+    frozen_tests: [FrozenReading; SENSOR_COUNT],
+    z: [f64; RESIDUAL_COUNT],
+    sample: u64,
+    warm_up_samples: u64,
+    clear_samples: u64,
+    last_active: u64,
+    step: DiagnosisStep,
+    fits: [ErrorFit; COMPONENT_COUNT],
+    /// Sample at which each component was isolated.
+    isolated_at: [u64; COMPONENT_COUNT],
+}
+
+impl DiagnosisBank {
+    /// A bank with `config`.
+    ///
+    /// # Errors
+    ///
+    /// A value of `config` out of range ([`DiagnosisConfig::validate`]).
+    pub fn new(config: DiagnosisConfig) -> Result<Self, DiagnosisConfigError> {
+        config.validate()?;
+        let ts = config.constants.sample_time_s;
+        let frozen = config.frozen_samples();
+        Ok(Self {
+            residuals: ResidualBank::new(config.constants),
+            mean_tests: [MeanShift::default(); RESIDUAL_COUNT],
+            variance_tests: [VarianceIncrease::default(); VARIANCE_TESTS],
+            frozen_tests: core::array::from_fn(|s| {
+                FrozenReading::new(frozen[s], config.sensor_quantum[s])
+            }),
+            z: [0.0; RESIDUAL_COUNT],
+            sample: 0,
+            warm_up_samples: (config.warm_up_s / ts).round() as u64,
+            clear_samples: (config.clear_after_s / ts).round().max(1.0) as u64,
+            last_active: 0,
+            step: DiagnosisStep {
+                faulty: 0,
+                ambiguous: 0,
+                unexplained: false,
+                active_detectors: 0,
+                episode_detectors: 0,
+                valid: false,
+                estimates: [FaultEstimate::default(); COMPONENT_COUNT],
+            },
+            fits: [ErrorFit::default(); COMPONENT_COUNT],
+            isolated_at: [0; COMPONENT_COUNT],
+            config,
+        })
+    }
+
+    /// The configuration.
+    #[must_use]
+    pub fn config(&self) -> &DiagnosisConfig {
+        &self.config
+    }
+
+    /// The residuals of the last step (raw, in their units).
+    #[must_use]
+    pub fn residuals(&self) -> &[f64; RESIDUAL_COUNT] {
+        self.residuals.residuals()
+    }
+
+    /// The whitened residuals of the last step (standard normal on the healthy plant).
+    #[must_use]
+    pub fn whitened(&self) -> &[f64; RESIDUAL_COUNT] {
+        &self.z
+    }
+
+    /// The last step's conclusion.
+    #[must_use]
+    pub fn last(&self) -> &DiagnosisStep {
+        &self.step
+    }
+
+    /// Support of detector `d` (components whose faults can fire it).
+    #[must_use]
+    pub fn detector_support(d: usize) -> Components {
+        if d < RESIDUAL_COUNT {
+            SUPPORT[d]
+        } else if d < RESIDUAL_COUNT + VARIANCE_TESTS {
+            SUPPORT[variance_residual(d - RESIDUAL_COUNT)]
+        } else {
+            SENSOR_COMPONENT
+                .get(d - RESIDUAL_COUNT - VARIANCE_TESTS)
+                .map_or(0, |&c| 1 << c)
+        }
+    }
+
+    /// Starts again as at power-up.
+    pub fn reset(&mut self) {
+        if let Ok(fresh) = Self::new(self.config.clone()) {
+            *self = fresh;
+        }
+    }
+
+    /// Runs the bank on one sample. A sample with a non-finite value restarts the generators
+    /// (their state would be meaningless) and holds the conclusion, marked invalid.
+    pub fn step(&mut self, sample: &PlantSample) -> &DiagnosisStep {
+        self.sample += 1;
+        if !sample.is_finite() {
+            self.residuals.reset();
+            self.step.valid = false;
+            return &self.step;
+        }
+        let raw = *self.residuals.step(sample);
+        let scales = *self.residuals.scales();
+        for r in 0..RESIDUAL_COUNT {
+            self.z[r] = raw[r] / (scales[r] * self.config.residual_sigma[r]);
+        }
+        if self.sample <= self.warm_up_samples {
+            self.step.valid = false;
+            return &self.step;
+        }
+        let mut active: u64 = 0;
+        for r in 0..RESIDUAL_COUNT {
+            if self.mean_tests[r].update(self.z[r]) {
+                active |= 1 << r;
+            }
+        }
+        for v in 0..VARIANCE_TESTS {
+            if self.variance_tests[v].update(self.z[variance_residual(v)]) {
+                active |= 1 << (RESIDUAL_COUNT + v);
+            }
+        }
+        for (s, reading) in sample.sensors().into_iter().enumerate() {
+            if self.frozen_tests[s].update(reading) {
+                active |= 1 << (RESIDUAL_COUNT + VARIANCE_TESTS + s);
+            }
+        }
+        if active != 0 {
+            self.last_active = self.sample;
+        } else if self.step.episode_detectors != 0
+            && self.sample - self.last_active >= self.clear_samples
+        {
+            self.step.episode_detectors = 0;
+            self.step.faulty = 0;
+            self.step.ambiguous = 0;
+            self.step.unexplained = false;
+        }
+        let grown = active & !self.step.episode_detectors != 0;
+        self.step.active_detectors = active;
+        self.step.episode_detectors |= active;
+        self.step.valid = true;
+        let before = self.step.faulty;
+        if grown {
+            self.isolate();
+        }
+        self.estimate(sample, before);
+        &self.step
+    }
+
+    /// Updates the class and size of every isolated component; `before` is the set isolated
+    /// at the previous sample (a newly isolated component starts its fit).
+    fn estimate(&mut self, sample: &PlantSample, before: Components) {
+        let ts = self.config.constants.sample_time_s;
+        for c in 0..COMPONENT_COUNT {
+            let bit = 1 << c;
+            if self.step.faulty & bit == 0 {
+                self.step.estimates[c] = FaultEstimate::default();
+                continue;
+            }
+            if before & bit == 0 {
+                self.fits[c].reset();
+                self.isolated_at[c] = self.sample;
+            }
+            let t_s = (self.sample - self.isolated_at[c]) as f64 * ts;
+            if let Some((e, x)) = self.component_error(c, sample) {
+                self.fits[c].add(e, x, t_s);
+            }
+            let mut estimate = self.fits[c].estimate();
+            if let Some(s) = SENSOR_COMPONENT.iter().position(|&sc| sc == c) {
+                if let Some(value) = self.frozen_tests[s].value() {
+                    estimate.class = FaultClass::FixedValue;
+                    estimate.value = value;
+                }
+            }
+            if let Some(blade) = (0..3).find(|&b| pitch_actuator(b) == c) {
+                let variance_fired = (0..3).any(|j| {
+                    self.step.episode_detectors & (1 << (RESIDUAL_COUNT + 3 * blade + j)) != 0
+                });
+                if variance_fired {
+                    estimate.class = FaultClass::Dynamics;
+                    estimate.value = f64::NAN;
+                }
+            }
+            self.step.estimates[c] = estimate;
+        }
+    }
+
+    /// Error of component `c` against a reference that the current diagnosis holds healthy,
+    /// and that reference: `(e, x)`.
+    fn component_error(&self, c: usize, s: &PlantSample) -> Option<(f64, f64)> {
+        let healthy = |component: usize| self.step.faulty & (1 << component) == 0;
+        let n_g = self.config.constants.gear_ratio;
+        let eta = self.config.constants.generator_efficiency;
+        let mean_of = |values: [f64; 2], ok: [bool; 2]| {
+            let (sum, count) = values
+                .iter()
+                .zip(ok)
+                .filter(|(_, ok)| *ok)
+                .fold((0.0, 0.0), |(s, n), (v, _)| (s + v, n + 1.0));
+            (count > 0.0).then(|| sum / count)
+        };
+        let generators_ok = [healthy(generator_speed(0)), healthy(generator_speed(1))];
+        let rotors_ok = [healthy(rotor_speed(0)), healthy(rotor_speed(1))];
+        let generator_speed_ok = mean_of(s.generator_speed_rad_s, generators_ok);
+        for blade in 0..3 {
+            for j in 0..2 {
+                if c == pitch_sensor(blade, j) {
+                    let other = 1 - j;
+                    let x = s.pitch_deg[blade][other];
+                    return healthy(pitch_sensor(blade, other))
+                        .then(|| (s.pitch_deg[blade][j] - x, x));
+                }
+            }
+            if c == pitch_actuator(blade) {
+                let e = self.residuals.residuals()[pitch_base(blade) + 3];
+                return Some((e, s.pitch_setpoint_deg[blade]));
+            }
+        }
+        for i in 0..2 {
+            if c == rotor_speed(i) {
+                let x = generator_speed_ok
+                    .map(|g| g / n_g)
+                    .or_else(|| rotors_ok[1 - i].then(|| s.rotor_speed_rad_s[1 - i]))?;
+                return Some((s.rotor_speed_rad_s[i] - x, x));
+            }
+            if c == generator_speed(i) {
+                let x = if generators_ok[1 - i] {
+                    s.generator_speed_rad_s[1 - i]
+                } else {
+                    n_g * mean_of(s.rotor_speed_rad_s, rotors_ok)?
+                };
+                return Some((s.generator_speed_rad_s[i] - x, x));
+            }
+        }
+        let omega = generator_speed_ok.filter(|w| w.abs() > 1.0);
+        match c {
+            TORQUE_SENSOR if healthy(POWER_SENSOR) => {
+                let x = s.generator_power_w / (eta * omega?);
+                Some((s.generator_torque_nm - x, x))
+            }
+            POWER_SENSOR if healthy(TORQUE_SENSOR) => {
+                let x = eta * omega? * s.generator_torque_nm;
+                Some((s.generator_power_w - x, x))
+            }
+            CONVERTER if healthy(TORQUE_SENSOR) => {
+                let e = self.residuals.residuals()[CONVERTER_MODEL];
+                Some((e, s.generator_torque_nm - e))
+            }
+            WIND_SENSOR => None,
+            _ => None,
+        }
+    }
+
+    /// Diagnoses the episode's conflicts; a component isolated earlier in the episode stays
+    /// while the new evidence leaves it among the candidates.
+    fn isolate(&mut self) {
+        let mut conflicts = [0 as Components; DETECTOR_COUNT];
+        let mut count = 0;
+        let mut silent = [0 as Components; RESIDUAL_COUNT];
+        let mut quiet = 0;
+        for (r, support) in SUPPORT.iter().enumerate() {
+            if self.step.episode_detectors & (1 << r) == 0 {
+                silent[quiet] = *support;
+                quiet += 1;
+            }
+        }
+        for d in 0..DETECTOR_COUNT {
+            if self.step.episode_detectors & (1 << d) == 0 {
+                continue;
+            }
+            let support = Self::detector_support(d);
+            if !conflicts[..count].contains(&support) {
+                conflicts[count] = support;
+                count += 1;
+            }
+        }
+        match diagnose(&conflicts[..count], &silent[..quiet]) {
+            Diagnosis::Healthy => {}
+            Diagnosis::Isolated(set) => {
+                self.step.faulty = set;
+                self.step.ambiguous = 0;
+                self.step.unexplained = false;
+            }
+            Diagnosis::Ambiguous(union) => {
+                self.step.faulty &= union;
+                self.step.ambiguous = union & !self.step.faulty;
+            }
+            Diagnosis::Unexplained => self.step.unexplained = true,
+        }
+    }
+}
+
+/// Residual watched by variance test `v`: blade `v / 3`, observer `v % 3` (m1, m2, mean).
+const fn variance_residual(v: usize) -> usize {
+    pitch_base(v / 3) + 1 + v % 3
+}

@@ -1,0 +1,307 @@
+//! Isolation: from the detectors that fired to the faulty components.
+//!
+//! Each detector watches one residual, and the residual's *support* is the set of components
+//! whose faults can make it react (the signature table of `estimation/DIAGNOSIS.md`, in bits
+//! here). A detector that fired says "one of the components of my support is faulty" (a
+//! conflict). The diagnosis is the smallest set of components that explains every conflict of
+//! the episode (a minimum-cardinality hitting set, consistency-based diagnosis as in Reiter
+//! 1987), and the bank names it only when it is unique: two candidates of the same size (e.g.
+//! the pair residual alone, "sensor 1 or sensor 2") wait for the evidence that separates them.
+//! Residuals that stay quiet exonerate nothing: a slow residual may not have reacted yet.
+
+use super::residuals::{
+    CONVERTER_MODEL, GENERATOR_PAIR, POWER_VS_MODEL, POWER_VS_TORQUE, RESIDUAL_COUNT, ROTOR_PAIR,
+    SPEED_CROSS, pitch_base,
+};
+
+/// Number of components the bank tells apart.
+pub const COMPONENT_COUNT: usize = 17;
+
+/// Names of the components, by index: the alarm names on the bus and in the log.
+pub const COMPONENT_NAMES: [&str; COMPONENT_COUNT] = [
+    "pitch1_m1",
+    "pitch1_m2",
+    "pitch2_m1",
+    "pitch2_m2",
+    "pitch3_m1",
+    "pitch3_m2",
+    "pitch_actuator_1",
+    "pitch_actuator_2",
+    "pitch_actuator_3",
+    "rotor_speed_m1",
+    "rotor_speed_m2",
+    "generator_speed_m1",
+    "generator_speed_m2",
+    "generator_torque_sensor",
+    "generator_power_sensor",
+    "converter",
+    "wind_speed_sensor",
+];
+
+/// Index of blade `k`'s (0-based) pitch sensor `j` (0-based).
+#[must_use]
+pub const fn pitch_sensor(blade: usize, sensor: usize) -> usize {
+    2 * blade + sensor
+}
+/// Index of blade `k`'s (0-based) pitch actuator.
+#[must_use]
+pub const fn pitch_actuator(blade: usize) -> usize {
+    6 + blade
+}
+/// Rotor-speed sensor `i` (0-based).
+#[must_use]
+pub const fn rotor_speed(i: usize) -> usize {
+    9 + i
+}
+/// Generator-speed sensor `j` (0-based).
+#[must_use]
+pub const fn generator_speed(j: usize) -> usize {
+    11 + j
+}
+/// The generator-torque sensor.
+pub const TORQUE_SENSOR: usize = 13;
+/// The generator-power sensor.
+pub const POWER_SENSOR: usize = 14;
+/// The converter (generator-torque actuator).
+pub const CONVERTER: usize = 15;
+/// The anemometer.
+pub const WIND_SENSOR: usize = 16;
+
+/// Component of each of the thirteen sensors, in the order of [`super::SENSOR_NAMES`].
+pub const SENSOR_COMPONENT: [usize; 13] = [
+    WIND_SENSOR,
+    rotor_speed(0),
+    rotor_speed(1),
+    generator_speed(0),
+    generator_speed(1),
+    TORQUE_SENSOR,
+    POWER_SENSOR,
+    pitch_sensor(0, 0),
+    pitch_sensor(0, 1),
+    pitch_sensor(1, 0),
+    pitch_sensor(1, 1),
+    pitch_sensor(2, 0),
+    pitch_sensor(2, 1),
+];
+
+/// A set of components, one bit each.
+pub type Components = u32;
+
+const fn bit(component: usize) -> Components {
+    1 << component
+}
+
+/// The support of each residual: the components whose faults it reacts to.
+pub const SUPPORT: [Components; RESIDUAL_COUNT] = support_table();
+
+const fn support_table() -> [Components; RESIDUAL_COUNT] {
+    let mut table = [0; RESIDUAL_COUNT];
+    let mut blade = 0;
+    while blade < 3 {
+        let base = pitch_base(blade);
+        let m1 = bit(pitch_sensor(blade, 0));
+        let m2 = bit(pitch_sensor(blade, 1));
+        let actuator = bit(pitch_actuator(blade));
+        table[base] = m1 | m2;
+        table[base + 1] = m1 | actuator;
+        table[base + 2] = m2 | actuator;
+        table[base + 3] = m1 | m2 | actuator;
+        blade += 1;
+    }
+    table[ROTOR_PAIR] = bit(rotor_speed(0)) | bit(rotor_speed(1));
+    table[GENERATOR_PAIR] = bit(generator_speed(0)) | bit(generator_speed(1));
+    let mut i = 0;
+    while i < 2 {
+        let mut j = 0;
+        while j < 2 {
+            table[SPEED_CROSS + 2 * i + j] = bit(rotor_speed(i)) | bit(generator_speed(j));
+            j += 1;
+        }
+        i += 1;
+    }
+    table[CONVERTER_MODEL] = bit(CONVERTER) | bit(TORQUE_SENSOR);
+    let mut j = 0;
+    while j < 2 {
+        table[POWER_VS_TORQUE + j] =
+            bit(POWER_SENSOR) | bit(TORQUE_SENSOR) | bit(generator_speed(j));
+        table[POWER_VS_MODEL + j] = bit(POWER_SENSOR) | bit(CONVERTER) | bit(generator_speed(j));
+        j += 1;
+    }
+    table
+}
+
+/// Largest number of simultaneously faulty components the search considers.
+pub const MAX_DIAGNOSIS_SIZE: u32 = 3;
+
+/// Result of isolating one set of conflicts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Diagnosis {
+    /// No conflict.
+    Healthy,
+    /// The one smallest set of components that explains every conflict.
+    Isolated(Components),
+    /// Several sets of the smallest size explain the conflicts (their union).
+    Ambiguous(Components),
+    /// No set of at most [`MAX_DIAGNOSIS_SIZE`] components explains them.
+    Unexplained,
+}
+
+/// Explains `conflicts` (each a set of components of which at least one is faulty) by the
+/// minimum-cardinality hitting sets. Ties are broken by `silent`, the supports of residuals
+/// that have not reacted: the candidate that leaves the fewest of them unexplained (a faulty
+/// component whose residual stays quiet needs a fault too small for that residual) wins. The
+/// candidates still tied are [`Diagnosis::Ambiguous`]. Allocation-free; at most
+/// `C(17,1) + C(17,2) + C(17,3) = 833` candidates are tried.
+#[must_use]
+pub fn diagnose(conflicts: &[Components], silent: &[Components]) -> Diagnosis {
+    if conflicts.is_empty() {
+        return Diagnosis::Healthy;
+    }
+    let explains = |candidate: Components| conflicts.iter().all(|&c| c & candidate != 0);
+    let unexplained_silence =
+        |candidate: Components| silent.iter().filter(|&&s| s & candidate != 0).count();
+    for size in 1..=MAX_DIAGNOSIS_SIZE {
+        let mut best: Option<(usize, Components)> = None;
+        let mut tied: Components = 0;
+        let mut ties = 0_u32;
+        for_each_subset(size, &mut |candidate| {
+            if !explains(candidate) {
+                return;
+            }
+            let cost = unexplained_silence(candidate);
+            match best {
+                Some((b, _)) if cost > b => {}
+                Some((b, _)) if cost == b => {
+                    ties += 1;
+                    tied |= candidate;
+                }
+                _ => {
+                    best = Some((cost, candidate));
+                    ties = 1;
+                    tied = candidate;
+                }
+            }
+        });
+        match best {
+            None => continue,
+            Some((_, one)) if ties == 1 => return Diagnosis::Isolated(one),
+            Some(_) => return Diagnosis::Ambiguous(tied),
+        }
+    }
+    Diagnosis::Unexplained
+}
+
+/// Calls `f` with every set of `size` components (1 ≤ size ≤ 3).
+fn for_each_subset(size: u32, f: &mut impl FnMut(Components)) {
+    let n = COMPONENT_COUNT;
+    for a in 0..n {
+        if size == 1 {
+            f(bit(a));
+            continue;
+        }
+        for b in a + 1..n {
+            if size == 2 {
+                f(bit(a) | bit(b));
+                continue;
+            }
+            for c in b + 1..n {
+                f(bit(a) | bit(b) | bit(c));
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_component_has_a_unique_signature() {
+        // The set of residuals a component's fault reaches, plus its frozen-reading test for a
+        // sensor, isolates it alone: its conflicts are explained by it and by nothing smaller.
+        for (component, name) in COMPONENT_NAMES.iter().enumerate() {
+            let mut conflicts: Vec<Components> = SUPPORT
+                .iter()
+                .copied()
+                .filter(|s| s & bit(component) != 0)
+                .collect();
+            if conflicts.is_empty() {
+                // The anemometer: only its frozen-reading test.
+                conflicts.push(bit(component));
+            }
+            assert_eq!(
+                diagnose(&conflicts, &[]),
+                Diagnosis::Isolated(bit(component)),
+                "{name}"
+            );
+        }
+    }
+
+    #[test]
+    fn pair_residual_alone_is_ambiguous_and_the_dedicated_observer_decides() {
+        let base = pitch_base(0);
+        let pair = SUPPORT[base];
+        assert_eq!(diagnose(&[pair], &[]), Diagnosis::Ambiguous(pair));
+        let with_m1 = [pair, SUPPORT[base + 1]];
+        assert_eq!(
+            diagnose(&with_m1, &[]),
+            Diagnosis::Isolated(bit(pitch_sensor(0, 0)))
+        );
+        // Both dedicated observers and the mean observer, pair quiet: the actuator.
+        let actuator = [SUPPORT[base + 1], SUPPORT[base + 2], SUPPORT[base + 3]];
+        assert_eq!(
+            diagnose(&actuator, &[]),
+            Diagnosis::Isolated(bit(pitch_actuator(0)))
+        );
+    }
+
+    #[test]
+    fn benchmark_fault_5_is_the_pair_of_m2_speed_sensors() {
+        let r2 = rotor_speed(1);
+        let g2 = generator_speed(1);
+        let conflicts: Vec<Components> = SUPPORT
+            .iter()
+            .copied()
+            .filter(|s| s & (bit(r2) | bit(g2)) != 0)
+            // The cross-check of the two faulty sensors may cancel; leave it out.
+            .filter(|&s| s != bit(r2) | bit(g2))
+            .collect();
+        assert_eq!(
+            diagnose(&conflicts, &[]),
+            Diagnosis::Isolated(bit(r2) | bit(g2))
+        );
+        // As seen on the benchmark: the rotor pair and the m1 cross-checks have not reacted
+        // (the 10 % gain on ω_r,m2 is 0.7σ), so {g1, g2} explains the conflicts as well as
+        // {r2, g2}; the quiet residuals decide, {g1, g2} would leave four of them unexplained.
+        let seen = [
+            SUPPORT[GENERATOR_PAIR],
+            SUPPORT[SPEED_CROSS + 2],
+            SUPPORT[SPEED_CROSS + 3],
+            SUPPORT[POWER_VS_TORQUE + 1],
+            SUPPORT[POWER_VS_MODEL + 1],
+        ];
+        let quiet = [
+            SUPPORT[ROTOR_PAIR],
+            SUPPORT[SPEED_CROSS],
+            SUPPORT[SPEED_CROSS + 1],
+            SUPPORT[POWER_VS_TORQUE],
+            SUPPORT[POWER_VS_MODEL],
+        ];
+        assert!(matches!(diagnose(&seen, &[]), Diagnosis::Ambiguous(_)));
+        assert_eq!(
+            diagnose(&seen, &quiet),
+            Diagnosis::Isolated(bit(r2) | bit(g2))
+        );
+        // The generator sensor alone first (its residuals are the fast ones).
+        let fast = [SUPPORT[GENERATOR_PAIR], SUPPORT[POWER_VS_TORQUE + 1]];
+        assert_eq!(diagnose(&fast, &[]), Diagnosis::Isolated(bit(g2)));
+    }
+
+    #[test]
+    fn no_conflict_is_healthy_and_too_many_is_unexplained() {
+        assert_eq!(diagnose(&[], &[]), Diagnosis::Healthy);
+        // Four conflicts on four different single components need four faults.
+        let four = [bit(0), bit(2), bit(4), bit(9)];
+        assert_eq!(diagnose(&four, &[]), Diagnosis::Unexplained);
+    }
+}
