@@ -414,6 +414,24 @@ pub fn analyze(options: &AnalyzeOptions) -> Result<AnalyzeReport, AnalyzeError> 
     Ok(report)
 }
 
+/// The diagnosis bank of the daemon configuration at `path` (its `[diagnosis]` section with
+/// the sensors' resolutions from its DBC) at `sample_time_s`; `None` when it has no
+/// `[diagnosis]`.
+///
+/// # Errors
+/// The configuration or its DBC cannot be read.
+pub fn diagnosis_of_config(
+    path: &std::path::Path,
+    sample_time_s: f64,
+) -> Result<Option<DiagnosisConfig>, AnalyzeError> {
+    let settings = Settings::load(path)?;
+    Ok(settings
+        .config
+        .diagnosis
+        .as_ref()
+        .map(|d| d.bank_config(sample_time_s, settings.sensor_quantum)))
+}
+
 /// What `fdid analyze` takes from a daemon configuration.
 struct Settings {
     config: crate::config::Config,

@@ -3,6 +3,8 @@
 
 #![allow(dead_code, clippy::unwrap_used)]
 
+pub mod recordings;
+
 use std::path::Path;
 
 use fdid::config::Config;

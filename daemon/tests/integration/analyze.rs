@@ -196,7 +196,10 @@ fn analyze_takes_its_thresholds_from_the_configuration_and_names_a_bad_file() {
         .filter(|l| !l.starts_with("pitch2_m2_model ="))
         .collect::<Vec<_>>()
         .join("\n")
-        .replace("../dbc/turbine.dbc", &root().join("dbc/turbine.dbc").display().to_string())
+        .replace(
+            "../dbc/turbine.dbc",
+            &root().join("dbc/turbine.dbc").display().to_string(),
+        )
         .replace(
             "\"turbine-ts-model.toml\"",
             &format!("{:?}", root().join("examples/turbine-ts-model.toml")),

@@ -10,78 +10,16 @@ use std::path::PathBuf;
 
 use estimation::Model;
 use estimation::gains_file::GainsFile;
-use fdid::analyze::recording::{
-    Commands, DeclaredFault, FaultValue, RecordedSample, Recording, Sensors,
-};
+use fdid::analyze::recording::Recording;
 use fdid::analyze::run::{AnalyzeOptions, analyze_recording, calibration_sigma};
-use synth::output::FaultLabel;
-use synth::scenario::builtin;
-use synth::sensors::SensorId;
 
 fn root() -> PathBuf {
     PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
 }
 
-/// What `Recording::load` would read from the MCAP file `synth generate` writes.
+/// What `Recording::load` would read from `synth generate --scenario <name> --seed <seed>`.
 fn record(name: &str, seed: u64) -> Recording {
-    let mut scenario = builtin::resolve(name).unwrap();
-    scenario.seed = seed;
-    let faults: Vec<DeclaredFault> = scenario
-        .faults
-        .iter()
-        .map(|f| {
-            let label = FaultLabel::of(&f.kind);
-            DeclaredFault {
-                name: f.name.clone(),
-                kind: label.kind.to_owned(),
-                target: label.target.to_owned(),
-            }
-        })
-        .collect();
-    // Simulated once per build and shared with the other test binaries.
-    let run = synth::fixture::samples(&scenario).unwrap_or_else(|e| panic!("{e}"));
-    let mut samples = Vec::with_capacity(run.len());
-    let ns = (scenario.sample_time_s * 1e9).round() as u64;
-    for s in run {
-        let m = |id: SensorId| s.measured[id.index()];
-        samples.push(RecordedSample {
-            log_time_ns: s.index * ns,
-            sensors: Sensors {
-                wind_speed: m(SensorId::WindSpeed),
-                rotor_speed_m1: m(SensorId::RotorSpeed1),
-                rotor_speed_m2: m(SensorId::RotorSpeed2),
-                generator_speed_m1: m(SensorId::GeneratorSpeed1),
-                generator_speed_m2: m(SensorId::GeneratorSpeed2),
-                generator_torque: m(SensorId::GeneratorTorque),
-                generator_power: m(SensorId::GeneratorPower),
-                pitch1_m1: m(SensorId::Pitch1Sensor1),
-                pitch1_m2: m(SensorId::Pitch1Sensor2),
-                pitch2_m1: m(SensorId::Pitch2Sensor1),
-                pitch2_m2: m(SensorId::Pitch2Sensor2),
-                pitch3_m1: m(SensorId::Pitch3Sensor1),
-                pitch3_m2: m(SensorId::Pitch3Sensor2),
-            },
-            commands: Commands {
-                generator_torque_ref_nm: s.commands.generator_torque_ref_nm,
-                pitch_ref_deg: s.commands.pitch_ref_deg,
-                converter_input_nm: s.commands.converter_input_nm,
-            },
-            faults: s
-                .faults
-                .iter()
-                .map(|f| FaultValue {
-                    active: f.active,
-                    magnitude: f.magnitude,
-                })
-                .collect(),
-        });
-    }
-    Recording {
-        samples,
-        has_truth: true,
-        faults,
-        sample_time_s: scenario.sample_time_s,
-    }
+    crate::common::recordings::builtin(name, seed)
 }
 
 fn files() -> (Model, GainsFile) {

@@ -1,11 +1,11 @@
 //! The diagnosis bank: residual generators → detectors → isolation, once per sample.
 
 use super::SENSOR_COUNT;
-use super::detect::{FrozenReading, MeanShift, VarianceIncrease};
+use super::detect::{FrozenReading, LLR_THRESHOLD, MeanShift, VarianceIncrease};
 use super::estimate::{ErrorFit, FaultClass, FaultEstimate};
 use super::isolate::{
     COMPONENT_COUNT, CONVERTER, Components, Diagnosis, POWER_SENSOR, SENSOR_COMPONENT, SUPPORT,
-    TORQUE_SENSOR, WIND_SENSOR, diagnose, generator_speed, pitch_actuator, pitch_sensor,
+    Silence, TORQUE_SENSOR, WIND_SENSOR, diagnose, generator_speed, pitch_actuator, pitch_sensor,
     rotor_speed,
 };
 use super::plant::{PlantConstants, PlantSample};
@@ -25,6 +25,12 @@ pub const FROZEN_MIN_SAMPLES: u32 = 3;
 /// A sensor whose fault-free noise is below this many bus resolutions gets no frozen-reading
 /// test (its healthy readings repeat).
 pub const FROZEN_MIN_NOISE_QUANTA: f64 = 10.0;
+
+/// A quiet residual less sensitive to a component than this fraction of the most sensitive
+/// residual that fired for it does not count against it (it may simply not have reacted yet).
+pub const MIN_SILENCE_RATIO: f64 = 0.5;
+/// Cap of one quiet residual's weight against a component.
+pub const MAX_SILENCE_WEIGHT: f64 = 10.0;
 
 /// Configuration of the bank: the plant, the calibrated noise of each residual and sensor,
 /// the bus resolution of each sensor and the clearing time.
@@ -304,7 +310,7 @@ impl DiagnosisBank {
         self.step.valid = true;
         let before = self.step.faulty;
         if grown {
-            self.isolate();
+            self.isolate(sample);
         }
         self.estimate(sample, before);
         &self.step
@@ -414,18 +420,61 @@ impl DiagnosisBank {
         }
     }
 
+    /// How far residual `r`'s tests are towards their threshold, in `[0, 1]`.
+    fn progress(&self, r: usize) -> f64 {
+        let mean = self.mean_tests.get(r).map_or(0.0, |t| t.statistic().abs());
+        let variance = (0..VARIANCE_TESTS)
+            .filter(|&v| variance_residual(v) == r)
+            .filter_map(|v| self.variance_tests.get(v))
+            .map(VarianceIncrease::statistic)
+            .fold(0.0, f64::max);
+        (mean.max(variance) / LLR_THRESHOLD).min(1.0)
+    }
+
     /// Diagnoses the episode's conflicts; a component isolated earlier in the episode stays
     /// while the new evidence leaves it among the candidates.
-    fn isolate(&mut self) {
+    fn isolate(&mut self, sample: &PlantSample) {
         let mut conflicts = [0 as Components; DETECTOR_COUNT];
         let mut count = 0;
-        let mut silent = [0 as Components; RESIDUAL_COUNT];
-        let mut quiet = 0;
-        for (r, support) in SUPPORT.iter().enumerate() {
-            if self.step.episode_detectors & (1 << r) == 0 {
-                silent[quiet] = *support;
-                quiet += 1;
+        // Per component, the largest whitened sensitivity among the residuals that fired.
+        // A residual reacted when its mean test or (pitch model residuals) its variance test
+        // fired.
+        let episode = self.step.episode_detectors;
+        let fired = |r: usize| {
+            episode & (1 << r) != 0
+                || (0..VARIANCE_TESTS).any(|v| {
+                    variance_residual(v) == r && episode & (1 << (RESIDUAL_COUNT + v)) != 0
+                })
+        };
+        let z_sensitivity = |r: usize, c: usize| {
+            self.residuals.sensitivity(r, c, sample) / self.config.residual_sigma[r]
+        };
+        let mut strongest = [0.0_f64; COMPONENT_COUNT];
+        for r in (0..RESIDUAL_COUNT).filter(|&r| fired(r)) {
+            for (c, best) in strongest.iter_mut().enumerate() {
+                *best = best.max(z_sensitivity(r, c));
             }
+        }
+        let mut silent = [Silence::uniform(0); RESIDUAL_COUNT];
+        let mut quiet = 0;
+        for r in (0..RESIDUAL_COUNT).filter(|&r| !fired(r)) {
+            let mut silence = Silence::uniform(0);
+            for (c, weight) in silence.weight.iter_mut().enumerate() {
+                let ratio = if strongest[c] > 0.0 {
+                    z_sensitivity(r, c) / strongest[c]
+                } else {
+                    0.0
+                };
+                // A residual far less sensitive than the ones that fired says nothing yet; one
+                // whose test is already part-way to its threshold is only part silent.
+                *weight = if ratio >= MIN_SILENCE_RATIO {
+                    ratio.min(MAX_SILENCE_WEIGHT) * (1.0 - self.progress(r)).max(0.0)
+                } else {
+                    0.0
+                };
+            }
+            silent[quiet] = silence;
+            quiet += 1;
         }
         for d in 0..DETECTOR_COUNT {
             if self.step.episode_detectors & (1 << d) == 0 {

@@ -146,47 +146,77 @@ pub enum Diagnosis {
     Unexplained,
 }
 
+/// A residual that has not reacted, and how much its silence speaks against each component:
+/// its sensitivity to that component's fault relative to the most sensitive residual that did
+/// react to it (0 where the silence says nothing, e.g. a residual that would see the fault
+/// far more weakly than the ones that fired).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Silence {
+    /// Weight against each component, by index.
+    pub weight: [f64; COMPONENT_COUNT],
+}
+
+impl Silence {
+    /// A silence that counts 1 against every component of `support` (sensitivities unknown).
+    #[must_use]
+    pub fn uniform(support: Components) -> Self {
+        Self {
+            weight: core::array::from_fn(|c| if support & bit(c) != 0 { 1.0 } else { 0.0 }),
+        }
+    }
+
+    /// The weight against a candidate set: that of its most implicated member.
+    fn against(&self, candidate: Components) -> f64 {
+        (0..COMPONENT_COUNT)
+            .filter(|&c| candidate & bit(c) != 0)
+            .map(|c| self.weight[c])
+            .fold(0.0, f64::max)
+    }
+}
+
+/// Two candidates whose silence costs differ by less than this are tied.
+pub const TIE_MARGIN: f64 = 0.25;
+
 /// Explains `conflicts` (each a set of components of which at least one is faulty) by the
-/// minimum-cardinality hitting sets. Ties are broken by `silent`, the supports of residuals
-/// that have not reacted: the candidate that leaves the fewest of them unexplained (a faulty
-/// component whose residual stays quiet needs a fault too small for that residual) wins. The
-/// candidates still tied are [`Diagnosis::Ambiguous`]. Allocation-free; at most
+/// minimum-cardinality hitting sets. Ties are broken by `silent`, the residuals that have not
+/// reacted: the candidate whose faults those residuals should have seen least (the smallest
+/// sum of [`Silence`] weights) wins, when it wins by [`TIE_MARGIN`]; otherwise the candidates
+/// within the margin are [`Diagnosis::Ambiguous`]. Allocation-free; at most
 /// `C(17,1) + C(17,2) + C(17,3) = 833` candidates are tried.
 #[must_use]
-pub fn diagnose(conflicts: &[Components], silent: &[Components]) -> Diagnosis {
+pub fn diagnose(conflicts: &[Components], silent: &[Silence]) -> Diagnosis {
     if conflicts.is_empty() {
         return Diagnosis::Healthy;
     }
     let explains = |candidate: Components| conflicts.iter().all(|&c| c & candidate != 0);
-    let unexplained_silence =
-        |candidate: Components| silent.iter().filter(|&&s| s & candidate != 0).count();
+    let cost = |candidate: Components| silent.iter().map(|s| s.against(candidate)).sum::<f64>();
     for size in 1..=MAX_DIAGNOSIS_SIZE {
-        let mut best: Option<(usize, Components)> = None;
-        let mut tied: Components = 0;
-        let mut ties = 0_u32;
+        let mut best: Option<(f64, Components)> = None;
         for_each_subset(size, &mut |candidate| {
             if !explains(candidate) {
                 return;
             }
-            let cost = unexplained_silence(candidate);
-            match best {
-                Some((b, _)) if cost > b => {}
-                Some((b, _)) if cost == b => {
-                    ties += 1;
-                    tied |= candidate;
-                }
-                _ => {
-                    best = Some((cost, candidate));
-                    ties = 1;
-                    tied = candidate;
-                }
+            let c = cost(candidate);
+            if best.is_none_or(|(b, _)| c < b) {
+                best = Some((c, candidate));
             }
         });
-        match best {
-            None => continue,
-            Some((_, one)) if ties == 1 => return Diagnosis::Isolated(one),
-            Some(_) => return Diagnosis::Ambiguous(tied),
-        }
+        let Some((lowest, one)) = best else {
+            continue;
+        };
+        let mut tied: Components = 0;
+        let mut ties = 0_u32;
+        for_each_subset(size, &mut |candidate| {
+            if explains(candidate) && cost(candidate) < lowest + TIE_MARGIN {
+                ties += 1;
+                tied |= candidate;
+            }
+        });
+        return if ties == 1 {
+            Diagnosis::Isolated(one)
+        } else {
+            Diagnosis::Ambiguous(tied)
+        };
     }
     Diagnosis::Unexplained
 }
@@ -272,7 +302,8 @@ mod tests {
         );
         // As seen on the benchmark: the rotor pair and the m1 cross-checks have not reacted
         // (the 10 % gain on ω_r,m2 is 0.7σ), so {g1, g2} explains the conflicts as well as
-        // {r2, g2}; the quiet residuals decide, {g1, g2} would leave four of them unexplained.
+        // {r2, g2}; the quiet residuals decide, {g1, g2} would leave four of them unexplained
+        // (here each counts 1; the bank weighs them by their sensitivities).
         let seen = [
             SUPPORT[GENERATOR_PAIR],
             SUPPORT[SPEED_CROSS + 2],
@@ -286,7 +317,8 @@ mod tests {
             SUPPORT[SPEED_CROSS + 1],
             SUPPORT[POWER_VS_TORQUE],
             SUPPORT[POWER_VS_MODEL],
-        ];
+        ]
+        .map(Silence::uniform);
         assert!(matches!(diagnose(&seen, &[]), Diagnosis::Ambiguous(_)));
         assert_eq!(
             diagnose(&seen, &quiet),
@@ -303,5 +335,36 @@ mod tests {
         // Four conflicts on four different single components need four faults.
         let four = [bit(0), bit(2), bit(4), bit(9)];
         assert_eq!(diagnose(&four, &[]), Diagnosis::Unexplained);
+    }
+}
+
+#[cfg(test)]
+mod weighted_silence {
+    use super::*;
+
+    #[test]
+    fn a_quiet_residual_that_would_see_the_fault_best_exonerates() {
+        // A power-sensor drift: both `power_gj_vs_model` fired first ({P, C, g_j}). P would
+        // show in `power_gj_vs_torque` as strongly (weight 1 each); the converter would show
+        // in `converter_model` four times as strongly as in the power residuals (weight 4).
+        let fired = [SUPPORT[POWER_VS_MODEL], SUPPORT[POWER_VS_MODEL + 1]];
+        let mut vs_torque = [Silence::uniform(0); 2];
+        for s in &mut vs_torque {
+            s.weight[POWER_SENSOR] = 1.0;
+        }
+        let mut converter = Silence::uniform(0);
+        converter.weight[CONVERTER] = 4.0;
+        let silent = [vs_torque[0], vs_torque[1], converter];
+        assert_eq!(
+            diagnose(&fired, &silent),
+            Diagnosis::Isolated(bit(POWER_SENSOR))
+        );
+        // Equal evidence both ways is a tie.
+        converter.weight[CONVERTER] = 2.1;
+        let silent = [vs_torque[0], vs_torque[1], converter];
+        assert_eq!(
+            diagnose(&fired, &silent),
+            Diagnosis::Ambiguous(bit(POWER_SENSOR) | bit(CONVERTER))
+        );
     }
 }
