@@ -1,0 +1,246 @@
+//! The diagnosis bank with the shipped configuration (`examples/fdid.toml`, calibrated on
+//! fault-free seeds 101 and 102) on runs it was not calibrated on: the benchmark's faults
+//! detected and isolated, the thesis's two faults within 10 samples, no alarm on fault-free
+//! runs, and faults at other times, on other components and in the other load region than
+//! the benchmark's. The full campaign (10 + 3 + 20 seeds and the grid of every fault kind on
+//! every target) is `daemon/examples/diagnosis_campaign.rs`; its figures are in
+//! `estimation/DIAGNOSIS.md`.
+
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use estimation::diagnosis::DiagnosisConfig;
+use fdid::analyze::diagnosis::{DiagnosisScore, FaultScore, run_bank, score};
+use synth::scenario::parse_scenario;
+use synth::sim::Simulation;
+
+use crate::common::recordings;
+
+fn shipped() -> DiagnosisConfig {
+    let path = crate::common::root().join("examples/fdid.toml");
+    fdid::analyze::run::diagnosis_of_config(&path, 0.01)
+        .unwrap()
+        .expect("the shipped configuration has [diagnosis]")
+}
+
+fn diagnose(recording: &fdid::analyze::recording::Recording) -> DiagnosisScore {
+    let series = run_bank(&shipped(), recording).unwrap();
+    score(recording, &series)
+}
+
+fn fault<'a>(score: &'a DiagnosisScore, name: &str) -> &'a FaultScore {
+    score
+        .faults
+        .iter()
+        .find(|f| f.name == name)
+        .unwrap_or_else(|| panic!("no fault {name}"))
+}
+
+fn show(score: &DiagnosisScore) {
+    for f in &score.faults {
+        eprintln!(
+            "{:<30} delay {:?} first {:?} isolated {} class {:?} estimate {:?} clear {:?}",
+            f.name,
+            f.delay_samples,
+            f.first_alarm,
+            f.isolated,
+            f.class,
+            f.estimate,
+            f.clearing_delay_s
+        );
+    }
+}
+
+#[test]
+fn benchmark_faults_are_detected_isolated_and_nothing_else_is_raised() {
+    let score = diagnose(&recordings::builtin("benchmark", 1));
+    show(&score);
+    assert!(score.false_alarms.is_empty(), "{:?}", score.false_alarms);
+    // Every fault but the drive train's efficiency (no residual decouples it from the
+    // aerodynamic torque yet: DIAGNOSIS.md) is found and named right. Delay bounds: the
+    // benchmark's requirement where it holds on every campaign seed, else the campaign's worst
+    // with a margin (a gain on a pitch sensor near 0° and the pitch dynamics show only as the
+    // blade moves).
+    let bounds = [
+        ("f1-pitch1-m1-fixed", 10),
+        ("f2-pitch2-m2-gain", 1000),
+        ("f3-pitch3-m1-fixed", 10),
+        ("f4-rotor-speed-m1-fixed", 10),
+        ("f5-rotor-speed-m2-gain", 10),
+        ("f5-generator-speed-m2-gain", 10),
+        ("f6-pitch2-dynamics", 500),
+        ("f7-pitch3-dynamics", 8000),
+        ("f8-torque-offset", 15),
+    ];
+    for (name, bound) in bounds {
+        let f = fault(&score, name);
+        assert!(f.isolated, "{name}: first alarm {:?}", f.first_alarm);
+        let delay = f.delay_samples.unwrap();
+        assert!(delay <= bound, "{name}: {delay} samples > {bound}");
+    }
+    // Classes and sizes where the evidence tells them.
+    let stuck = fault(&score, "f4-rotor-speed-m1-fixed");
+    assert_eq!(stuck.class.as_deref(), Some("fixed_value"));
+    assert!((stuck.estimate.unwrap() - 1.4).abs() < 1e-9);
+    let gain = fault(&score, "f5-generator-speed-m2-gain");
+    assert_eq!(gain.class.as_deref(), Some("gain"));
+    assert!((gain.estimate.unwrap() - 0.9).abs() < 0.005);
+    let offset = fault(&score, "f8-torque-offset");
+    assert_eq!(offset.class.as_deref(), Some("offset"));
+    assert!((offset.estimate.unwrap() - 100.0).abs() < 5.0);
+    assert_eq!(
+        fault(&score, "f6-pitch2-dynamics").class.as_deref(),
+        Some("dynamics")
+    );
+}
+
+#[test]
+fn thesis_faults_are_detected_within_ten_samples() {
+    let score = diagnose(&recordings::builtin("thesis", 1));
+    show(&score);
+    assert!(score.false_alarms.is_empty(), "{:?}", score.false_alarms);
+    let loss = fault(&score, "torque-actuator-loss");
+    assert_eq!(loss.first_alarm, ["converter"]);
+    assert!(loss.delay_samples.unwrap() <= 10);
+    // A 50 % loss of effectiveness: the converter's torque is 0.5 × its model's.
+    assert_eq!(loss.class.as_deref(), Some("gain"));
+    assert!((loss.estimate.unwrap() - 0.5).abs() < 0.01);
+    let sensor = fault(&score, "rotor-speed-sensor-gain");
+    assert_eq!(sensor.first_alarm, ["rotor_speed_m1"]);
+    assert!(sensor.delay_samples.unwrap() <= 10);
+}
+
+#[test]
+fn fault_free_runs_raise_no_alarm() {
+    for seed in 1..=3 {
+        let recording = recordings::builtin("fault-free", seed);
+        let series = run_bank(&shipped(), &recording).unwrap();
+        let alarmed = series.faulty.iter().filter(|&&f| f != 0).count();
+        assert_eq!(alarmed, 0, "seed {seed}: {alarmed} samples with an alarm");
+        assert_eq!(series.unexplained_samples, 0, "seed {seed}");
+    }
+}
+
+/// A 600 s run at a constant mean wind with turbulence and `faults` (TOML `[[faults]]`).
+fn run_with(wind_m_s: f64, seed: u64, faults: &str) -> DiagnosisScore {
+    let text = format!(
+        "name = \"elsewhere\"\nduration = \"600 s\"\nseed = {seed}\n\n[wind]\nkind = \
+         \"constant\"\nspeed = \"{wind_m_s} m/s\"\n\n[wind.turbulence]\nintensity = \"12 %\"\n\
+         length_scale = \"600 m\"\n\n[noise]\nenabled = true\n{faults}"
+    );
+    let scenario = parse_scenario(&text, "elsewhere", None).unwrap();
+    let mut sim = Simulation::new(&scenario).unwrap();
+    let mut run = Vec::new();
+    while let Some(s) = sim.next_sample() {
+        run.push(s.clone());
+    }
+    diagnose(&recordings::of_run(&scenario, &run))
+}
+
+#[test]
+fn faults_elsewhere_than_the_benchmarks_are_isolated() {
+    // Other blades, other sensors, other kinds and both load regions, one after the other.
+    let partial = run_with(
+        8.0,
+        7,
+        r#"
+[[faults]]
+name = "pitch2-m2-stuck"
+kind = "sensor_fixed"
+target = "pitch2_m2"
+start = 60
+end = 120
+value = "3 deg"
+
+[[faults]]
+name = "generator-speed-m1-offset"
+kind = "sensor_offset"
+target = "generator_speed_m1"
+start = 160
+end = 220
+offset = "5 rad/s"
+
+[[faults]]
+name = "power-gain"
+kind = "sensor_gain"
+target = "generator_power"
+start = 260
+end = 320
+gain = 1.05
+
+[[faults]]
+name = "torque-sensor-drift"
+kind = "sensor_drift"
+target = "generator_torque"
+start = 360
+end = 420
+rate = "20 N*m/s"
+
+[[faults]]
+name = "pitch1-actuator-offset"
+kind = "actuator_offset"
+target = "pitch1"
+start = 460
+end = 520
+offset = "1 deg"
+"#,
+    );
+    let full = run_with(
+        18.0,
+        8,
+        r#"
+[[faults]]
+name = "pitch1-m2-gain"
+kind = "sensor_gain"
+target = "pitch1_m2"
+start = 60
+end = 120
+gain = 1.2
+
+[[faults]]
+name = "rotor-speed-m2-offset"
+kind = "sensor_offset"
+target = "rotor_speed_m2"
+start = 160
+end = 220
+offset = "0.3 rad/s"
+
+[[faults]]
+name = "pitch3-air-in-oil"
+kind = "pitch_dynamics"
+target = "pitch3"
+start = 260
+end = 320
+natural_frequency = "3.42 rad/s"
+damping_ratio = 0.9
+
+[[faults]]
+name = "converter-loss"
+kind = "actuator_loss"
+target = "generator_torque"
+start = 360
+end = 420
+loss = "20 %"
+
+[[faults]]
+name = "generator-speed-m2-drift"
+kind = "sensor_drift"
+target = "generator_speed_m2"
+start = 460
+end = 520
+rate = "1 rad/s/s"
+"#,
+    );
+    for score in [&partial, &full] {
+        show(score);
+        assert!(score.false_alarms.is_empty(), "{:?}", score.false_alarms);
+        for f in &score.faults {
+            assert!(f.isolated, "{}: first alarm {:?}", f.name, f.first_alarm);
+            assert!(
+                f.delay_samples.unwrap() < 1000,
+                "{}: {:?}",
+                f.name,
+                f.delay_samples
+            );
+        }
+    }
+}
