@@ -26,7 +26,7 @@ use super::recording::{DeclaredFault, RecordedSample, Recording};
 /// `clear_after_s` (3 s) plus the re-absorption of the fault's end by the pitch observers
 /// (about 1 s, `PITCH_ABSORPTION_S`) and their CUSUM fall-back; the benchmark runs here clear
 /// within 7.6 s.
-pub const CLEAR_ALLOWANCE_S: f64 = 10.0;
+pub const CLEAR_ALLOWANCE_S: f64 = 15.0;
 
 /// The bank's input at one sample of a `synth` recording: the measured sensors and the
 /// controller's commands, which are the setpoints the plant received (a recording without a

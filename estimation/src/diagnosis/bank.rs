@@ -1,7 +1,7 @@
 //! The diagnosis bank: residual generators → detectors → isolation, once per sample.
 
 use super::SENSOR_COUNT;
-use super::detect::{FrozenReading, LLR_THRESHOLD, MeanShift, VarianceIncrease};
+use super::detect::{FrozenReading, LLR_THRESHOLD, MeanShift, SLOW_SHIFT_SIGMAS, VarianceIncrease};
 use super::estimate::{ErrorFit, FaultClass, FaultEstimate};
 use super::isolate::{
     COMPONENT_COUNT, CONVERTER, Components, Diagnosis, POWER_SENSOR, SENSOR_COMPONENT, SUPPORT,
@@ -13,9 +13,14 @@ use super::residuals::{CONVERTER_MODEL, RESIDUAL_COUNT, ResidualBank, pitch_base
 
 /// Number of variance tests: the three model residuals of each blade.
 const VARIANCE_TESTS: usize = 9;
-/// Number of detectors: a mean test per residual, the variance tests, a frozen-reading test per
-/// sensor.
-pub const DETECTOR_COUNT: usize = RESIDUAL_COUNT + VARIANCE_TESTS + SENSOR_COUNT;
+/// Number of detectors: a fast mean test per residual, the variance tests, a frozen-reading
+/// test per sensor, a slow mean test per residual (in that order of the detector bits).
+pub const DETECTOR_COUNT: usize = 2 * RESIDUAL_COUNT + VARIANCE_TESTS + SENSOR_COUNT;
+/// First detector bit of the slow mean tests.
+const SLOW_TESTS: usize = RESIDUAL_COUNT + VARIANCE_TESTS + SENSOR_COUNT;
+
+/// A set of detectors, one bit each.
+pub type Detectors = u128;
 
 /// Per-sample false-alarm probability the frozen-reading tests are sized for (13 sensors over
 /// 8.8·10⁶ samples: 10⁻⁴ expected false alarms).
@@ -142,9 +147,9 @@ pub struct DiagnosisStep {
     /// The evidence of the episode cannot be explained by up to three faults.
     pub unexplained: bool,
     /// Detectors active at this sample (bits by detector index).
-    pub active_detectors: u64,
+    pub active_detectors: Detectors,
     /// Detectors that fired since the episode began.
-    pub episode_detectors: u64,
+    pub episode_detectors: Detectors,
     /// Whether the detectors ran (after the warm-up, on a finite sample).
     pub valid: bool,
     /// Class and size of each isolated component's fault, by component.
@@ -165,6 +170,7 @@ pub struct DiagnosisBank {
     config: DiagnosisConfig,
     residuals: ResidualBank,
     mean_tests: [MeanShift; RESIDUAL_COUNT],
+    slow_tests: [MeanShift; RESIDUAL_COUNT],
     variance_tests: [VarianceIncrease; VARIANCE_TESTS],
     frozen_tests: [FrozenReading; SENSOR_COUNT],
     z: [f64; RESIDUAL_COUNT],
@@ -191,6 +197,7 @@ impl DiagnosisBank {
         Ok(Self {
             residuals: ResidualBank::new(config.constants),
             mean_tests: [MeanShift::default(); RESIDUAL_COUNT],
+            slow_tests: [MeanShift::designed_for(SLOW_SHIFT_SIGMAS); RESIDUAL_COUNT],
             variance_tests: [VarianceIncrease::default(); VARIANCE_TESTS],
             frozen_tests: core::array::from_fn(|s| {
                 FrozenReading::new(frozen[s], config.sensor_quantum[s])
@@ -246,10 +253,12 @@ impl DiagnosisBank {
             SUPPORT[d]
         } else if d < RESIDUAL_COUNT + VARIANCE_TESTS {
             SUPPORT[variance_residual(d - RESIDUAL_COUNT)]
-        } else {
+        } else if d < SLOW_TESTS {
             SENSOR_COMPONENT
                 .get(d - RESIDUAL_COUNT - VARIANCE_TESTS)
                 .map_or(0, |&c| 1 << c)
+        } else {
+            SUPPORT.get(d - SLOW_TESTS).copied().unwrap_or(0)
         }
     }
 
@@ -278,10 +287,13 @@ impl DiagnosisBank {
             self.step.valid = false;
             return &self.step;
         }
-        let mut active: u64 = 0;
+        let mut active: Detectors = 0;
         for r in 0..RESIDUAL_COUNT {
             if self.mean_tests[r].update(self.z[r]) {
                 active |= 1 << r;
+            }
+            if self.slow_tests[r].update(self.z[r]) {
+                active |= 1 << (SLOW_TESTS + r);
             }
         }
         for v in 0..VARIANCE_TESTS {
@@ -422,7 +434,13 @@ impl DiagnosisBank {
 
     /// How far residual `r`'s tests are towards their threshold, in `[0, 1]`.
     fn progress(&self, r: usize) -> f64 {
-        let mean = self.mean_tests.get(r).map_or(0.0, |t| t.statistic().abs());
+        let mean = self
+            .mean_tests
+            .get(r)
+            .into_iter()
+            .chain(self.slow_tests.get(r))
+            .map(|t| t.statistic().abs())
+            .fold(0.0, f64::max);
         let variance = (0..VARIANCE_TESTS)
             .filter(|&v| variance_residual(v) == r)
             .filter_map(|v| self.variance_tests.get(v))
@@ -442,6 +460,7 @@ impl DiagnosisBank {
         let episode = self.step.episode_detectors;
         let fired = |r: usize| {
             episode & (1 << r) != 0
+                || episode & (1 << (SLOW_TESTS + r)) != 0
                 || (0..VARIANCE_TESTS).any(|v| {
                     variance_residual(v) == r && episode & (1 << (RESIDUAL_COUNT + v)) != 0
                 })

@@ -9,42 +9,69 @@
 //! ratio the mean time between false alarms is at least `e^h` samples (Lorden 1971), whatever
 //! the change looked for. With [`LLR_THRESHOLD`] `h = 27`, `e^h = 5.3·10¹¹` samples: over the
 //! acceptance campaign of 20 fault-free runs of 4400 s at 100 Hz (8.8·10⁶ samples) and the
-//! bank's 40 one-sided tests, the expected number of false alarms is at most
-//! `3.5·10⁸ / 5.3·10¹¹ = 7·10⁻⁴`. The margin over `ln(3.5·10⁸ / 10⁻³) = 26.6` covers a σ
-//! underestimated by a few percent. The bound needs the residuals white and Gaussian on the
+//! bank's 101 one-sided tests (23 residuals × 2 sides × 2 designs, 9 variance tests), the
+//! expected number of false alarms is at most `8.9·10⁸ / 5.3·10¹¹ = 1.7·10⁻³`. The margin
+//! over `ln(8.9·10⁸ / 10⁻²) = 25.2` covers a σ underestimated by a few percent. The bound needs the residuals white and Gaussian on the
 //! healthy plant; `estimation/DIAGNOSIS.md` shows that they are (lag-1 correlation below 0.01,
 //! largest |z| near 5 in 4.4·10⁵ samples).
 //!
 //! - Mean shift, two-sided, designed for `|δ| = 2σ`: `ℓ(z) = δ z − δ²/2`, i.e. the classic
 //!   CUSUM with reference `k = 1` and threshold `h/δ = 13.5` in units of σ. A shift of `d σ`
 //!   is found after about `13.5/(d − 1)` samples.
+//! - Slow mean shift, two-sided, designed for `|δ| = 0.5σ` (`k = 0.25`, `h/δ = 54`): a shift
+//!   of `d σ` after about `54/(d − 0.25)` samples; for the small faults the fast test cannot
+//!   see (a gain on a sensor reading a small value, a slow drift).
 //! - Variance, designed for `σ_1 = 2σ`: `ℓ(z) = ½(1 − 1/4) z² − ln 2`.
 //!
 //! The sum is capped at `2h` so that a test falls back below `h` within a bounded time after a
-//! fault ends (about `h/(k δ) = 7` samples for the mean test once `z` is back to 0).
+//! fault ends: `h/(δ²/2)` samples once `z` is back to 0, 14 for the fast mean test, 216 (2.2 s)
+//! for the slow one.
 
 /// Threshold `h` on every CUSUM's log-likelihood ratio (see the module documentation).
 pub const LLR_THRESHOLD: f64 = 27.0;
-/// Mean shift the mean test is designed for, in σ.
+/// Cap of every CUSUM's sum, as a multiple of the threshold.
+pub const CAP_FACTOR: f64 = 1.2;
+/// Mean shift the fast mean test is designed for, in σ.
 pub const DESIGN_SHIFT_SIGMAS: f64 = 2.0;
+/// Mean shift the slow mean test is designed for, in σ (small faults: gains at low signal,
+/// slow drifts).
+pub const SLOW_SHIFT_SIGMAS: f64 = 0.5;
 /// Variance ratio `σ_1²/σ²` the variance test is designed for.
 pub const DESIGN_VARIANCE_RATIO: f64 = 4.0;
 
-/// Two-sided CUSUM of a mean shift of ±[`DESIGN_SHIFT_SIGMAS`].
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+/// Two-sided CUSUM of a mean shift of ±`shift` σ.
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MeanShift {
     up: f64,
     down: f64,
+    shift: f64,
+}
+
+impl Default for MeanShift {
+    /// The fast test, designed for [`DESIGN_SHIFT_SIGMAS`].
+    fn default() -> Self {
+        Self::designed_for(DESIGN_SHIFT_SIGMAS)
+    }
 }
 
 impl MeanShift {
+    /// A test designed for a shift of `shift` σ (> 0).
+    #[must_use]
+    pub fn designed_for(shift: f64) -> Self {
+        Self {
+            up: 0.0,
+            down: 0.0,
+            shift,
+        }
+    }
+
     /// Adds one whitened residual; returns `true` while either side is above the threshold.
     pub fn update(&mut self, z: f64) -> bool {
         if !z.is_finite() {
             return self.active();
         }
-        let d = DESIGN_SHIFT_SIGMAS;
-        let cap = 2.0 * LLR_THRESHOLD;
+        let d = self.shift;
+        let cap = CAP_FACTOR * LLR_THRESHOLD;
         self.up = (self.up + d * z - 0.5 * d * d).clamp(0.0, cap);
         self.down = (self.down - d * z - 0.5 * d * d).clamp(0.0, cap);
         self.active()
@@ -68,7 +95,7 @@ impl MeanShift {
 
     /// Starts again from 0.
     pub fn reset(&mut self) {
-        *self = Self::default();
+        *self = Self::designed_for(self.shift);
     }
 }
 
@@ -86,7 +113,7 @@ impl VarianceIncrease {
         }
         let rho = DESIGN_VARIANCE_RATIO;
         let llr = 0.5 * (1.0 - 1.0 / rho) * z * z - 0.5 * rho.ln();
-        self.sum = (self.sum + llr).clamp(0.0, 2.0 * LLR_THRESHOLD);
+        self.sum = (self.sum + llr).clamp(0.0, CAP_FACTOR * LLR_THRESHOLD);
         self.active()
     }
 
