@@ -23,9 +23,10 @@
 //!   see (a gain on a sensor reading a small value, a slow drift).
 //! - Variance, designed for `σ_1 = 2σ`: `ℓ(z) = ½(1 − 1/4) z² − ln 2`.
 //!
-//! The sum is capped at `2h` so that a test falls back below `h` within a bounded time after a
-//! fault ends: `h/(δ²/2)` samples once `z` is back to 0, 14 for the fast mean test, 216 (2.2 s)
-//! for the slow one.
+//! The sum is capped at [`CAP_FACTOR`]` · h` so that a test falls back below `h` soon after a
+//! fault ends: `0.2 h/(δ²/2)` samples once `z` is back to 0, 3 for the fast mean test, 44 for
+//! the slow one. (The cap does not change the false-alarm bound: a capped sum is never above
+//! the uncapped one.)
 
 /// Threshold `h` on every CUSUM's log-likelihood ratio (see the module documentation).
 pub const LLR_THRESHOLD: f64 = 27.0;
@@ -230,14 +231,15 @@ mod tests {
     }
 
     #[test]
-    fn capped_sum_falls_back_within_eight_samples() {
+    fn capped_sum_falls_back_within_three_samples() {
         let mut test = MeanShift::default();
         for _ in 0..1000 {
             test.update(50.0);
         }
         assert!(test.active());
+        // (1.2 − 1) · 27 / 2 = 2.7 samples at z = 0.
         let back = (1..=50).find(|_| !test.update(0.0));
-        assert_eq!(back, Some(14));
+        assert_eq!(back, Some(3));
     }
 
     #[test]
