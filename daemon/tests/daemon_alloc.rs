@@ -1,6 +1,7 @@
 //! The daemon's per-sample path (decode the input frames, assemble the tick, step the engine,
 //! encode the output frames, heartbeat) allocates nothing after start-up: a counting global
-//! allocator over 2000 samples of a simulated run, including stale and malformed inputs.
+//! allocator over 2000 samples of a simulated run, including stale and malformed inputs, with
+//! the diagnosis bank of the shipped configuration on.
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
@@ -16,7 +17,8 @@ static GLOBAL: Counting = Counting;
 #[test]
 fn daemon_sample_path_allocates_nothing() {
     let dir = tempfile::tempdir().unwrap();
-    let config = common::config(dir.path(), "");
+    let config = common::config(dir.path(), &common::shipped_diagnosis_section());
+    assert!(config.diagnosis.is_some());
     let dbc = Dbc::load(&config.files.dbc).unwrap();
     let mut core = Core::new(Setup::load(config.clone()).unwrap()).unwrap();
 

@@ -29,3 +29,28 @@ pub fn shipped_config_text(dir: &Path) -> String {
         dir.join("log").display(),
     )
 }
+
+/// The `[diagnosis]` section of the shipped `examples/fdid.toml` (with its subtables), to
+/// append to [`shipped_config_text`] for a daemon that runs the diagnosis bank.
+///
+/// # Panics
+/// When the shipped configuration cannot be read or has no `[diagnosis]` (a test setup error).
+#[must_use]
+pub fn shipped_diagnosis_section() -> String {
+    let path = workspace_root().join("examples/fdid.toml");
+    #[allow(clippy::expect_used)] // test helper: the shipped file is part of the checkout
+    let text = std::fs::read_to_string(&path).expect("examples/fdid.toml");
+    let mut out = String::new();
+    let mut inside = false;
+    for line in text.lines() {
+        if line.starts_with('[') {
+            inside = line.starts_with("[diagnosis]") || line.starts_with("[diagnosis.");
+        }
+        if inside {
+            out.push_str(line);
+            out.push('\n');
+        }
+    }
+    assert!(!out.is_empty(), "examples/fdid.toml has no [diagnosis]");
+    format!("\n{out}")
+}

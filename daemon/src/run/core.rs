@@ -14,6 +14,7 @@
 use std::path::PathBuf;
 
 use estimation::Model;
+use estimation::diagnosis::{Components, DiagnosisBank, DiagnosisStep};
 use estimation::gains_file::GainsFile;
 use estimation::runtime::alarm::{AlarmConfig, Severity};
 use estimation::runtime::compensation::{ChannelLimits, HealthIssue};
@@ -193,6 +194,35 @@ impl Output {
 
 /// Where an output quantity goes (output message index, signal index), and where a counter
 /// sent in it wraps (its signal's maximum + 1).
+/// What a diagnosis output signal carries.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum DiagnosisField {
+    /// `<component>_active`: isolated as faulty now.
+    Active(usize),
+    /// `<component>_latched`: isolated at least once since start.
+    Latched(usize),
+    /// `<component>_severity`: 0 normal, 1 suspect, 2 faulty.
+    Severity(usize),
+    /// `<component>_class`: the fault class code.
+    Class(usize),
+    /// `unexplained`.
+    Unexplained,
+    /// `component` of the estimate frame.
+    EstimateComponent,
+    /// `class` of the estimate frame.
+    EstimateClass,
+    /// `value` of the estimate frame.
+    EstimateValue,
+}
+
+/// Where a diagnosis output goes.
+#[derive(Debug, Clone, Copy)]
+struct DiagnosisSlot {
+    field: DiagnosisField,
+    message: usize,
+    signal: usize,
+}
+
 #[derive(Debug, Clone, Copy)]
 struct OutputSlot {
     quantity: Output,
@@ -254,6 +284,22 @@ impl Setup {
                     ),
                 )
                 .into());
+        }
+        let configured_ts = config.engine.sample_time_ms as f64 * 1e-3;
+        if let Some(d) = &gains.discrete {
+            if (d.ts - configured_ts).abs() > 1e-9 * configured_ts.max(d.ts) {
+                return Err(config
+                    .error(
+                        "engine.sample_time_ms",
+                        format!(
+                            "{} ms, but the gains {} are discretised for {} ms",
+                            config.engine.sample_time_ms,
+                            f.gains.display(),
+                            d.ts * 1e3
+                        ),
+                    )
+                    .into());
+            }
         }
         check_log_dir(&config)?;
         let setup = Self {
@@ -356,13 +402,127 @@ impl Setup {
             .iter()
             .find(|o| o.quantity.is_heartbeat())
             .map(|o| o.message);
+        let diagnosis_slots = if c.diagnosis.is_some() {
+            self.diagnosis_slots(&inputs, &mut outputs)?
+        } else {
+            Vec::new()
+        };
         Ok(Plan {
             inputs,
             input_slots,
             outputs,
             output_slots,
+            diagnosis_slots,
             heartbeat_message,
         })
+    }
+
+    /// The diagnosis bank's output signals, found in the DBC by name: per component
+    /// `<component>_active`, `_latched`, `_severity`, `_class`; `unexplained`; and the estimate
+    /// frame's `component`, `class`, `value`. Each must be in exactly one message, which
+    /// becomes an output message.
+    fn diagnosis_slots(
+        &self,
+        inputs: &[InputMessage],
+        outputs: &mut Vec<OutputMessage>,
+    ) -> Result<Vec<DiagnosisSlot>, SetupError> {
+        use estimation::diagnosis::COMPONENT_NAMES;
+        let c = &self.config;
+        let mut wanted: Vec<(String, DiagnosisField)> = Vec::new();
+        for (k, name) in COMPONENT_NAMES.iter().enumerate() {
+            wanted.push((format!("{name}_active"), DiagnosisField::Active(k)));
+            wanted.push((format!("{name}_latched"), DiagnosisField::Latched(k)));
+            wanted.push((format!("{name}_severity"), DiagnosisField::Severity(k)));
+            wanted.push((format!("{name}_class"), DiagnosisField::Class(k)));
+        }
+        wanted.push(("unexplained".into(), DiagnosisField::Unexplained));
+        wanted.push(("component".into(), DiagnosisField::EstimateComponent));
+        wanted.push(("class".into(), DiagnosisField::EstimateClass));
+        wanted.push(("value".into(), DiagnosisField::EstimateValue));
+        let mut slots = Vec::with_capacity(wanted.len());
+        for (signal_name, field) in wanted {
+            let found: Vec<(usize, usize)> = self
+                .dbc
+                .messages()
+                .iter()
+                .enumerate()
+                .filter_map(|(i, m)| m.signal_index(&signal_name).map(|s| (i, s)))
+                .collect();
+            let &[(dbc_index, signal)] = found.as_slice() else {
+                return Err(c
+                    .error(
+                        "diagnosis",
+                        format!(
+                            "the diagnosis bank needs the signal `{signal_name}` in exactly one \
+                             message of {}, found it in {}",
+                            c.files.dbc.display(),
+                            found.len()
+                        ),
+                    )
+                    .into());
+            };
+            if inputs.iter().any(|m| m.dbc_index == dbc_index) {
+                return Err(c
+                    .error(
+                        "diagnosis",
+                        format!("signal `{signal_name}` is in an input message"),
+                    )
+                    .into());
+            }
+            let message = match outputs.iter().position(|m| m.dbc_index == dbc_index) {
+                Some(i) => i,
+                None => {
+                    let n = self
+                        .dbc
+                        .messages()
+                        .get(dbc_index)
+                        .map_or(0, |m| m.signals().len());
+                    outputs.push(OutputMessage {
+                        dbc_index,
+                        values: vec![0.0; n],
+                        counter: 0,
+                    });
+                    outputs.len() - 1
+                }
+            };
+            slots.push(DiagnosisSlot {
+                field,
+                message,
+                signal,
+            });
+        }
+        Ok(slots)
+    }
+
+    /// The diagnosis bank of `[diagnosis]`, with each sensor's bus resolution from its input
+    /// signal (`None` without the section).
+    ///
+    /// # Errors
+    /// [`SetupError`] when a value is out of range or a sensor is not an input.
+    pub fn diagnosis_bank(&self) -> Result<Option<DiagnosisBank>, SetupError> {
+        let c = &self.config;
+        let Some(section) = &c.diagnosis else {
+            return Ok(None);
+        };
+        let mut quantum = [0.0; estimation::diagnosis::SENSOR_COUNT];
+        for (slot, name) in quantum.iter_mut().zip(estimation::diagnosis::SENSOR_NAMES) {
+            let key = format!("inputs.{name}");
+            let r = c
+                .inputs
+                .get(name)
+                .ok_or_else(|| c.error("diagnosis", format!("sensor `{name}` is not an input")))?;
+            let (dbc_index, signal) = self.find(&key, &r.message, &r.signal)?;
+            *slot = self
+                .dbc
+                .messages()
+                .get(dbc_index)
+                .and_then(|m| m.signals().get(signal))
+                .map_or(0.0, fdid_dbc::Signal::step);
+        }
+        let ts = c.engine.sample_time_ms as f64 * 1e-3;
+        DiagnosisBank::new(section.bank_config(ts, quantum))
+            .map(Some)
+            .map_err(|e| c.error("diagnosis", e.to_string()).into())
     }
 
     fn find(&self, key: &str, message: &str, signal: &str) -> Result<(usize, usize), SetupError> {
@@ -476,6 +636,8 @@ struct Plan {
     input_slots: Vec<InputSlot>,
     outputs: Vec<OutputMessage>,
     output_slots: Vec<OutputSlot>,
+    /// The diagnosis bank's signals, bound by name (empty without `[diagnosis]`).
+    diagnosis_slots: Vec<DiagnosisSlot>,
     /// The output message carrying the heartbeat (sent on its own period, not per step).
     heartbeat_message: Option<usize>,
 }
@@ -493,6 +655,9 @@ pub struct StepReport {
     pub stale: bool,
     /// The engine's result.
     pub step: EngineStep,
+    /// The diagnosis bank's conclusion (`None` without `[diagnosis]`; held on a stale step,
+    /// which the bank does not see).
+    pub diagnosis: Option<DiagnosisStep>,
 }
 
 /// The daemon's logic.
@@ -514,6 +679,13 @@ pub struct Core {
     /// Frames dropped on transmit and log records dropped, counted by the loop.
     external: (u64, u64),
     last_report: Option<StepReport>,
+    /// The diagnosis bank (`[diagnosis]`), with what the plant receives for its setpoints.
+    bank: Option<DiagnosisBank>,
+    plant_receives: PlantReceives,
+    /// Components isolated at least once since start.
+    diagnosis_latched: Components,
+    /// The component whose estimate the next estimate frame carries.
+    estimate_cursor: usize,
 }
 
 /// Sets one input quantity in a sample under assembly.
@@ -549,6 +721,7 @@ impl Core {
     pub fn new(setup: Setup) -> Result<Self, SetupError> {
         let plan = setup.plan()?;
         let engine = setup.engine()?;
+        let bank = setup.diagnosis_bank()?;
         let c = &setup.config;
         let ms = 1_000_000_u64;
         Ok(Self {
@@ -571,6 +744,10 @@ impl Core {
             state: DaemonState::Starting,
             external: (0, 0),
             last_report: None,
+            bank,
+            plant_receives: c.engine.plant_receives,
+            diagnosis_latched: 0,
+            estimate_cursor: 0,
         })
     }
 
@@ -745,6 +922,21 @@ impl Core {
         let dt_s = self.sample_time_ns as f64 * 1e-9;
         let (u, y, premises) = self.mapping.vectors(&input);
         let step = self.engine.step(&u, &y, &premises, stale, dt_s);
+        // The bank sees the setpoints the plant receives; a stale step (inputs held from the
+        // last sample) is not a sample of the plant and is left out.
+        let diagnosis = match self.bank.as_mut() {
+            Some(bank) if !stale => {
+                let mut sample = crate::analyze::diagnosis::plant_sample(&input);
+                if self.plant_receives == PlantReceives::Compensated {
+                    let sent = |i: usize, raw: f64| step.u_c.get(i).copied().unwrap_or(raw);
+                    sample.torque_setpoint_nm = sent(0, sample.torque_setpoint_nm);
+                    sample.pitch_setpoint_deg = [sent(1, sample.pitch_setpoint_deg[0]); 3];
+                }
+                Some(*bank.step(&sample))
+            }
+            Some(bank) => Some(*bank.last()),
+            None => None,
+        };
         self.state = if step.compensating {
             DaemonState::Compensating
         } else {
@@ -756,6 +948,7 @@ impl Core {
         match self.last_report.as_mut() {
             Some(r) => {
                 r.step.clone_from(step);
+                r.diagnosis = diagnosis;
                 r.sample = self.sample;
                 r.time_ns = now_ns;
                 r.stale = stale;
@@ -770,10 +963,14 @@ impl Core {
                     input,
                     stale,
                     step: step.clone(),
+                    diagnosis,
                 });
             }
         }
         if let Some(r) = self.last_report.take() {
+            if let Some(d) = &r.diagnosis {
+                self.encode_diagnosis(d);
+            }
             self.encode_outputs(&r.step);
             self.last_report = Some(r);
         }
@@ -819,6 +1016,51 @@ impl Core {
             Output::StatusTxDropped => count(self.external.0),
             Output::StatusLogDropped => count(self.external.1),
             Output::HeartbeatUptime | Output::HeartbeatSequence => 0.0,
+        }
+    }
+
+    /// Sets the diagnosis signals of the output messages (sent by [`Core::encode_outputs`]).
+    fn encode_diagnosis(&mut self, d: &DiagnosisStep) {
+        use estimation::diagnosis::COMPONENT_COUNT;
+        self.diagnosis_latched |= d.faulty;
+        // The estimate frame carries the isolated components in turn (255: none).
+        let next = (0..COMPONENT_COUNT)
+            .map(|i| (self.estimate_cursor + i) % COMPONENT_COUNT)
+            .find(|&c| d.faulty & (1 << c) != 0);
+        if let Some(c) = next {
+            self.estimate_cursor = (c + 1) % COMPONENT_COUNT;
+        }
+        let bit = |set: Components, c: usize| if set & (1 << c) != 0 { 1.0 } else { 0.0 };
+        for k in 0..self.plan.diagnosis_slots.len() {
+            let Some(&slot) = self.plan.diagnosis_slots.get(k) else {
+                continue;
+            };
+            let estimate = |c: usize| d.estimates.get(c).copied().unwrap_or_default();
+            let v = match slot.field {
+                DiagnosisField::Active(c) => bit(d.faulty, c),
+                DiagnosisField::Latched(c) => bit(self.diagnosis_latched, c),
+                DiagnosisField::Severity(c) => {
+                    2.0 * bit(d.faulty, c) + bit(d.ambiguous & !d.faulty, c)
+                }
+                DiagnosisField::Class(c) => bit(d.faulty, c) * f64::from(estimate(c).class.code()),
+                DiagnosisField::Unexplained => f64::from(u8::from(d.unexplained)),
+                DiagnosisField::EstimateComponent => next.map_or(255.0, |c| c as f64),
+                DiagnosisField::EstimateClass => {
+                    next.map_or(0.0, |c| f64::from(estimate(c).class.code()))
+                }
+                DiagnosisField::EstimateValue => next
+                    .map(|c| estimate(c).value)
+                    .filter(|v| v.is_finite())
+                    .unwrap_or(0.0),
+            };
+            if let Some(x) = self
+                .plan
+                .outputs
+                .get_mut(slot.message)
+                .and_then(|o| o.values.get_mut(slot.signal))
+            {
+                *x = v;
+            }
         }
     }
 

@@ -13,7 +13,7 @@ use fdid_dbc::Dbc;
 
 #[allow(unused_imports)] // each test crate uses some of them
 pub use fdid_e2e::daemon_config::{
-    SIGMA, shipped_config_text as config_text, workspace_root as root,
+    SIGMA, shipped_config_text as config_text, shipped_diagnosis_section, workspace_root as root,
 };
 
 /// That configuration with `extra` appended, written to `dir/fdid.toml` and loaded.

@@ -231,6 +231,81 @@ fn daemon_reproduces_fdid_analyze_on_the_whole_thesis_recording() {
     assert!(raised > 1000, "the faults raise alarms ({raised} samples)");
 }
 
+#[test]
+fn daemon_diagnosis_on_the_bus_equals_the_analysis_on_the_benchmark_recording() {
+    let dir = tempfile::tempdir().unwrap();
+    let extra = format!(
+        "\n[engine]\nplant_receives = \"raw\"\n{}",
+        crate::common::shipped_diagnosis_section()
+    );
+    let cfg = config(dir.path(), &extra);
+    let dbc = Dbc::load(&cfg.files.dbc).unwrap();
+    let mut core = Core::new(Setup::load(cfg.clone()).unwrap()).unwrap();
+    let recording = crate::common::recordings::builtin("benchmark", 1);
+    let names = estimation::diagnosis::COMPONENT_NAMES;
+    let alarm_messages = [
+        "Fdid_Diag_Alarms_1",
+        "Fdid_Diag_Alarms_2",
+        "Fdid_Diag_Alarms_3",
+    ];
+    let mut quantised = recording.clone();
+    // Per sample, from the bus: the components alarmed (bits) and their classes.
+    let mut bus = Vec::with_capacity(recording.samples.len());
+    for (k, s) in recording.samples.iter().enumerate() {
+        let frames = input_frames(&dbc, &cfg, s, (k % 16) as u8);
+        quantised.samples[k] = decoded(&dbc, &cfg, &frames, s);
+        for (i, f) in frames.iter().enumerate() {
+            core.on_frame(f, k as u64 * STEP_NS + i as u64 * 10_000);
+        }
+        let out: Vec<Frame> = core.take_output().collect();
+        assert_eq!(out.len(), 9, "sample {k}: five frames and the bank's four");
+        let mut values = BTreeMap::new();
+        for m in alarm_messages {
+            values.extend(output(&dbc, &out, m));
+        }
+        let mut faulty: estimation::diagnosis::Components = 0;
+        let mut classes = [0_u8; estimation::diagnosis::COMPONENT_COUNT];
+        for (c, name) in names.iter().enumerate() {
+            if values[&format!("{name}_active")] == 1.0 {
+                faulty |= 1 << c;
+                assert_eq!(values[&format!("{name}_severity")], 2.0, "sample {k}");
+            }
+            classes[c] = values[&format!("{name}_class")] as u8;
+        }
+        bus.push((faulty, classes));
+    }
+    assert_eq!(core.counters().stale_ticks, 0);
+    let config = fdid::analyze::run::diagnosis_of_config(&root().join("examples/fdid.toml"), 0.01)
+        .unwrap()
+        .unwrap();
+    let series = fdid::analyze::diagnosis::run_bank(&config, &quantised).unwrap();
+    let mut alarmed: estimation::diagnosis::Components = 0;
+    for (k, (faulty, classes)) in bus.iter().enumerate() {
+        assert_eq!(
+            *faulty, series.faulty[k],
+            "sample {k}: alarms on the bus vs analysis"
+        );
+        if let Some(estimates) = series.estimates_at(k) {
+            for (c, (class, _)) in estimates.iter().enumerate() {
+                if faulty & (1 << c) != 0 {
+                    assert_eq!(
+                        classes[c],
+                        class.code(),
+                        "sample {k}: class of {}",
+                        names[c]
+                    );
+                }
+            }
+        }
+        alarmed |= faulty;
+    }
+    // The benchmark's faults 1–8 name eight different components.
+    let count = (0..names.len()).filter(|c| alarmed & (1 << c) != 0).count();
+    assert!(count >= 8, "components alarmed: {count}");
+    let score = fdid::analyze::diagnosis::score(&quantised, &series);
+    assert!(score.false_alarms.is_empty(), "{:?}", score.false_alarms);
+}
+
 /// Decodes the output frame of `message` among `frames`.
 fn output(dbc: &Dbc, frames: &[Frame], message: &str) -> BTreeMap<String, f64> {
     let m = dbc.message(message).unwrap();

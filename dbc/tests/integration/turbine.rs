@@ -160,6 +160,13 @@ const SIGMA_BETA: f64 = 0.447;
 /// fault estimates take the σ of the matching sensor) and the physical range it must cover
 /// (the benchmark's range with margins; fault estimates signed).
 fn requirements(signal: &str) -> Option<(f64, f64, f64)> {
+    // The diagnosis bank's per-component flags and codes are integers.
+    let diagnosis_flag = ["_active", "_latched", "_severity", "_class"]
+        .iter()
+        .any(|end| signal.ends_with(end) && !signal.starts_with("torque_actuator"));
+    if diagnosis_flag {
+        return None;
+    }
     Some(match signal {
         "wind_speed" => (SIGMA_V, 0.0, 60.0),
         "rotor_speed_m1" | "rotor_speed_m2" | "rotor_speed_corrected" => (SIGMA_OMEGA_R, 0.0, 3.0),
@@ -170,6 +177,9 @@ fn requirements(signal: &str) -> Option<(f64, f64, f64)> {
         }
         "torque_actuator_fault" => (SIGMA_TAU_G, -60_000.0, 60_000.0),
         "generator_power" => (SIGMA_P_G, 0.0, 6.0e6),
+        // The diagnosis bank's fault size, in the unit of the component's signal: the finest
+        // resolution needed is the rotor speed's, the widest range a power offset's.
+        "value" => (SIGMA_OMEGA_R, -1.0e6, 1.0e6),
         s if s.starts_with("pitch") => (SIGMA_BETA, -10.0, 100.0),
         _ => return None,
     })
@@ -259,6 +269,7 @@ fn quantisation_error_is_a_fortieth_of_the_noise_or_less() {
             checked += 1;
         }
     }
-    // 13 sensors, 2 commands, 2 compensated commands, 1 corrected value, 2 fault estimates.
-    assert_eq!(checked, 20);
+    // 13 sensors, 2 commands, 2 compensated commands, 1 corrected value, 2 fault estimates,
+    // the diagnosis bank's fault size.
+    assert_eq!(checked, 21);
 }
