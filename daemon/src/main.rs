@@ -182,7 +182,7 @@ fn run_daemon(path: &Path) -> anyhow::Result<()> {
     let (state_names, fault_names) = (core.state_names(), core.fault_names());
     std::fs::create_dir_all(&c.log.dir)
         .with_context(|| format!("log folder {}", c.log.dir.display()))?;
-    let topics = fdid::run::logged::topics(&state_names, &fault_names);
+    let topics = fdid::run::logged::topics(&state_names, &fault_names, core.has_diagnosis());
     let mut metadata = std::collections::BTreeMap::new();
     metadata.insert("config".to_owned(), c.path.display().to_string());
     metadata.insert("dbc".to_owned(), c.files.dbc.display().to_string());

@@ -760,6 +760,156 @@ fn replay_of_the_thesis_sensor_fault_onset_matches_fdid_analyze() {
     alarms_inside(&alarms, 1, Some((2500.0, 3500.0)));
 }
 
+/// Replays `tests/vcan/diagnosis.toml`'s run (benchmark faults 1, 4, 5 and 8 in 100 s of full
+/// load) to a daemon with the shipped `[diagnosis]`, captures the bus, runs the bank as
+/// `fdid analyze` does on the samples the daemon received, and compares, sample by sample, the
+/// components alarmed on `Fdid_Diag_Alarms_1..3` with the analysis; the alarms must name the
+/// five components of the four faults. `Err` when a sample was cut by a stall of the emulated
+/// CPU (the comparison needs every sample complete), as in [`replay_thesis_attempt`].
+fn replay_diagnosis_attempt() -> Result<Vec<estimation::diagnosis::Components>, String> {
+    use estimation::diagnosis::{COMPONENT_NAMES, Components};
+    use fdid::analyze::recording::{Commands, RecordedSample, Recording, SENSOR_NAMES, Sensors};
+    let env = env();
+    let dir = scratch();
+    let dbc = shipped_dbc().unwrap();
+    let capture = Capture::start(&env.iface).unwrap();
+    let extra = format!(
+        "{}{}",
+        monitoring(),
+        fdid_e2e::daemon_config::shipped_diagnosis_section()
+    );
+    let mut daemon = Daemon::start(&env, &dir.path().join("daemon"), &extra).unwrap();
+    let speed = format!("{:.2}", replay_speed(&env));
+    eprintln!("replay at speed {speed} (slowness {:.2})", env.slowness);
+    let input = env.fixtures.join("diagnosis.mcap");
+    let report = synth_replay(&env, dir.path(), &input, &["--speed", &speed]);
+    let n = 10_000;
+    assert_eq!(report["frames"].as_u64(), Some(6 * n as u64), "{report}");
+    let alarm_ids: Vec<u32> = [
+        "Fdid_Diag_Alarms_1",
+        "Fdid_Diag_Alarms_2",
+        "Fdid_Diag_Alarms_3",
+    ]
+    .iter()
+    .map(|m| dbc.message(m).unwrap().id)
+    .collect();
+    assert!(
+        capture.wait_for(alarm_ids[2], n, env.scaled(Duration::from_secs(30))),
+        "{} diagnosis frames for {n} samples",
+        capture.count(alarm_ids[2])
+    );
+    assert_eq!(daemon.terminate().unwrap(), Some(0));
+    let (frames, _) = capture.finish(Duration::from_millis(50));
+    let stale = frames
+        .iter()
+        .filter(|c| c.frame.id == STATUS_ID)
+        .filter(|c| value(&decode(&dbc, &c.frame).unwrap(), "reason_input_stale") == Some(1.0))
+        .count();
+    if stale > 0 {
+        return Err(format!("{stale} stale steps"));
+    }
+
+    // The analysis of what the daemon received.
+    let received = fdid_e2e::vcan::input_samples(&dbc, &frames);
+    assert_eq!(received.len(), n, "samples on the bus");
+    let samples: Vec<RecordedSample> = received
+        .iter()
+        .enumerate()
+        .map(|(k, values)| {
+            let get = |name: &str| value(values, name).unwrap_or_else(|| panic!("{name}"));
+            RecordedSample {
+                log_time_ns: k as u64 * 10_000_000,
+                sensors: Sensors::from_array(SENSOR_NAMES.map(get)),
+                commands: Commands {
+                    generator_torque_ref_nm: get("generator_torque_ref"),
+                    pitch_ref_deg: get("pitch_ref"),
+                    converter_input_nm: f64::NAN,
+                },
+                faults: Vec::new(),
+            }
+        })
+        .collect();
+    let recording = Recording {
+        samples,
+        has_truth: false,
+        faults: Vec::new(),
+        sample_time_s: 0.01,
+    };
+    let root = fdid_e2e::vcan::root();
+    let config = fdid::analyze::run::diagnosis_of_config(&root.join("examples/fdid.toml"), 0.01)
+        .unwrap()
+        .unwrap();
+    let series = fdid::analyze::diagnosis::run_bank(&config, &recording).unwrap();
+
+    // The daemon's alarms, one set of three frames per step.
+    let per_message: Vec<Vec<Vec<(String, f64)>>> = alarm_ids
+        .iter()
+        .map(|&id| {
+            frames
+                .iter()
+                .filter(|c| c.frame.id == id)
+                .map(|c| decode(&dbc, &c.frame).unwrap())
+                .collect()
+        })
+        .collect();
+    for m in &per_message {
+        assert_eq!(m.len(), n, "one diagnosis frame of each kind per sample");
+    }
+    let mut out: Vec<Components> = Vec::with_capacity(n);
+    for k in 0..n {
+        let mut faulty: Components = 0;
+        for (c, name) in COMPONENT_NAMES.iter().enumerate() {
+            let signal = format!("{name}_active");
+            let on = per_message
+                .iter()
+                .find_map(|m| value(&m[k], &signal))
+                .unwrap_or_else(|| panic!("{signal}"));
+            if on == 1.0 {
+                faulty |= 1 << c;
+            }
+        }
+        assert_eq!(
+            faulty, series.faulty[k],
+            "sample {k}: components alarmed on the bus vs the analysis"
+        );
+        out.push(faulty);
+    }
+    Ok(out)
+}
+
+#[test]
+fn replay_of_four_benchmark_faults_the_bus_alarms_equal_fdid_analyze() {
+    use estimation::diagnosis::COMPONENT_NAMES;
+    const ATTEMPTS: usize = 3;
+    let alarms = (1..=ATTEMPTS)
+        .find_map(|attempt| match replay_diagnosis_attempt() {
+            Ok(a) => Some(a),
+            Err(cut) => {
+                eprintln!("attempt {attempt} of {ATTEMPTS}: {cut}; replaying again");
+                None
+            }
+        })
+        .expect("every attempt had a sample cut by a stall of the emulated CPU");
+    // Each fault's components alarmed inside its window, nothing before the first.
+    let named = |name: &str, from_s: f64, to_s: f64| {
+        let c = COMPONENT_NAMES.iter().position(|&n| n == name).unwrap();
+        let (a, b) = ((from_s * 100.0) as usize, (to_s * 100.0) as usize);
+        assert!(
+            alarms[a..b].iter().any(|f| f & (1 << c) != 0),
+            "{name} alarmed in [{from_s}, {to_s}) s"
+        );
+    };
+    named("pitch1_m1", 15.0, 25.0);
+    named("rotor_speed_m1", 35.0, 45.0);
+    named("generator_speed_m2", 55.0, 65.0);
+    named("rotor_speed_m2", 55.0, 65.0);
+    named("converter", 75.0, 85.0);
+    assert!(
+        alarms[..1500].iter().all(|&f| f == 0),
+        "no alarm before the first fault"
+    );
+}
+
 /// A closed-loop scenario at a constant 16 m/s (full load) with turbulence, noise and the
 /// thesis 7.3 disturbances; with `fault`, the torque actuator loses 50 % in
 /// `[fault_start_s, duration_s − 10 s)`.

@@ -107,6 +107,7 @@ trap cleanup EXIT
 echo "== vcan: recordings for the tests (synth generate, on the host)"
 mkdir -p "$job/fixtures"
 "$bin/synth" generate --quiet --scenario thesis --out "$job/fixtures/thesis.mcap"
+"$bin/synth" generate --quiet --scenario "$here/diagnosis.toml" --out "$job/fixtures/diagnosis.mcap"
 "$bin/synth" generate --quiet --scenario fault-free --duration 120 \
   --out "$job/fixtures/steady.mcap" --candump "$job/fixtures/steady.log"
 

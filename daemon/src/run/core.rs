@@ -655,9 +655,30 @@ pub struct StepReport {
     pub stale: bool,
     /// The engine's result.
     pub step: EngineStep,
-    /// The diagnosis bank's conclusion (`None` without `[diagnosis]`; held on a stale step,
-    /// which the bank does not see).
-    pub diagnosis: Option<DiagnosisStep>,
+    /// The diagnosis bank's conclusion and residuals (`None` without `[diagnosis]`; held on a
+    /// stale step, which the bank does not see).
+    pub diagnosis: Option<DiagnosisSnapshot>,
+}
+
+/// The diagnosis bank after one step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DiagnosisSnapshot {
+    /// Its conclusion.
+    pub step: DiagnosisStep,
+    /// The residuals (`estimation::diagnosis::RESIDUAL_NAMES`) in their units.
+    pub residuals: [f64; estimation::diagnosis::RESIDUAL_COUNT],
+    /// The same over their fault-free σ.
+    pub whitened: [f64; estimation::diagnosis::RESIDUAL_COUNT],
+}
+
+impl DiagnosisSnapshot {
+    fn of(bank: &DiagnosisBank) -> Self {
+        Self {
+            step: *bank.last(),
+            residuals: *bank.residuals(),
+            whitened: *bank.whitened(),
+        }
+    }
 }
 
 /// The daemon's logic.
@@ -761,6 +782,12 @@ impl Core {
     #[must_use]
     pub fn state_names(&self) -> Vec<String> {
         self.engine.observer().state_names().to_vec()
+    }
+
+    /// Whether the diagnosis bank runs.
+    #[must_use]
+    pub fn has_diagnosis(&self) -> bool {
+        self.bank.is_some()
     }
 
     /// The model's fault channel names.
@@ -932,9 +959,10 @@ impl Core {
                     sample.torque_setpoint_nm = sent(0, sample.torque_setpoint_nm);
                     sample.pitch_setpoint_deg = [sent(1, sample.pitch_setpoint_deg[0]); 3];
                 }
-                Some(*bank.step(&sample))
+                bank.step(&sample);
+                Some(DiagnosisSnapshot::of(bank))
             }
-            Some(bank) => Some(*bank.last()),
+            Some(bank) => Some(DiagnosisSnapshot::of(bank)),
             None => None,
         };
         self.state = if step.compensating {
@@ -969,7 +997,7 @@ impl Core {
         }
         if let Some(r) = self.last_report.take() {
             if let Some(d) = &r.diagnosis {
-                self.encode_diagnosis(d);
+                self.encode_diagnosis(&d.step);
             }
             self.encode_outputs(&r.step);
             self.last_report = Some(r);

@@ -16,9 +16,10 @@ use crate::mcap_log::{
 use crate::service::Service;
 use fdid_can::{BusError, Frame};
 
-/// The numeric topics of the daemon's log, in the order of [`LoggedEvents::new`]'s ids.
+/// The numeric topics of the daemon's log, in the order of [`LoggedEvents::new`]'s ids; with
+/// `diagnosis`, the bank's two topics last (`/diagnosis/alarms`, `/diagnosis/residuals`).
 #[must_use]
-pub fn topics(state_names: &[String], fault_names: &[String]) -> Vec<TopicSpec> {
+pub fn topics(state_names: &[String], fault_names: &[String], diagnosis: bool) -> Vec<TopicSpec> {
     let numbers = |names: &[String], unit: &str| -> Vec<(String, FieldKind, String)> {
         names
             .iter()
@@ -70,7 +71,54 @@ pub fn topics(state_names: &[String], fault_names: &[String]) -> Vec<TopicSpec> 
         description: description.into(),
         fields,
     };
-    vec![
+    let mut diagnosis_alarms = Vec::new();
+    for c in estimation::diagnosis::COMPONENT_NAMES {
+        diagnosis_alarms.push((
+            format!("{c}_active"),
+            FieldKind::Bool,
+            "isolated as faulty [1]".into(),
+        ));
+        diagnosis_alarms.push((
+            format!("{c}_severity"),
+            FieldKind::Integer,
+            "0 normal, 1 suspect, 2 faulty [1]".into(),
+        ));
+        diagnosis_alarms.push((
+            format!("{c}_class"),
+            FieldKind::Integer,
+            "fault class: 0 unknown, 1 fixed value, 2 offset, 3 gain, 4 drift, 5 dynamics [1]"
+                .into(),
+        ));
+        diagnosis_alarms.push((
+            format!("{c}_estimate"),
+            FieldKind::Number,
+            "fault size (value, offset, gain or drift per s) [unit of the signal]".into(),
+        ));
+    }
+    diagnosis_alarms.push((
+        "unexplained".into(),
+        FieldKind::Bool,
+        "the evidence needs more than three faulty components [1]".into(),
+    ));
+    let mut diagnosis_residuals: Vec<(String, FieldKind, String)> =
+        estimation::diagnosis::RESIDUAL_NAMES
+            .iter()
+            .map(|n| {
+                (
+                    (*n).to_owned(),
+                    FieldKind::Number,
+                    "residual [unit of its signal]".to_owned(),
+                )
+            })
+            .collect();
+    diagnosis_residuals.extend(estimation::diagnosis::RESIDUAL_NAMES.iter().map(|n| {
+        (
+            format!("z_{n}"),
+            FieldKind::Number,
+            "residual over its fault-free σ [1]".to_owned(),
+        )
+    }));
+    let mut specs = vec![
         spec(
             "/inputs",
             "fdid.Inputs",
@@ -160,7 +208,22 @@ pub fn topics(state_names: &[String], fault_names: &[String]) -> Vec<TopicSpec> 
                 ("log_dropped".into(), FieldKind::Integer, "[1]".into()),
             ],
         ),
-    ]
+    ];
+    if diagnosis {
+        specs.push(spec(
+            "/diagnosis/alarms",
+            "fdid.DiagnosisAlarms",
+            "Components isolated by the diagnosis bank, fault class and size",
+            diagnosis_alarms,
+        ));
+        specs.push(spec(
+            "/diagnosis/residuals",
+            "fdid.DiagnosisResiduals",
+            "Residuals of the diagnosis bank, raw and whitened",
+            diagnosis_residuals,
+        ));
+    }
+    specs
 }
 
 /// Events into the MCAP log and the service manager.
@@ -176,6 +239,8 @@ pub struct LoggedEvents {
     n_states: usize,
     last_status_s: u64,
     service_error_logged: bool,
+    /// Components isolated at the last step (for the raise and clear events).
+    last_faulty: estimation::diagnosis::Components,
 }
 
 impl LoggedEvents {
@@ -198,6 +263,7 @@ impl LoggedEvents {
             n_states,
             last_status_s: 0,
             service_error_logged: false,
+            last_faulty: 0,
         }
     }
 
@@ -239,6 +305,50 @@ impl LoggedEvents {
     #[must_use]
     pub fn log_dropped(&self) -> u64 {
         self.log.dropped()
+    }
+}
+
+impl LoggedEvents {
+    /// The bank's two topics and its raise and clear events.
+    fn diagnosis(&mut self, d: &super::core::DiagnosisSnapshot, t: u64, k: u64) {
+        use estimation::diagnosis::COMPONENT_NAMES;
+        let step = &d.step;
+        for (c, estimate) in step.estimates.iter().enumerate() {
+            let bit = |set: u32| f64::from(u8::from(set & (1 << c) != 0));
+            self.values.push(bit(step.faulty));
+            self.values
+                .push(2.0 * bit(step.faulty) + bit(step.ambiguous & !step.faulty));
+            self.values.push(f64::from(estimate.class.code()));
+            self.values.push(estimate.value);
+        }
+        self.values.push(f64::from(u8::from(step.unexplained)));
+        self.numbers(7, t, k);
+        self.values.extend_from_slice(&d.residuals);
+        self.values.extend_from_slice(&d.whitened);
+        self.numbers(8, t, k);
+        let (raised, cleared) = (
+            step.faulty & !self.last_faulty,
+            self.last_faulty & !step.faulty,
+        );
+        for (c, name) in COMPONENT_NAMES.iter().enumerate() {
+            if raised & (1 << c) != 0 {
+                self.event(
+                    t,
+                    Severity::Warning,
+                    "diagnosis",
+                    format!("sample {k}: {name} isolated as faulty"),
+                );
+            }
+            if cleared & (1 << c) != 0 {
+                self.event(
+                    t,
+                    Severity::Info,
+                    "diagnosis",
+                    format!("sample {k}: {name} cleared"),
+                );
+            }
+        }
+        self.last_faulty = step.faulty;
     }
 }
 
@@ -307,6 +417,9 @@ impl Events for LoggedEvents {
             self.log.dropped() as f64,
         ]);
         self.numbers(6, t, k);
+        if let Some(d) = &r.diagnosis {
+            self.diagnosis(d, t, k);
+        }
 
         // Events: alarm and state changes.
         if self.last_alarms.len() != s.alarms.len() {

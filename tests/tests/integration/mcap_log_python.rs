@@ -391,7 +391,11 @@ fn python_reader_checks_a_log_the_daemon_wrote() {
     let daemon_config = fdid::config::Config::load(&path).unwrap();
     let dbc = fdid_dbc::Dbc::load(&daemon_config.files.dbc).unwrap();
     let mut core = Core::new(Setup::load(daemon_config.clone()).unwrap()).unwrap();
-    let specs = topics(&core.state_names(), &core.fault_names());
+    let specs = topics(
+        &core.state_names(),
+        &core.fault_names(),
+        core.has_diagnosis(),
+    );
     let (log, sender) = McapLog::start(
         config(dir.path().join("log").as_path(), Duration::from_secs(1)),
         "memory",
