@@ -35,6 +35,10 @@
 //!   without touching its state), the signal compensation of section 4.2 with its fail-safe
 //!   ([`runtime::compensation`]), the alarms ([`runtime::alarm`]) and the engine that runs the
 //!   three in order ([`runtime::engine`]).
+//! - [`diagnosis`]: the bank of residual generators beside the observer, for every benchmark
+//!   sensor, the pitch actuators and the converter: residuals exact on the benchmark plant,
+//!   CUSUM tests with a stated false-alarm bound, isolation to one component, fault class and
+//!   size; allocation-free per sample (design and figures: `DIAGNOSIS.md`).
 //!
 //! The LMI design itself ((3-15), (3-29), (3-42), (4-13), (5-4-15), (6-1-21)) and the
 //! wind-turbine T-S model built from the turbine's aerodynamics are in the LAPACK-linked design

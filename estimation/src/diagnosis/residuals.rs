@@ -360,21 +360,23 @@ impl ResidualBank {
         let tau_hat = self.torque_model_nm;
         self.residuals[CONVERTER_MODEL] = tau_m - tau_hat;
         for (j, omega_g) in [g1, g2].into_iter().enumerate() {
-            // Near standstill the power carries no torque information: the residuals are 0.
-            let (electrical_nm, scale) = if omega_g.abs() > 1.0 {
+            // Near standstill the power carries no torque information: both residuals are 0.
+            if omega_g.abs() > 1.0 {
                 let relative = SHAPE_SPEED_NOISE_RAD_S / omega_g.abs();
                 let spread = tau_m * relative / SHAPE_TORQUE_NOISE_NM;
-                (
-                    s.generator_power_w / (self.constants.generator_efficiency * omega_g),
-                    (1.0 + spread * spread).sqrt(),
-                )
+                let electrical_nm =
+                    s.generator_power_w / (self.constants.generator_efficiency * omega_g);
+                let scale = (1.0 + spread * spread).sqrt();
+                self.residuals[POWER_VS_TORQUE + j] = electrical_nm - tau_m;
+                self.residuals[POWER_VS_MODEL + j] = electrical_nm - tau_hat;
+                self.scales[POWER_VS_TORQUE + j] = scale;
+                self.scales[POWER_VS_MODEL + j] = scale;
             } else {
-                (tau_m, 1.0)
-            };
-            self.residuals[POWER_VS_TORQUE + j] = electrical_nm - tau_m;
-            self.residuals[POWER_VS_MODEL + j] = electrical_nm - tau_hat;
-            self.scales[POWER_VS_TORQUE + j] = scale;
-            self.scales[POWER_VS_MODEL + j] = scale;
+                self.residuals[POWER_VS_TORQUE + j] = 0.0;
+                self.residuals[POWER_VS_MODEL + j] = 0.0;
+                self.scales[POWER_VS_TORQUE + j] = 1.0;
+                self.scales[POWER_VS_MODEL + j] = 1.0;
+            }
         }
         &self.residuals
     }
