@@ -1,16 +1,15 @@
 //! `RuntimeObserver::step` allocates nothing after start-up: a counting global allocator over
 //! 10 000 steps of the 24-rule turbine observer (shipped gains, and the same with every rule's
 //! `Φ_i` made distinct so that no rules are merged), including refused samples. The same for
-//! `DiagnosisBank::step`, through fault episodes (isolation, estimates) and non-finite samples.
+//! `DiagnosisBank::step` on synthetic readings through two fault episodes (isolation,
+//! estimates) and non-finite samples.
 //!
 //! The allocator (`fdid_e2e::alloc`) counts only on the thread that switched counting on.
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use estimation::Model;
-use estimation::diagnosis::{
-    Calibration, DiagnosisBank, DiagnosisConfig, PlantConstants, PlantSample,
-};
+use estimation::diagnosis::synthetic;
 use estimation::gains_file::GainsFile;
 use estimation::runtime::observer::RuntimeObserver;
 use fdid_e2e::alloc::{Counting, allocations_in};
@@ -86,65 +85,18 @@ fn step_allocates_nothing() {
     assert_eq!(seen, 1);
 }
 
-/// Noisy readings of a healthy plant at sample `k` (deterministic noise), with pitch sensor 1
-/// of blade 2 stuck at 4° during samples 3000..5000, generator-speed sensor 2 reading 10 %
-/// low during 6000..8000, and a NaN wind reading at every 1000th sample.
-fn bank_sample(k: u64, faults: bool) -> PlantSample {
-    let noise = |channel: u64| {
-        let mut x = (k * 31 + channel).wrapping_mul(6_364_136_223_846_793_005);
-        x ^= x >> 29;
-        (x % 2000) as f64 / 1000.0 - 1.0
-    };
-    let t = k as f64 * 0.01;
-    let beta = 8.0 + 2.0 * (0.3 * t).sin();
-    let omega_r = 1.6 + 0.05 * (0.1 * t).sin();
-    let torque = 30_000.0;
-    let mut s = PlantSample {
-        wind_speed_m_s: if k % 1000 == 999 {
-            f64::NAN
-        } else {
-            15.0 + noise(0)
-        },
-        rotor_speed_rad_s: [omega_r + 0.2 * noise(1), omega_r + 0.2 * noise(2)],
-        generator_speed_rad_s: [
-            95.0 * omega_r + 0.3 * noise(3),
-            95.0 * omega_r + 0.3 * noise(4),
-        ],
-        generator_torque_nm: torque + 10.0 * noise(5),
-        generator_power_w: 0.98 * 95.0 * omega_r * torque + 30.0 * noise(6),
-        pitch_deg: core::array::from_fn(|b| {
-            [
-                beta + 0.5 * noise(7 + 2 * b as u64),
-                beta + 0.5 * noise(8 + 2 * b as u64),
-            ]
-        }),
-        torque_setpoint_nm: torque,
-        pitch_setpoint_deg: [beta; 3],
-    };
-    if faults && (3000..5000).contains(&k) {
-        s.pitch_deg[1][0] = 4.0;
-    }
-    if faults && (6000..8000).contains(&k) {
-        s.generator_speed_rad_s[1] *= 0.9;
-    }
-    s
-}
-
 #[test]
 fn diagnosis_step_allocates_nothing() {
     // Calibrated on the same plant without faults (not counted).
-    let mut calibration = Calibration::new(PlantConstants::benchmark(), 1.0);
-    for k in 0..20_000 {
-        calibration.add(&bank_sample(k, false));
-    }
-    let config: DiagnosisConfig = calibration
-        .finish([0.01; estimation::diagnosis::SENSOR_COUNT], 1.0, 3.0)
-        .unwrap();
-    let mut bank = DiagnosisBank::new(config).unwrap();
+    let mut bank = synthetic::calibrated_bank().unwrap();
     let (mut alarmed, mut invalid) = (0, 0);
     let count = allocations_in(|| {
         for k in 0..10_000 {
-            let step = bank.step(&bank_sample(k, true));
+            let mut sample = synthetic::readings(k, true);
+            if k % 1000 == 999 {
+                sample.wind_speed_m_s = f64::NAN;
+            }
+            let step = bank.step(&sample);
             if step.faulty != 0 {
                 alarmed += 1;
             }

@@ -564,6 +564,39 @@ fn replay_speed(env: &Env) -> f64 {
     2.0 / env.slowness
 }
 
+/// The input samples the daemon received in `frames` (complete samples only), as a recording
+/// starting at `from_s`, for `fdid analyze`'s engine and bank.
+fn received_recording(
+    dbc: &fdid_dbc::Dbc,
+    frames: &[Captured],
+    from_s: f64,
+) -> fdid::analyze::recording::Recording {
+    use fdid::analyze::recording::{Commands, RecordedSample, Recording, SENSOR_NAMES, Sensors};
+    let samples = fdid_e2e::vcan::input_samples(dbc, frames)
+        .iter()
+        .enumerate()
+        .map(|(k, values)| {
+            let get = |name: &str| value(values, name).unwrap_or_else(|| panic!("{name}"));
+            RecordedSample {
+                log_time_ns: ((from_s + k as f64 * 0.01) * 1e9).round() as u64,
+                sensors: Sensors::from_array(SENSOR_NAMES.map(get)),
+                commands: Commands {
+                    generator_torque_ref_nm: get("generator_torque_ref"),
+                    pitch_ref_deg: get("pitch_ref"),
+                    converter_input_nm: f64::NAN,
+                },
+                faults: Vec::new(),
+            }
+        })
+        .collect();
+    Recording {
+        samples,
+        has_truth: false,
+        faults: Vec::new(),
+        sample_time_s: 0.01,
+    }
+}
+
 /// Replays `[from_s, to_s)` of the thesis recording to a fresh daemon at [`replay_speed`],
 /// captures the bus, runs `fdid analyze`'s engine on the samples the daemon received, and
 /// compares, sample by sample: the fault estimates on `Fdid_FaultEstimates` (within half a
@@ -590,7 +623,6 @@ fn replay_thesis_window(from_s: f64, to_s: f64) -> Vec<(f64, [bool; 2])> {
 /// One attempt of [`replay_thesis_window`]: `Err` (what happened) when a sample was cut at
 /// the tick deadline; every other failure panics.
 fn replay_thesis_attempt(from_s: f64, to_s: f64) -> Result<Vec<(f64, [bool; 2])>, String> {
-    use fdid::analyze::recording::{Commands, RecordedSample, Recording, SENSOR_NAMES, Sensors};
     use fdid::analyze::run::{AnalyzeOptions, analyze_recording};
     let env = env();
     let dir = scratch();
@@ -618,31 +650,8 @@ fn replay_thesis_attempt(from_s: f64, to_s: f64) -> Result<Vec<(f64, [bool; 2])>
     let (frames, _) = capture.finish(Duration::from_millis(50));
 
     // What the daemon received, as a recording for the analysis.
-    let received = fdid_e2e::vcan::input_samples(&dbc, &frames);
-    assert_eq!(received.len(), n, "samples on the bus");
-    let samples: Vec<RecordedSample> = received
-        .iter()
-        .enumerate()
-        .map(|(k, values)| {
-            let get = |name: &str| value(values, name).unwrap_or_else(|| panic!("{name}"));
-            RecordedSample {
-                log_time_ns: ((from_s + k as f64 * 0.01) * 1e9).round() as u64,
-                sensors: Sensors::from_array(SENSOR_NAMES.map(get)),
-                commands: Commands {
-                    generator_torque_ref_nm: get("generator_torque_ref"),
-                    pitch_ref_deg: get("pitch_ref"),
-                    converter_input_nm: f64::NAN,
-                },
-                faults: Vec::new(),
-            }
-        })
-        .collect();
-    let recording = Recording {
-        samples,
-        has_truth: false,
-        faults: Vec::new(),
-        sample_time_s: 0.01,
-    };
+    let recording = received_recording(&dbc, &frames, from_s);
+    assert_eq!(recording.samples.len(), n, "samples on the bus");
     let root = fdid_e2e::vcan::root();
     let estimates = dir.path().join("estimates.mcap");
     let options = AnalyzeOptions {
@@ -768,7 +777,6 @@ fn replay_of_the_thesis_sensor_fault_onset_matches_fdid_analyze() {
 /// CPU (the comparison needs every sample complete), as in [`replay_thesis_attempt`].
 fn replay_diagnosis_attempt() -> Result<Vec<estimation::diagnosis::Components>, String> {
     use estimation::diagnosis::{COMPONENT_NAMES, Components};
-    use fdid::analyze::recording::{Commands, RecordedSample, Recording, SENSOR_NAMES, Sensors};
     let env = env();
     let dir = scratch();
     let dbc = shipped_dbc().unwrap();
@@ -810,31 +818,8 @@ fn replay_diagnosis_attempt() -> Result<Vec<estimation::diagnosis::Components>, 
     }
 
     // The analysis of what the daemon received.
-    let received = fdid_e2e::vcan::input_samples(&dbc, &frames);
-    assert_eq!(received.len(), n, "samples on the bus");
-    let samples: Vec<RecordedSample> = received
-        .iter()
-        .enumerate()
-        .map(|(k, values)| {
-            let get = |name: &str| value(values, name).unwrap_or_else(|| panic!("{name}"));
-            RecordedSample {
-                log_time_ns: k as u64 * 10_000_000,
-                sensors: Sensors::from_array(SENSOR_NAMES.map(get)),
-                commands: Commands {
-                    generator_torque_ref_nm: get("generator_torque_ref"),
-                    pitch_ref_deg: get("pitch_ref"),
-                    converter_input_nm: f64::NAN,
-                },
-                faults: Vec::new(),
-            }
-        })
-        .collect();
-    let recording = Recording {
-        samples,
-        has_truth: false,
-        faults: Vec::new(),
-        sample_time_s: 0.01,
-    };
+    let recording = received_recording(&dbc, &frames, 0.0);
+    assert_eq!(recording.samples.len(), n, "samples on the bus");
     let root = fdid_e2e::vcan::root();
     let config = fdid::analyze::run::diagnosis_of_config(&root.join("examples/fdid.toml"), 0.01)
         .unwrap()

@@ -83,22 +83,9 @@ pub enum RecordingError {
     },
 }
 
-/// Field names of [`Sensors`], in its field order.
-pub const SENSOR_NAMES: [&str; 13] = [
-    "wind_speed",
-    "rotor_speed_m1",
-    "rotor_speed_m2",
-    "generator_speed_m1",
-    "generator_speed_m2",
-    "generator_torque",
-    "generator_power",
-    "pitch1_m1",
-    "pitch1_m2",
-    "pitch2_m1",
-    "pitch2_m2",
-    "pitch3_m1",
-    "pitch3_m2",
-];
+/// Field names of [`Sensors`], in its field order: the benchmark's sensors as the diagnosis
+/// bank reads them.
+pub use estimation::diagnosis::SENSOR_NAMES;
 
 /// The 13 benchmark sensors as recorded (names of `synth::sensors::SensorId`), units as there.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]

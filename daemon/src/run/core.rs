@@ -367,22 +367,7 @@ impl Setup {
                     )
                     .into());
             }
-            let message = match outputs.iter().position(|m| m.dbc_index == dbc_index) {
-                Some(i) => i,
-                None => {
-                    let n = self
-                        .dbc
-                        .messages()
-                        .get(dbc_index)
-                        .map_or(0, |m| m.signals().len());
-                    outputs.push(OutputMessage {
-                        dbc_index,
-                        values: vec![0.0; n],
-                        counter: 0,
-                    });
-                    outputs.len() - 1
-                }
-            };
+            let message = self.output_message(&mut outputs, dbc_index);
             let quantity = Output::of(name)
                 .ok_or_else(|| c.error(&key, "not an output the daemon sends".to_owned()))?;
             let wrap = self
@@ -415,6 +400,24 @@ impl Setup {
             diagnosis_slots,
             heartbeat_message,
         })
+    }
+
+    /// The index in `outputs` of DBC message `dbc_index`, added as an output message if new.
+    fn output_message(&self, outputs: &mut Vec<OutputMessage>, dbc_index: usize) -> usize {
+        if let Some(i) = outputs.iter().position(|m| m.dbc_index == dbc_index) {
+            return i;
+        }
+        let n = self
+            .dbc
+            .messages()
+            .get(dbc_index)
+            .map_or(0, |m| m.signals().len());
+        outputs.push(OutputMessage {
+            dbc_index,
+            values: vec![0.0; n],
+            counter: 0,
+        });
+        outputs.len() - 1
     }
 
     /// The diagnosis bank's output signals, found in the DBC by name: per component
@@ -469,22 +472,7 @@ impl Setup {
                     )
                     .into());
             }
-            let message = match outputs.iter().position(|m| m.dbc_index == dbc_index) {
-                Some(i) => i,
-                None => {
-                    let n = self
-                        .dbc
-                        .messages()
-                        .get(dbc_index)
-                        .map_or(0, |m| m.signals().len());
-                    outputs.push(OutputMessage {
-                        dbc_index,
-                        values: vec![0.0; n],
-                        counter: 0,
-                    });
-                    outputs.len() - 1
-                }
-            };
+            let message = self.output_message(outputs, dbc_index);
             slots.push(DiagnosisSlot {
                 field,
                 message,

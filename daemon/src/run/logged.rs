@@ -17,7 +17,8 @@ use crate::service::Service;
 use fdid_can::{BusError, Frame};
 
 /// The numeric topics of the daemon's log, in the order of [`LoggedEvents::new`]'s ids; with
-/// `diagnosis`, the bank's two topics last (`/diagnosis/alarms`, `/diagnosis/residuals`).
+/// `diagnosis`, the bank's five topics last (`/diagnosis/state`, `/diagnosis/classes`,
+/// `/diagnosis/estimates`, `/diagnosis/residuals`, `/diagnosis/whitened`).
 #[must_use]
 pub fn topics(state_names: &[String], fault_names: &[String], diagnosis: bool) -> Vec<TopicSpec> {
     let numbers = |names: &[String], unit: &str| -> Vec<(String, FieldKind, String)> {
@@ -71,53 +72,40 @@ pub fn topics(state_names: &[String], fault_names: &[String], diagnosis: bool) -
         description: description.into(),
         fields,
     };
-    let mut diagnosis_alarms = Vec::new();
-    for c in estimation::diagnosis::COMPONENT_NAMES {
-        diagnosis_alarms.push((
-            format!("{c}_active"),
-            FieldKind::Bool,
-            "isolated as faulty [1]".into(),
-        ));
-        diagnosis_alarms.push((
-            format!("{c}_severity"),
-            FieldKind::Integer,
-            "0 normal, 1 suspect, 2 faulty [1]".into(),
-        ));
-        diagnosis_alarms.push((
-            format!("{c}_class"),
-            FieldKind::Integer,
-            "fault class: 0 unknown, 1 fixed value, 2 offset, 3 gain, 4 drift, 5 dynamics [1]"
-                .into(),
-        ));
-        diagnosis_alarms.push((
-            format!("{c}_estimate"),
-            FieldKind::Number,
-            "fault size (value, offset, gain or drift per s) [unit of the signal]".into(),
-        ));
-    }
-    diagnosis_alarms.push((
+    // The bank's topics, each within the log's field limit (`MAX_FIELDS`).
+    let per_component = |suffix: &str, kind: FieldKind, description: &str| {
+        estimation::diagnosis::COMPONENT_NAMES
+            .iter()
+            .map(|c| (format!("{c}{suffix}"), kind, description.to_owned()))
+            .collect::<Vec<_>>()
+    };
+    let mut diagnosis_state = per_component(
+        "",
+        FieldKind::Integer,
+        "0 normal, 1 suspect (a candidate, not yet isolated), 2 faulty (isolated) [1]",
+    );
+    diagnosis_state.push((
         "unexplained".into(),
         FieldKind::Bool,
         "the evidence needs more than three faulty components [1]".into(),
     ));
-    let mut diagnosis_residuals: Vec<(String, FieldKind, String)> =
+    let diagnosis_classes = per_component(
+        "",
+        FieldKind::Integer,
+        "fault class while faulty: 0 unknown, 1 fixed value, 2 offset, 3 gain, 4 drift, 5 \
+         dynamics [1]",
+    );
+    let diagnosis_estimates = per_component(
+        "",
+        FieldKind::Number,
+        "fault size while faulty (value, offset, gain or drift per s) [unit of the signal]",
+    );
+    let residuals = |description: &str| {
         estimation::diagnosis::RESIDUAL_NAMES
             .iter()
-            .map(|n| {
-                (
-                    (*n).to_owned(),
-                    FieldKind::Number,
-                    "residual [unit of its signal]".to_owned(),
-                )
-            })
-            .collect();
-    diagnosis_residuals.extend(estimation::diagnosis::RESIDUAL_NAMES.iter().map(|n| {
-        (
-            format!("z_{n}"),
-            FieldKind::Number,
-            "residual over its fault-free σ [1]".to_owned(),
-        )
-    }));
+            .map(|n| ((*n).to_owned(), FieldKind::Number, description.to_owned()))
+            .collect::<Vec<_>>()
+    };
     let mut specs = vec![
         spec(
             "/inputs",
@@ -211,16 +199,34 @@ pub fn topics(state_names: &[String], fault_names: &[String], diagnosis: bool) -
     ];
     if diagnosis {
         specs.push(spec(
-            "/diagnosis/alarms",
-            "fdid.DiagnosisAlarms",
-            "Components isolated by the diagnosis bank, fault class and size",
-            diagnosis_alarms,
+            "/diagnosis/state",
+            "fdid.DiagnosisState",
+            "Diagnosis bank: state of each component",
+            diagnosis_state,
+        ));
+        specs.push(spec(
+            "/diagnosis/classes",
+            "fdid.DiagnosisClasses",
+            "Diagnosis bank: fault class of each faulty component",
+            diagnosis_classes,
+        ));
+        specs.push(spec(
+            "/diagnosis/estimates",
+            "fdid.DiagnosisEstimates",
+            "Diagnosis bank: fault size of each faulty component",
+            diagnosis_estimates,
         ));
         specs.push(spec(
             "/diagnosis/residuals",
             "fdid.DiagnosisResiduals",
-            "Residuals of the diagnosis bank, raw and whitened",
-            diagnosis_residuals,
+            "Diagnosis bank: residuals",
+            residuals("residual [unit of its signal]"),
+        ));
+        specs.push(spec(
+            "/diagnosis/whitened",
+            "fdid.DiagnosisWhitened",
+            "Diagnosis bank: residuals over their fault-free σ",
+            residuals("residual over its fault-free σ [1]"),
         ));
     }
     specs
@@ -313,19 +319,22 @@ impl LoggedEvents {
     fn diagnosis(&mut self, d: &super::core::DiagnosisSnapshot, t: u64, k: u64) {
         use estimation::diagnosis::COMPONENT_NAMES;
         let step = &d.step;
-        for (c, estimate) in step.estimates.iter().enumerate() {
+        for c in 0..COMPONENT_NAMES.len() {
             let bit = |set: u32| f64::from(u8::from(set & (1 << c) != 0));
-            self.values.push(bit(step.faulty));
             self.values
                 .push(2.0 * bit(step.faulty) + bit(step.ambiguous & !step.faulty));
-            self.values.push(f64::from(estimate.class.code()));
-            self.values.push(estimate.value);
         }
         self.values.push(f64::from(u8::from(step.unexplained)));
         self.numbers(7, t, k);
-        self.values.extend_from_slice(&d.residuals);
-        self.values.extend_from_slice(&d.whitened);
+        self.values
+            .extend(step.estimates.iter().map(|e| f64::from(e.class.code())));
         self.numbers(8, t, k);
+        self.values.extend(step.estimates.iter().map(|e| e.value));
+        self.numbers(9, t, k);
+        self.values.extend_from_slice(&d.residuals);
+        self.numbers(10, t, k);
+        self.values.extend_from_slice(&d.whitened);
+        self.numbers(11, t, k);
         let (raised, cleared) = (
             step.faulty & !self.last_faulty,
             self.last_faulty & !step.faulty,
@@ -500,5 +509,28 @@ impl Events for LoggedEvents {
     fn bus_error(&mut self, error: &BusError) {
         let t = u64::try_from(self.started.elapsed().as_nanos()).unwrap_or(u64::MAX);
         self.event(t, Severity::Error, "bus", error.to_string());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_topic_fits_the_log_with_and_without_the_diagnosis_bank() {
+        let states = vec!["omega_r".to_owned(); 6];
+        let faults = vec!["tau_g_ref".to_owned(), "omega_r".to_owned()];
+        for diagnosis in [false, true] {
+            let specs = topics(&states, &faults, diagnosis);
+            assert_eq!(specs.len(), if diagnosis { 12 } else { 7 });
+            for spec in &specs {
+                assert!(
+                    spec.fields.len() <= crate::mcap_log::MAX_FIELDS,
+                    "{}: {} fields",
+                    spec.topic,
+                    spec.fields.len()
+                );
+            }
+        }
     }
 }

@@ -18,6 +18,7 @@ pub mod estimate;
 pub mod isolate;
 pub mod plant;
 pub mod residuals;
+pub mod synthetic;
 
 pub use bank::{
     DETECTOR_COUNT, DiagnosisBank, DiagnosisConfig, DiagnosisConfigError, DiagnosisStep,
