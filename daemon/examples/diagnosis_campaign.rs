@@ -93,8 +93,8 @@ fn median(values: &mut [u64]) -> Option<u64> {
 fn print_per_fault(title: &str, scores: &[DiagnosisScore]) {
     println!("\n{title} ({} seeds)", scores.len());
     println!(
-        "{:<30} {:>9} {:>9} {:>8} {:>8} {:>12}  first alarms",
-        "fault", "detected", "isolated", "median", "worst", "own median"
+        "{:<30} {:>9} {:>9} {:>8} {:>8} {:>12} {:>14}  first alarms",
+        "fault", "detected", "isolated", "median", "worst", "own median", "suspect median"
     );
     let names: Vec<String> = scores
         .first()
@@ -112,12 +112,16 @@ fn print_per_fault(title: &str, scores: &[DiagnosisScore]) {
             .iter()
             .filter_map(|f| f.own_component_delay_samples)
             .collect();
+        let mut suspected: Vec<u64> = of
+            .iter()
+            .filter_map(|f| f.suspected_delay_samples)
+            .collect();
         let worst = delays.iter().max().copied();
         let mut firsts: Vec<String> = of.iter().map(|f| f.first_alarm.join("+")).collect();
         firsts.sort();
         firsts.dedup();
         println!(
-            "{:<30} {:>6}/{:<2} {:>6}/{:<2} {:>8} {:>8} {:>12}  {}",
+            "{:<30} {:>6}/{:<2} {:>6}/{:<2} {:>8} {:>8} {:>12} {:>14}  {}",
             name,
             detected,
             of.len(),
@@ -126,6 +130,7 @@ fn print_per_fault(title: &str, scores: &[DiagnosisScore]) {
             median(&mut delays).map_or("—".into(), |d| d.to_string()),
             worst.map_or("—".into(), |d| d.to_string()),
             median(&mut own).map_or("—".into(), |d| d.to_string()),
+            median(&mut suspected).map_or("—".into(), |d| d.to_string()),
             firsts.join(", ")
         );
     }

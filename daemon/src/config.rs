@@ -25,6 +25,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
+use estimation::runtime::compensation::{ChannelLimits, CompensationConfig};
 use serde::Deserialize;
 use textfile::Problems;
 
@@ -148,13 +149,35 @@ pub struct CompensationSection {
 
 impl Default for CompensationSection {
     fn default() -> Self {
-        let c = crate::analyze::run::turbine_compensation();
+        let c = turbine_compensation();
         Self {
             max_correction: c.channels.iter().map(|l| l.max_correction).collect(),
             max_rate_per_s: c.channels.iter().map(|l| l.max_rate_per_s).collect(),
             plausible_max: c.channels.iter().map(|l| l.plausible_max).collect(),
         }
     }
+}
+
+/// Default compensation limits for the turbine's two channels: torque correction up to
+/// 40 kN·m at 10 kN·m/s (a 50 % loss at the rated ≈ 30 kN·m needs a full rated torque of
+/// correction), plausible up to 60 kN·m; rotor-speed correction up to 1 rad/s at 1 rad/s²,
+/// plausible up to 2 rad/s.
+#[must_use]
+pub fn turbine_compensation() -> CompensationConfig {
+    let mut c = CompensationConfig::uniform(2, ChannelLimits::UNLIMITED);
+    c.channels = vec![
+        ChannelLimits {
+            max_correction: 40e3,
+            max_rate_per_s: 10e3,
+            plausible_max: 60e3,
+        },
+        ChannelLimits {
+            max_correction: 1.0,
+            max_rate_per_s: 1.0,
+            plausible_max: 2.0,
+        },
+    ];
+    c
 }
 
 /// `[log]`: the MCAP log.

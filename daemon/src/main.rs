@@ -313,11 +313,12 @@ fn print_diagnosis(r: &AnalyzeReport) {
         return;
     };
     println!(
-        "{:<30} {:<22} {:>8} {:>8} {:>6} {:>7}  {:<40} {:<5} {:<12} {:>10} {:>7}",
+        "{:<30} {:<22} {:>8} {:>8} {:>7} {:>6} {:>7}  {:<40} {:<5} {:<12} {:>10} {:>7}",
         "fault",
         "target",
         "start s",
         "end s",
+        "suspect",
         "delay",
         "delay s",
         "first alarm",
@@ -333,11 +334,13 @@ fn print_diagnosis(r: &AnalyzeReport) {
             f.first_alarm.join("+")
         };
         println!(
-            "{:<30} {:<22} {:>8.1} {:>8.1} {:>6} {:>7}  {:<40} {:<5} {:<12} {:>10} {:>7}",
+            "{:<30} {:<22} {:>8.1} {:>8.1} {:>7} {:>6} {:>7}  {:<40} {:<5} {:<12} {:>10} {:>7}",
             f.name,
             f.target,
             f.start_s,
             f.end_s,
+            f.suspected_delay_samples
+                .map_or_else(|| "—".to_owned(), |d| d.to_string()),
             f.delay_samples
                 .map_or_else(|| "—".to_owned(), |d| d.to_string()),
             opt(f.delay_s),
@@ -355,6 +358,10 @@ fn print_diagnosis(r: &AnalyzeReport) {
             );
         }
     }
+    println!(
+        "suspect, delay: samples from the fault's start until its component is among the \
+         candidates, and until an alarm names it"
+    );
     if score.false_alarms.is_empty() {
         println!(
             "no false alarm (outside the windows and {} s after each)",

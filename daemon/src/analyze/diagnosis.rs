@@ -9,6 +9,8 @@
 //! - *detected*: an alarm is active in the window; *delay*: from the window's start to the
 //!   first such sample; *first alarm*: the components alarmed then; *isolated*: the first
 //!   alarm names only expected components;
+//! - *suspected*: the first sample in the window where an expected component is alarmed or among
+//!   the candidates the bank cannot yet tell apart (e.g. "converter or torque sensor");
 //! - *other alarms*: components alarmed in the window besides the first alarm's;
 //! - *clearing delay*: from the window's end to the first sample without any alarm;
 //! - *false alarm*: a component alarm rising outside every window and its clearing
@@ -193,6 +195,8 @@ pub struct FaultScore {
     pub own_component_alarmed: bool,
     /// Delay until the fault's own component was alarmed [samples].
     pub own_component_delay_samples: Option<u64>,
+    /// Delay until an expected component was alarmed or among the candidates [samples].
+    pub suspected_delay_samples: Option<u64>,
     /// Other components alarmed inside the window.
     pub other_alarms: Vec<String>,
     /// From the window's end to the first sample without any alarm [s].
@@ -286,6 +290,10 @@ pub fn score(recording: &Recording, series: &DiagnosisSeries) -> DiagnosisScore 
         let all = (start..end).fold(0, |a, k| a | series.faulty[k]);
         let own_bit = own[i].map_or(0, |c| 1 << c);
         let own_first = (start..end).find(|&k| series.faulty[k] & own_bit != 0);
+        let suspected = (start..end).find(|&k| {
+            let candidates = series.faulty[k] | series.ambiguous.get(k).copied().unwrap_or(0);
+            candidates & expected != 0
+        });
         let clearing = (end..n).find(|&k| series.faulty[k] == 0);
         let last = end.saturating_sub(1);
         let (class, estimate) = match (own[i], series.estimates_at(last)) {
@@ -309,6 +317,7 @@ pub fn score(recording: &Recording, series: &DiagnosisSeries) -> DiagnosisScore 
             isolated: first_set != 0 && first_set & !expected == 0,
             own_component_alarmed: own_first.is_some(),
             own_component_delay_samples: own_first.map(|k| (k - start) as u64),
+            suspected_delay_samples: suspected.map(|k| (k - start) as u64),
             other_alarms: names(all & !first_set),
             clearing_delay_s: clearing.map(|k| (k - end) as f64 * ts),
             class,

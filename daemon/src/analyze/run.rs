@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use estimation::Model;
 use estimation::gains_file::GainsFile;
 use estimation::runtime::alarm::{AlarmConfig, RAISE_SIGMAS, estimate_noise};
-use estimation::runtime::compensation::{ChannelLimits, CompensationConfig, HealthIssue};
+use estimation::runtime::compensation::HealthIssue;
 use estimation::runtime::engine::{AppliedCommand, Engine, EngineConfig, EngineStep};
 
 use estimation::diagnosis::{DiagnosisBank, DiagnosisConfig, SENSOR_COUNT, SENSOR_NAMES};
@@ -58,27 +58,7 @@ impl TurbineMapping {
     }
 }
 
-/// Default compensation limits for the turbine's two channels: torque correction up to
-/// 40 kN·m at 10 kN·m/s (a 50 % loss at the rated ≈ 30 kN·m needs a full rated torque of
-/// correction), plausible up to 60 kN·m; rotor-speed correction up to 1 rad/s at 1 rad/s²,
-/// plausible up to 2 rad/s.
-#[must_use]
-pub fn turbine_compensation() -> CompensationConfig {
-    let mut c = CompensationConfig::uniform(2, ChannelLimits::UNLIMITED);
-    c.channels = vec![
-        ChannelLimits {
-            max_correction: 40e3,
-            max_rate_per_s: 10e3,
-            plausible_max: 60e3,
-        },
-        ChannelLimits {
-            max_correction: 1.0,
-            max_rate_per_s: 1.0,
-            plausible_max: 2.0,
-        },
-    ];
-    c
-}
+pub use crate::config::turbine_compensation;
 
 /// What the analysis needs.
 #[derive(Debug, Clone)]

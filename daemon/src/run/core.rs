@@ -23,8 +23,8 @@ use fdid_dbc::Dbc;
 
 use super::ticks::{TickAssembler, TickEvent};
 use crate::analyze::recording::{Commands, RecordedSample, Sensors};
-use crate::analyze::run::{TurbineMapping, turbine_compensation};
-use crate::config::{Config, ConfigError, PlantReceives};
+use crate::analyze::run::TurbineMapping;
+use crate::config::{Config, ConfigError, PlantReceives, turbine_compensation};
 use fdid_can::Frame;
 
 /// Why the daemon cannot start with a configuration.

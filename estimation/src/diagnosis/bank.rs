@@ -466,7 +466,8 @@ impl DiagnosisBank {
                 })
         };
         let z_sensitivity = |r: usize, c: usize| {
-            self.residuals.sensitivity(r, c, sample) / self.config.residual_sigma[r]
+            super::isolate::sensitivity(&self.residuals, r, c, sample)
+                / self.config.residual_sigma[r]
         };
         let mut strongest = [0.0_f64; COMPONENT_COUNT];
         for r in (0..RESIDUAL_COUNT).filter(|&r| fired(r)) {

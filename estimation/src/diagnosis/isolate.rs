@@ -9,9 +9,10 @@
 //! the pair residual alone, "sensor 1 or sensor 2") wait for the evidence that separates them.
 //! Residuals that stay quiet exonerate nothing: a slow residual may not have reacted yet.
 
+use super::plant::PlantSample;
 use super::residuals::{
     CONVERTER_MODEL, GENERATOR_PAIR, POWER_VS_MODEL, POWER_VS_TORQUE, RESIDUAL_COUNT, ROTOR_PAIR,
-    SPEED_CROSS, pitch_base,
+    ResidualBank, SPEED_CROSS, pitch_base,
 };
 
 /// Number of components the bank tells apart.
@@ -128,6 +129,55 @@ const fn support_table() -> [Components; RESIDUAL_COUNT] {
         j += 1;
     }
     table
+}
+
+/// How strongly residual `r` reacts to a fault of component `c` at the operating point of
+/// `s`: `|∂r/∂f_c|` divided by the residual's operating-point scale, `f_c` an additive
+/// fault in the component's own unit (a sensor's reading, the converter's torque, a pitch
+/// actuator's angle). 0 when `c` is not in the residual's support. Only the ratios between
+/// residuals for one component matter (the isolation's weighing of quiet residuals).
+#[must_use]
+pub fn sensitivity(bank: &ResidualBank, r: usize, c: usize, s: &PlantSample) -> f64 {
+    use super::isolate::{
+        CONVERTER, POWER_SENSOR, TORQUE_SENSOR, generator_speed, pitch_actuator, pitch_sensor,
+        rotor_speed,
+    };
+    if SUPPORT.get(r).is_none_or(|support| support & (1 << c) == 0) {
+        return 0.0;
+    }
+    let scale = bank.scales().get(r).copied().unwrap_or(1.0);
+    let n_g = bank.constants().gear_ratio;
+    let raw = if r < ROTOR_PAIR {
+        let (blade, which) = (r / 4, r % 4);
+        let is_sensor = c == pitch_sensor(blade, 0) || c == pitch_sensor(blade, 1);
+        match (which, is_sensor, c == pitch_actuator(blade)) {
+            (3, true, _) => 0.5,
+            (_, true, _) | (_, _, true) => 1.0,
+            _ => 0.0,
+        }
+    } else if r == ROTOR_PAIR || r == GENERATOR_PAIR || r == CONVERTER_MODEL {
+        1.0
+    } else if r < CONVERTER_MODEL {
+        // ω_r,mi − ω_g,mj / N_g.
+        if c == rotor_speed(0) || c == rotor_speed(1) {
+            1.0
+        } else {
+            1.0 / n_g
+        }
+    } else {
+        let j = (r - POWER_VS_TORQUE) % 2;
+        let omega = s.generator_speed_rad_s[j].abs().max(1.0);
+        if c == POWER_SENSOR {
+            1.0 / (bank.constants().generator_efficiency * omega)
+        } else if c == generator_speed(j) {
+            s.generator_torque_nm.abs() / omega
+        } else if c == TORQUE_SENSOR || c == CONVERTER {
+            1.0
+        } else {
+            0.0
+        }
+    };
+    raw / scale
 }
 
 /// Largest number of simultaneously faulty components the search considers.

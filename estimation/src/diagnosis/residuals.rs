@@ -1,6 +1,6 @@
 //! The residual generators of the bank: each residual is zero (up to sensor noise) on the
 //! healthy plant and reacts to the faults of the components in its support
-//! ([`super::isolate::SUPPORT`]). The signature table and the reason for each generator are in
+//! (`super::isolate::SUPPORT`). The signature table and the reason for each generator are in
 //! `estimation/DIAGNOSIS.md`.
 //!
 //! Every generator is exact for the benchmark plant's structure (DESIGN.md §3): the residuals
@@ -236,56 +236,10 @@ impl ResidualBank {
         &self.scales
     }
 
-    /// How strongly residual `r` reacts to a fault of component `c` at the operating point of
-    /// `s`: `|∂r/∂f_c|` divided by the residual's operating-point scale, `f_c` an additive
-    /// fault in the component's own unit (a sensor's reading, the converter's torque, a pitch
-    /// actuator's angle). 0 when `c` is not in the residual's support. Only the ratios between
-    /// residuals for one component matter (the isolation's weighing of quiet residuals).
+    /// The plant constants the generators were built with.
     #[must_use]
-    pub fn sensitivity(&self, r: usize, c: usize, s: &PlantSample) -> f64 {
-        use super::isolate::{
-            CONVERTER, POWER_SENSOR, TORQUE_SENSOR, generator_speed, pitch_actuator, pitch_sensor,
-            rotor_speed,
-        };
-        if super::isolate::SUPPORT
-            .get(r)
-            .is_none_or(|support| support & (1 << c) == 0)
-        {
-            return 0.0;
-        }
-        let scale = self.scales.get(r).copied().unwrap_or(1.0);
-        let n_g = self.constants.gear_ratio;
-        let raw = if r < ROTOR_PAIR {
-            let (blade, which) = (r / 4, r % 4);
-            let is_sensor = c == pitch_sensor(blade, 0) || c == pitch_sensor(blade, 1);
-            match (which, is_sensor, c == pitch_actuator(blade)) {
-                (3, true, _) => 0.5,
-                (_, true, _) | (_, _, true) => 1.0,
-                _ => 0.0,
-            }
-        } else if r == ROTOR_PAIR || r == GENERATOR_PAIR || r == CONVERTER_MODEL {
-            1.0
-        } else if r < CONVERTER_MODEL {
-            // ω_r,mi − ω_g,mj / N_g.
-            if c == rotor_speed(0) || c == rotor_speed(1) {
-                1.0
-            } else {
-                1.0 / n_g
-            }
-        } else {
-            let j = (r - POWER_VS_TORQUE) % 2;
-            let omega = s.generator_speed_rad_s[j].abs().max(1.0);
-            if c == POWER_SENSOR {
-                1.0 / (self.constants.generator_efficiency * omega)
-            } else if c == generator_speed(j) {
-                s.generator_torque_nm.abs() / omega
-            } else if c == TORQUE_SENSOR || c == CONVERTER {
-                1.0
-            } else {
-                0.0
-            }
-        };
-        raw / scale
+    pub fn constants(&self) -> &PlantConstants {
+        &self.constants
     }
 
     /// Initialises every generator from the first sample.
