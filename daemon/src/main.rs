@@ -347,8 +347,12 @@ fn print_diagnosis(r: &AnalyzeReport) {
             first,
             if f.isolated { "yes" } else { "no" },
             f.class.as_deref().unwrap_or("—"),
-            f.estimate
-                .map_or_else(|| "—".to_owned(), |v| format!("{v:.4}")),
+            match (f.estimate, f.damping_ratio) {
+                // A pitch actuator's dynamics: ω_n [rad/s] / ζ.
+                (Some(omega), Some(zeta)) => format!("{omega:.2}/{zeta:.2}"),
+                (Some(v), None) => format!("{v:.4}"),
+                (None, _) => "—".to_owned(),
+            },
             opt(f.clearing_delay_s),
         );
         if !f.other_alarms.is_empty() {

@@ -72,6 +72,9 @@ pub fn expected_component(fault: &DeclaredFault) -> Option<usize> {
     COMPONENT_NAMES.iter().position(|&n| n == name)
 }
 
+/// One component's fault class, size and damping ratio (`estimation::diagnosis::FaultEstimate`).
+pub type ComponentEstimate = (FaultClass, f64, f64);
+
 /// What the bank concluded at every sample of a run.
 #[derive(Debug, Clone, Default)]
 pub struct DiagnosisSeries {
@@ -81,7 +84,7 @@ pub struct DiagnosisSeries {
     pub ambiguous: Vec<Components>,
     /// At every sample with an isolated component: the sample and the class and value of each
     /// component's fault.
-    pub estimates: Vec<(usize, [(FaultClass, f64); COMPONENT_COUNT])>,
+    pub estimates: Vec<(usize, [ComponentEstimate; COMPONENT_COUNT])>,
     /// Samples where the evidence needed more than three faults.
     pub unexplained_samples: usize,
     /// Wall time of the bank's steps [s].
@@ -107,7 +110,10 @@ impl DiagnosisSeries {
         if step.faulty != 0 {
             self.estimates.push((
                 k,
-                core::array::from_fn(|c| (step.estimates[c].class, step.estimates[c].value)),
+                core::array::from_fn(|c| {
+                    let e = step.estimates[c];
+                    (e.class, e.value, e.damping_ratio)
+                }),
             ));
         }
         if step.unexplained {
@@ -117,7 +123,7 @@ impl DiagnosisSeries {
 
     /// The estimates at sample `k`, if a component was isolated there.
     #[must_use]
-    pub fn estimates_at(&self, k: usize) -> Option<&[(FaultClass, f64); COMPONENT_COUNT]> {
+    pub fn estimates_at(&self, k: usize) -> Option<&[ComponentEstimate; COMPONENT_COUNT]> {
         self.estimates
             .binary_search_by_key(&k, |(at, _)| *at)
             .ok()
@@ -203,8 +209,11 @@ pub struct FaultScore {
     pub clearing_delay_s: Option<f64>,
     /// Class of the own component's fault at the window's last sample.
     pub class: Option<String>,
-    /// Its size there (see `estimation::diagnosis::estimate`).
+    /// Its size there (see `estimation::diagnosis::estimate`; for a pitch actuator with
+    /// changed dynamics its natural frequency `ω_n` [rad/s]).
     pub estimate: Option<f64>,
+    /// The damping ratio `ζ` there, for a pitch actuator with changed dynamics.
+    pub damping_ratio: Option<f64>,
 }
 
 /// An alarm outside every window.
@@ -296,12 +305,13 @@ pub fn score(recording: &Recording, series: &DiagnosisSeries) -> DiagnosisScore 
         });
         let clearing = (end..n).find(|&k| series.faulty[k] == 0);
         let last = end.saturating_sub(1);
-        let (class, estimate) = match (own[i], series.estimates_at(last)) {
+        let (class, estimate, damping_ratio) = match (own[i], series.estimates_at(last)) {
             (Some(c), Some(e)) if series.faulty[last] & own_bit != 0 => (
                 Some(e[c].0.name().to_owned()),
                 Some(e[c].1).filter(|v| v.is_finite()),
+                Some(e[c].2).filter(|v| v.is_finite() && e[c].0 == FaultClass::Dynamics),
             ),
-            _ => (None, None),
+            _ => (None, None, None),
         };
         faults.push(FaultScore {
             name: fault.name.clone(),
@@ -322,6 +332,7 @@ pub fn score(recording: &Recording, series: &DiagnosisSeries) -> DiagnosisScore 
             clearing_delay_s: clearing.map(|k| (k - end) as f64 * ts),
             class,
             estimate,
+            damping_ratio,
         });
     }
     let mut false_alarms = Vec::new();

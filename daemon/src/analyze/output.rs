@@ -9,7 +9,7 @@
 //! | `/compensation` | `fdid/msg/Compensation` | `u_c` (4-26), `y_c` (4-22), `compensating`, one `bool` per pass-through reason |
 //! | `/alarms` | `fdid/msg/Alarms` | per fault channel `<name>_active`, `<name>_latched`, `<name>_severity` (`uint8`: `NORMAL`, `WARNING`, `CRITICAL`) |
 //! | `/diagnosis/residuals` | `fdid/msg/DiagnosisResiduals` | one `float64` per residual of the diagnosis bank, by name (`estimation::diagnosis::RESIDUAL_NAMES`), then `z_<name>`, the same whitened |
-//! | `/diagnosis/alarms` | `fdid/msg/DiagnosisAlarms` | per component (`estimation::diagnosis::COMPONENT_NAMES`) `<name>_active`, `<name>_suspect`, `<name>_class` (`uint8`, `FaultClass::code`), `<name>_estimate`; then `unexplained` |
+//! | `/diagnosis/alarms` | `fdid/msg/DiagnosisAlarms` | per component (`estimation::diagnosis::COMPONENT_NAMES`) `<name>_active`, `<name>_suspect`, `<name>_class` (`uint8`, `FaultClass::code`), `<name>_estimate`, `<name>_damping_ratio`; then `unexplained` |
 //!
 //! The two diagnosis topics are written when the bank runs (a configuration with
 //! `[diagnosis]`, or `--calibrate`).
@@ -283,7 +283,15 @@ pub fn diagnosis_message_defs() -> Result<[(&'static str, MessageDef); 2], logfo
             .field(
                 &format!("{name}_estimate"),
                 FieldType::Float64,
-                &format!("Size of {name}'s fault (value, offset, gain or rate per s)"),
+                &format!(
+                    "Size of {name}'s fault (value, offset, gain or rate per s; natural \
+                     frequency [rad/s] of changed dynamics)"
+                ),
+            )
+            .field(
+                &format!("{name}_damping_ratio"),
+                FieldType::Float64,
+                &format!("Damping ratio of {name} with changed dynamics [-] (0 otherwise)"),
             );
     }
     alarms = alarms.field(
@@ -576,7 +584,8 @@ impl EstimatesWriter {
                 .bool(step.faulty & bit != 0)
                 .bool(step.ambiguous & bit != 0)
                 .u8(estimate.class.code())
-                .f64(estimate.value);
+                .f64(estimate.value)
+                .f64(estimate.damping_ratio);
         }
         self.batch.bytes.bool(step.unexplained);
         self.put(6, log_time_ns);

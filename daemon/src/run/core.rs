@@ -14,7 +14,7 @@
 use std::path::PathBuf;
 
 use estimation::Model;
-use estimation::diagnosis::{Components, DiagnosisBank, DiagnosisStep};
+use estimation::diagnosis::{Components, DiagnosisBank, DiagnosisStep, FaultClass};
 use estimation::gains_file::GainsFile;
 use estimation::runtime::alarm::{AlarmConfig, Severity};
 use estimation::runtime::compensation::{ChannelLimits, HealthIssue};
@@ -213,6 +213,9 @@ enum DiagnosisField {
     EstimateClass,
     /// `value` of the estimate frame.
     EstimateValue,
+    /// `quantity` of the estimate frame: 0 the fault's size, 1 the damping ratio of changed
+    /// dynamics.
+    EstimateQuantity,
 }
 
 /// Where a diagnosis output goes.
@@ -422,7 +425,7 @@ impl Setup {
 
     /// The diagnosis bank's output signals, found in the DBC by name: per component
     /// `<component>_active`, `_latched`, `_severity`, `_class`; `unexplained`; and the estimate
-    /// frame's `component`, `class`, `value`. Each must be in exactly one message, which
+    /// frame's `component`, `class`, `value`, `quantity`. Each must be in exactly one message, which
     /// becomes an output message.
     fn diagnosis_slots(
         &self,
@@ -442,6 +445,7 @@ impl Setup {
         wanted.push(("component".into(), DiagnosisField::EstimateComponent));
         wanted.push(("class".into(), DiagnosisField::EstimateClass));
         wanted.push(("value".into(), DiagnosisField::EstimateValue));
+        wanted.push(("quantity".into(), DiagnosisField::EstimateQuantity));
         let mut slots = Vec::with_capacity(wanted.len());
         for (signal_name, field) in wanted {
             let found: Vec<(usize, usize)> = self
@@ -1039,13 +1043,25 @@ impl Core {
     fn encode_diagnosis(&mut self, d: &DiagnosisStep) {
         use estimation::diagnosis::COMPONENT_COUNT;
         self.diagnosis_latched |= d.faulty;
-        // The estimate frame carries the isolated components in turn (255: none).
-        let next = (0..COMPONENT_COUNT)
-            .map(|i| (self.estimate_cursor + i) % COMPONENT_COUNT)
-            .find(|&c| d.faulty & (1 << c) != 0);
-        if let Some(c) = next {
-            self.estimate_cursor = (c + 1) % COMPONENT_COUNT;
+        // The estimate frame carries the isolated components' quantities in turn (255: none):
+        // entry 2c is component c's size, 2c + 1 its damping ratio when it has changed
+        // dynamics.
+        let entries = 2 * COMPONENT_COUNT;
+        let carries = |entry: usize| {
+            let c = entry / 2;
+            let e = d.estimates.get(c).copied().unwrap_or_default();
+            d.faulty & (1 << c) != 0
+                && (entry % 2 == 0
+                    || (e.class == FaultClass::Dynamics && e.damping_ratio.is_finite()))
+        };
+        let next_entry = (0..entries)
+            .map(|i| (self.estimate_cursor + i) % entries)
+            .find(|&entry| carries(entry));
+        if let Some(entry) = next_entry {
+            self.estimate_cursor = (entry + 1) % entries;
         }
+        let next = next_entry.map(|entry| entry / 2);
+        let damping = next_entry.is_some_and(|entry| entry % 2 == 1);
         let bit = |set: Components, c: usize| if set & (1 << c) != 0 { 1.0 } else { 0.0 };
         for k in 0..self.plan.diagnosis_slots.len() {
             let Some(&slot) = self.plan.diagnosis_slots.get(k) else {
@@ -1065,9 +1081,13 @@ impl Core {
                     next.map_or(0.0, |c| f64::from(estimate(c).class.code()))
                 }
                 DiagnosisField::EstimateValue => next
-                    .map(|c| estimate(c).value)
+                    .map(|c| {
+                        let e = estimate(c);
+                        if damping { e.damping_ratio } else { e.value }
+                    })
                     .filter(|v| v.is_finite())
                     .unwrap_or(0.0),
+                DiagnosisField::EstimateQuantity => f64::from(u8::from(damping)),
             };
             if let Some(x) = self
                 .plan

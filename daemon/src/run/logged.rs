@@ -10,6 +10,14 @@ use estimation::runtime::compensation::HealthIssue;
 use super::Events;
 use super::core::{Core, DaemonState};
 use crate::config::INPUTS;
+use estimation::diagnosis::COMPONENT_NAMES;
+
+/// The components whose damping ratio the log carries (pitch actuators 1–3).
+const PITCH_ACTUATORS: [usize; 3] = [
+    estimation::diagnosis::isolate::pitch_actuator(0),
+    estimation::diagnosis::isolate::pitch_actuator(1),
+    estimation::diagnosis::isolate::pitch_actuator(2),
+];
 use crate::mcap_log::{
     FieldKind, FrameRecord, LogRecord, LogSender, NumbersRecord, Severity, TopicId, TopicSpec,
 };
@@ -74,7 +82,7 @@ pub fn topics(state_names: &[String], fault_names: &[String], diagnosis: bool) -
     };
     // The bank's topics, each within the log's field limit (`MAX_FIELDS`).
     let per_component = |suffix: &str, kind: FieldKind, description: &str| {
-        estimation::diagnosis::COMPONENT_NAMES
+        COMPONENT_NAMES
             .iter()
             .map(|c| (format!("{c}{suffix}"), kind, description.to_owned()))
             .collect::<Vec<_>>()
@@ -95,11 +103,19 @@ pub fn topics(state_names: &[String], fault_names: &[String], diagnosis: bool) -
         "fault class while faulty: 0 unknown, 1 fixed value, 2 offset, 3 gain, 4 drift, 5 \
          dynamics [1]",
     );
-    let diagnosis_estimates = per_component(
+    let mut diagnosis_estimates = per_component(
         "",
         FieldKind::Number,
-        "fault size while faulty (value, offset, gain or drift per s) [unit of the signal]",
+        "fault size while faulty (value, offset, gain or drift per s; natural frequency of \
+         changed dynamics [rad/s]) [unit of the signal]",
     );
+    diagnosis_estimates.extend(PITCH_ACTUATORS.iter().map(|&c| {
+        (
+            format!("{}_damping_ratio", COMPONENT_NAMES[c]),
+            FieldKind::Number,
+            "damping ratio while faulty with changed dynamics [1]".to_owned(),
+        )
+    }));
     let residuals = |description: &str| {
         estimation::diagnosis::RESIDUAL_NAMES
             .iter()
@@ -317,7 +333,6 @@ impl LoggedEvents {
 impl LoggedEvents {
     /// The bank's two topics and its raise and clear events.
     fn diagnosis(&mut self, d: &super::core::DiagnosisSnapshot, t: u64, k: u64) {
-        use estimation::diagnosis::COMPONENT_NAMES;
         let step = &d.step;
         for c in 0..COMPONENT_NAMES.len() {
             let bit = |set: u32| f64::from(u8::from(set & (1 << c) != 0));
@@ -330,6 +345,11 @@ impl LoggedEvents {
             .extend(step.estimates.iter().map(|e| f64::from(e.class.code())));
         self.numbers(8, t, k);
         self.values.extend(step.estimates.iter().map(|e| e.value));
+        self.values.extend(
+            PITCH_ACTUATORS
+                .iter()
+                .map(|&c| step.estimates.get(c).map_or(f64::NAN, |e| e.damping_ratio)),
+        );
         self.numbers(9, t, k);
         self.values.extend_from_slice(&d.residuals);
         self.numbers(10, t, k);

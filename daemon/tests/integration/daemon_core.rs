@@ -286,7 +286,7 @@ fn daemon_diagnosis_on_the_bus_equals_the_analysis_on_the_benchmark_recording() 
             "sample {k}: alarms on the bus vs analysis"
         );
         if let Some(estimates) = series.estimates_at(k) {
-            for (c, (class, _)) in estimates.iter().enumerate() {
+            for (c, (class, _, _)) in estimates.iter().enumerate() {
                 if faulty & (1 << c) != 0 {
                     assert_eq!(
                         classes[c],

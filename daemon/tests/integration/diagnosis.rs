@@ -87,10 +87,54 @@ fn benchmark_faults_are_detected_isolated_and_nothing_else_is_raised() {
     let offset = fault(&score, "f8-torque-offset");
     assert_eq!(offset.class.as_deref(), Some("offset"));
     assert!((offset.estimate.unwrap() - 100.0).abs() < 5.0);
-    assert_eq!(
-        fault(&score, "f6-pitch2-dynamics").class.as_deref(),
-        Some("dynamics")
+    // Changed pitch dynamics: natural frequency and damping ratio of the faulty actuator
+    // (benchmark fault 6: ω_n 5.73 rad/s, ζ 0.45, abrupt).
+    let dynamics = fault(&score, "f6-pitch2-dynamics");
+    assert_eq!(dynamics.class.as_deref(), Some("dynamics"));
+    let (omega, zeta) = (dynamics.estimate.unwrap(), dynamics.damping_ratio.unwrap());
+    assert!((omega - 5.73).abs() < 0.1 * 5.73, "ω_n {omega}");
+    assert!((zeta - 0.45).abs() < 0.05, "ζ {zeta}");
+}
+
+#[test]
+fn a_ramped_pitch_dynamics_fault_is_estimated_at_full_severity() {
+    // Benchmark fault 7 ramps in over 3400–3430 s to ω_n 3.42 rad/s, ζ 0.9 and out over
+    // 3470–3500 s. Its alarm comes and goes with the blade's motion (seed 1: isolated from
+    // 3406 s, quiet while the blade stands still from about 3449 s, raised again at 3470 s);
+    // the fit goes on through the gaps and forgets with a 10 s time constant. In 3471–3477 s
+    // its memory holds the full-severity fault with the blade moving: the median estimate
+    // there is the fault's.
+    let recording = recordings::builtin("benchmark", 1);
+    let series = run_bank(&shipped(), &recording).unwrap();
+    let actuator = estimation::diagnosis::isolate::pitch_actuator(2);
+    let mut omegas = Vec::new();
+    let mut zetas = Vec::new();
+    for k in 347_100..347_700 {
+        if let Some(&(class, omega, zeta)) = series.estimates_at(k).map(|e| &e[actuator]) {
+            assert_eq!(
+                class,
+                estimation::diagnosis::FaultClass::Dynamics,
+                "sample {k}"
+            );
+            if omega.is_finite() && zeta.is_finite() {
+                omegas.push(omega);
+                zetas.push(zeta);
+            }
+        }
+    }
+    assert!(
+        omegas.len() > 300,
+        "{} estimates in 3471–3477 s",
+        omegas.len()
     );
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let (omega, zeta) = (median(&mut omegas), median(&mut zetas));
+    eprintln!("fault 7 at full severity: median ω_n {omega}, ζ {zeta}");
+    assert!((omega - 3.42).abs() < 0.1 * 3.42, "ω_n {omega}");
+    assert!((zeta - 0.9).abs() < 0.1, "ζ {zeta}");
 }
 
 #[test]

@@ -1,6 +1,7 @@
 //! The diagnosis bank: residual generators → detectors → isolation, once per sample.
 
 use super::SENSOR_COUNT;
+use super::actuator::{ActuatorFit, ActuatorGrid};
 use super::detect::{FrozenReading, LLR_THRESHOLD, MeanShift, SLOW_SHIFT_SIGMAS, VarianceIncrease};
 use super::estimate::{ErrorFit, FaultClass, FaultEstimate};
 use super::isolate::{
@@ -18,6 +19,11 @@ const VARIANCE_TESTS: usize = 9;
 pub const DETECTOR_COUNT: usize = 2 * RESIDUAL_COUNT + VARIANCE_TESTS + SENSOR_COUNT;
 /// First detector bit of the slow mean tests.
 const SLOW_TESTS: usize = RESIDUAL_COUNT + VARIANCE_TESTS + SENSOR_COUNT;
+
+/// How long a pitch actuator's dynamics fit goes on after its alarm was last seen [s]
+/// (three forgetting times of `super::actuator`: the alarm of a fault that shows only while
+/// the blade moves comes and goes).
+pub const ACTUATOR_FIT_HOLD_S: f64 = 30.0;
 
 /// A set of detectors, one bit each.
 pub type Detectors = u128;
@@ -182,6 +188,13 @@ pub struct DiagnosisBank {
     fits: [ErrorFit; COMPONENT_COUNT],
     /// Sample at which each component was isolated.
     isolated_at: [u64; COMPONENT_COUNT],
+    /// Candidate actuators of the dynamics fits.
+    actuator_grid: ActuatorGrid,
+    /// Per blade: the fit of its actuator's dynamics while it is isolated with changed
+    /// dynamics.
+    actuator_fits: [ActuatorFit; 3],
+    /// Per blade: last sample its actuator was isolated with changed dynamics.
+    dynamics_seen_at: [u64; 3],
 }
 
 impl DiagnosisBank {
@@ -218,6 +231,9 @@ impl DiagnosisBank {
             },
             fits: [ErrorFit::default(); COMPONENT_COUNT],
             isolated_at: [0; COMPONENT_COUNT],
+            actuator_grid: ActuatorGrid::new(&config.constants),
+            actuator_fits: core::array::from_fn(|_| ActuatorFit::default()),
+            dynamics_seen_at: [0; 3],
             config,
         })
     }
@@ -332,6 +348,26 @@ impl DiagnosisBank {
     /// at the previous sample (a newly isolated component starts its fit).
     fn estimate(&mut self, sample: &PlantSample, before: Components) {
         let ts = self.config.constants.sample_time_s;
+        // A dynamics fit goes on through gaps in its actuator's alarm (a fault that ramps or
+        // shows only while the blade moves raises and clears in turn) and ends
+        // `ACTUATOR_FIT_HOLD_S` after the alarm was last seen.
+        let hold = (ACTUATOR_FIT_HOLD_S / ts).round() as u64;
+        for blade in 0..3 {
+            let fit = &mut self.actuator_fits[blade];
+            if !fit.running() {
+                continue;
+            }
+            if self.sample - self.dynamics_seen_at[blade] > hold {
+                fit.stop();
+                continue;
+            }
+            let [m1, m2] = sample.pitch_deg[blade];
+            fit.add(
+                &self.actuator_grid,
+                0.5 * (m1 + m2),
+                sample.pitch_setpoint_deg[blade],
+            );
+        }
         for c in 0..COMPONENT_COUNT {
             let bit = 1 << c;
             if self.step.faulty & bit == 0 {
@@ -360,6 +396,24 @@ impl DiagnosisBank {
                 if variance_fired {
                     estimate.class = FaultClass::Dynamics;
                     estimate.value = f64::NAN;
+                    estimate.damping_ratio = f64::NAN;
+                    self.dynamics_seen_at[blade] = self.sample;
+                    let fit = &mut self.actuator_fits[blade];
+                    if !fit.running() {
+                        let [position, rate] =
+                            self.residuals.pitch_mean_state(blade).unwrap_or([0.0; 2]);
+                        fit.start(position, rate);
+                        let [m1, m2] = sample.pitch_deg[blade];
+                        fit.add(
+                            &self.actuator_grid,
+                            0.5 * (m1 + m2),
+                            sample.pitch_setpoint_deg[blade],
+                        );
+                    }
+                    if let Some((omega, zeta)) = fit.estimate(&self.actuator_grid) {
+                        estimate.value = omega;
+                        estimate.damping_ratio = zeta;
+                    }
                 }
             }
             self.step.estimates[c] = estimate;

@@ -83,8 +83,12 @@ pub struct FaultEstimate {
     /// The class.
     pub class: FaultClass,
     /// Its size: the repeated value (fixed value), the offset, the gain, the drift rate per
-    /// second [unit of the signal, or 1 for a gain]; NaN when unknown.
+    /// second [unit of the signal, or 1 for a gain], the natural frequency `ω_n` of a pitch
+    /// actuator with changed dynamics [rad/s] (`super::actuator`); NaN when unknown.
     pub value: f64,
+    /// The damping ratio `ζ` of a pitch actuator with changed dynamics [1]; NaN when unknown,
+    /// 0 for every other class.
+    pub damping_ratio: f64,
     /// The error against the reference at the last sample [unit of the signal].
     pub error: f64,
 }
@@ -125,6 +129,7 @@ impl ErrorFit {
             return FaultEstimate {
                 class: FaultClass::Unknown,
                 value: f64::NAN,
+                damping_ratio: 0.0,
                 error: self.last_error,
             };
         }
@@ -159,6 +164,7 @@ impl ErrorFit {
         FaultEstimate {
             class: best.0,
             value: best.1,
+            damping_ratio: 0.0,
             error: self.last_error,
         }
     }

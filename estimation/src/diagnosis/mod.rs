@@ -11,6 +11,7 @@
 //! The thesis's T-S fuzzy UIO ([`crate::runtime`]) stays the estimator of the states and of the
 //! torque-actuator effectiveness and rotor-speed sensor fault; the bank is beside it.
 
+pub mod actuator;
 pub mod bank;
 pub mod calibrate;
 pub mod detect;

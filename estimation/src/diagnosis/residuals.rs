@@ -113,7 +113,7 @@ impl PitchModel {
 
 /// `e^M` of a 3×3 matrix: Taylor series of `M / 2^s` (norm ≤ 1/2, 18 terms: error below
 /// 10⁻¹⁶ relative) squared `s` times.
-fn expm3(m: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
+pub(super) fn expm3(m: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
     let norm = m
         .iter()
         .map(|row| row.iter().map(|v| v.abs()).sum::<f64>())
@@ -234,6 +234,14 @@ impl ResidualBank {
     #[must_use]
     pub fn scales(&self) -> &[f64; RESIDUAL_COUNT] {
         &self.scales
+    }
+
+    /// Pitch `[position, rate]` of blade `blade` (0-based) estimated by the observer corrected
+    /// with the mean of both sensors [deg, deg/s].
+    #[must_use]
+    pub fn pitch_mean_state(&self, blade: usize) -> Option<[f64; 2]> {
+        let o = self.pitch.get(blade)?.get(2)?;
+        Some([o.position_deg, o.rate_deg_s])
     }
 
     /// The plant constants the generators were built with.

@@ -1,0 +1,302 @@
+//! Natural frequency and damping ratio of a pitch actuator isolated with changed dynamics
+//! (benchmark faults 6 and 7: hydraulic pressure drop, air in the oil).
+//!
+//! Output-error fit over a fixed grid of second-order actuators (7-1-3): each candidate
+//! `β̈ = ω_n² (u − β) − 2ζω_n β̇`, discretised exactly for the held input, is driven by the
+//! pitch setpoint the plant received, and its output is compared with the mean of the blade's
+//! two sensors. The candidate with the least exponentially weighted sum of squared errors
+//! (time constant [`FORGET_TIME_S`], so that the estimate follows a fault that ramps in),
+//! refined by a parabola through its neighbours on each axis, is the estimate.
+//!
+//! Why output error against the setpoint: the actuator really receives
+//! `u = β_s + β − ½(β_m1 + β_m2) = β_s − n`, `n` the mean sensor noise, so the measured mean is
+//! `G β_s + (1 − G) n` with `G` the actuator. The setpoint does not depend on the pitch noise
+//! (the controller reads the generator speed), so the fit is consistent: its error is
+//! `(1 − G) n` plus the mismatch of the candidate, and the true actuator minimises it.
+//! An equation-error (ARX) fit on the noisy readings would be biased.
+//!
+//! The fit needs the blade to move: below [`MIN_INPUT_SPREAD_DEG`] of weighted spread of the
+//! setpoint, every candidate fits alike and no estimate is given. Cost per step while a fit
+//! runs: [`CANDIDATES`] two-state updates; no allocation.
+
+use super::plant::PlantConstants;
+use super::residuals::expm3;
+
+/// Natural frequencies of the grid [rad/s]: 2 to 14 by 0.25 (nominal 11.11).
+const OMEGA_FIRST_RAD_S: f64 = 2.0;
+const OMEGA_STEP_RAD_S: f64 = 0.25;
+const OMEGA_COUNT: usize = 49;
+/// Damping ratios of the grid: 0.2 to 1.2 by 0.05 (nominal 0.6).
+const ZETA_FIRST: f64 = 0.2;
+const ZETA_STEP: f64 = 0.05;
+const ZETA_COUNT: usize = 21;
+/// Number of candidate actuators.
+pub const CANDIDATES: usize = OMEGA_COUNT * ZETA_COUNT;
+/// Time constant of the fit's exponential forgetting [s].
+pub const FORGET_TIME_S: f64 = 10.0;
+/// Shortest fit before an estimate is given [s].
+pub const MIN_FIT_S: f64 = 1.0;
+/// Least weighted standard deviation of the setpoint over the fit for an estimate [deg].
+pub const MIN_INPUT_SPREAD_DEG: f64 = 0.5;
+
+/// Exact discretisation of one candidate: `x_{k+1} = Φ x_k + Γ u_k`, `x = [β, β̇]`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct Candidate {
+    phi: [[f64; 2]; 2],
+    gamma: [f64; 2],
+}
+
+/// The grid of candidate actuators for one sample time (shared by the blades).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ActuatorGrid {
+    candidates: Box<[Candidate]>,
+    forget: f64,
+    min_fit_samples: u32,
+}
+
+impl ActuatorGrid {
+    /// The grid for the sample time of `constants`.
+    #[must_use]
+    pub fn new(constants: &PlantConstants) -> Self {
+        let t = constants.sample_time_s;
+        let candidates = (0..CANDIDATES)
+            .map(|i| {
+                let (omega, zeta) = grid_point(i);
+                let a = omega * omega;
+                let m = [
+                    [0.0, t, 0.0],
+                    [-a * t, -2.0 * zeta * omega * t, a * t],
+                    [0.0, 0.0, 0.0],
+                ];
+                let e = expm3(&m);
+                Candidate {
+                    phi: [[e[0][0], e[0][1]], [e[1][0], e[1][1]]],
+                    gamma: [e[0][2], e[1][2]],
+                }
+            })
+            .collect();
+        Self {
+            candidates,
+            forget: (-t / FORGET_TIME_S).exp(),
+            min_fit_samples: (MIN_FIT_S / t).round().max(1.0) as u32,
+        }
+    }
+}
+
+/// `(ω_n, ζ)` of grid index `i` (ω-major).
+fn grid_point(i: usize) -> (f64, f64) {
+    let (w, z) = (i / ZETA_COUNT, i % ZETA_COUNT);
+    (
+        OMEGA_FIRST_RAD_S + OMEGA_STEP_RAD_S * w as f64,
+        ZETA_FIRST + ZETA_STEP * z as f64,
+    )
+}
+
+/// The fit of one blade's actuator.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ActuatorFit {
+    running: bool,
+    samples: u32,
+    /// Per candidate: simulated `[β, β̇]` at the next sample [deg, deg/s].
+    states: Box<[[f64; 2]]>,
+    /// Per candidate: weighted sum of squared output errors [deg²].
+    errors: Box<[f64]>,
+    /// Weighted sums of 1, `u` and `u²` (the excitation).
+    weight: f64,
+    sum_u: f64,
+    sum_uu: f64,
+}
+
+impl Default for ActuatorFit {
+    fn default() -> Self {
+        Self {
+            running: false,
+            samples: 0,
+            states: vec![[0.0; 2]; CANDIDATES].into_boxed_slice(),
+            errors: vec![0.0; CANDIDATES].into_boxed_slice(),
+            weight: 0.0,
+            sum_u: 0.0,
+            sum_uu: 0.0,
+        }
+    }
+}
+
+impl ActuatorFit {
+    /// `true` while a fit runs.
+    #[must_use]
+    pub fn running(&self) -> bool {
+        self.running
+    }
+
+    /// Starts a fit with every candidate at the blade's pitch `position_deg` and rate
+    /// `rate_deg_s` (the observer's estimate at this sample).
+    pub fn start(&mut self, position_deg: f64, rate_deg_s: f64) {
+        self.running = true;
+        self.samples = 0;
+        self.states.fill([position_deg, rate_deg_s]);
+        self.errors.fill(0.0);
+        self.weight = 0.0;
+        self.sum_u = 0.0;
+        self.sum_uu = 0.0;
+    }
+
+    /// Ends the fit.
+    pub fn stop(&mut self) {
+        self.running = false;
+    }
+
+    /// Adds one sample: the mean of the blade's readings `measured_deg` at this sample and the
+    /// setpoint `setpoint_deg` the actuator holds until the next. Does nothing unless running
+    /// or on a non-finite value.
+    pub fn add(&mut self, grid: &ActuatorGrid, measured_deg: f64, setpoint_deg: f64) {
+        if !(self.running && measured_deg.is_finite() && setpoint_deg.is_finite()) {
+            return;
+        }
+        let f = grid.forget;
+        for ((state, error), c) in self
+            .states
+            .iter_mut()
+            .zip(self.errors.iter_mut())
+            .zip(grid.candidates.iter())
+        {
+            let e = measured_deg - state[0];
+            *error = f * *error + e * e;
+            let [b, r] = *state;
+            *state = [
+                c.phi[0][0] * b + c.phi[0][1] * r + c.gamma[0] * setpoint_deg,
+                c.phi[1][0] * b + c.phi[1][1] * r + c.gamma[1] * setpoint_deg,
+            ];
+        }
+        self.weight = f * self.weight + 1.0;
+        self.sum_u = f * self.sum_u + setpoint_deg;
+        self.sum_uu = f * self.sum_uu + setpoint_deg * setpoint_deg;
+        self.samples = self.samples.saturating_add(1);
+    }
+
+    /// `(ω_n [rad/s], ζ)` of the best candidate refined on each axis; `None` before
+    /// [`MIN_FIT_S`], without excitation ([`MIN_INPUT_SPREAD_DEG`]) or when not running.
+    #[must_use]
+    pub fn estimate(&self, grid: &ActuatorGrid) -> Option<(f64, f64)> {
+        if !self.running || self.samples < grid.min_fit_samples || self.weight <= 0.0 {
+            return None;
+        }
+        let mean = self.sum_u / self.weight;
+        let spread = (self.sum_uu / self.weight - mean * mean).max(0.0).sqrt();
+        if spread < MIN_INPUT_SPREAD_DEG {
+            return None;
+        }
+        let best = self
+            .errors
+            .iter()
+            .enumerate()
+            .filter(|(_, e)| e.is_finite())
+            .min_by(|a, b| a.1.total_cmp(b.1))
+            .map(|(i, _)| i)?;
+        let (w, z) = (best / ZETA_COUNT, best % ZETA_COUNT);
+        let at = |w: usize, z: usize| self.errors.get(w * ZETA_COUNT + z).copied();
+        let dw = vertex(
+            w.checked_sub(1).and_then(|w| at(w, z)),
+            at(w, z),
+            at(w + 1, z).filter(|_| w + 1 < OMEGA_COUNT),
+        );
+        let dz = vertex(
+            z.checked_sub(1).and_then(|z| at(w, z)),
+            at(w, z),
+            at(w, z + 1).filter(|_| z + 1 < ZETA_COUNT),
+        );
+        Some((
+            OMEGA_FIRST_RAD_S + OMEGA_STEP_RAD_S * (w as f64 + dw),
+            ZETA_FIRST + ZETA_STEP * (z as f64 + dz),
+        ))
+    }
+}
+
+/// Offset in `[−½, ½]` of the vertex of the parabola through three equally spaced values
+/// (0 at an edge of the grid or on a flat or concave triple). Each axis is refined alone: the
+/// errors lie in a diagonal valley (a lag `≈ 2ζ/ω_n` fits nearly as well along it), which is
+/// why the grid is fine rather than the refinement clever.
+fn vertex(left: Option<f64>, middle: Option<f64>, right: Option<f64>) -> f64 {
+    let (Some(l), Some(m), Some(r)) = (left, middle, right) else {
+        return 0.0;
+    };
+    let curvature = l - 2.0 * m + r;
+    if curvature > 0.0 {
+        (0.5 * (l - r) / curvature).clamp(-0.5, 0.5)
+    } else {
+        0.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A blade with actuator `(omega, zeta)` simulated finely, read by two sensors with
+    /// deterministic pseudo-noise of about `noise_deg`, fitted for `seconds`.
+    fn fit(omega: f64, zeta: f64, noise_deg: f64, seconds: f64) -> Option<(f64, f64)> {
+        let c = PlantConstants::benchmark();
+        let grid = ActuatorGrid::new(&c);
+        let mut fit = ActuatorFit::default();
+        let (mut b, mut r) = (5.0_f64, 0.0_f64);
+        fit.start(b, r);
+        let mut state = 12_345_u64;
+        let mut noise = || {
+            // xorshift, uniform in ±√3 noise (σ = noise).
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state as f64 / u64::MAX as f64 * 2.0 - 1.0) * 3f64.sqrt() * noise_deg
+        };
+        let steps = (seconds / c.sample_time_s) as u32;
+        for k in 0..steps {
+            let t = f64::from(k) * c.sample_time_s;
+            let setpoint = 5.0 + 3.0 * (0.7 * t).sin() + 1.5 * (2.3 * t).sin();
+            let n = noise();
+            fit.add(&grid, b + n, setpoint);
+            // The actuator receives the setpoint minus the mean reading's noise.
+            let u = setpoint - n;
+            let h = c.sample_time_s / 100.0;
+            for _ in 0..100 {
+                let acc = |b: f64, r: f64| omega * omega * (u - b) - 2.0 * zeta * omega * r;
+                let (bm, rm) = (b + 0.5 * h * r, r + 0.5 * h * acc(b, r));
+                b += h * rm;
+                r += h * acc(bm, rm);
+            }
+        }
+        fit.estimate(&grid)
+    }
+
+    #[test]
+    fn the_fit_finds_the_actuator_between_grid_points() {
+        for (omega, zeta) in [(11.11, 0.6), (5.73, 0.45), (3.42, 0.9)] {
+            let (w, z) = fit(omega, zeta, 0.316, 30.0).unwrap();
+            assert!((w - omega).abs() < 0.05 * omega, "ω_n {w} for {omega}");
+            assert!((z - zeta).abs() < 0.05, "ζ {z} for {zeta}");
+        }
+    }
+
+    #[test]
+    fn vertex_of_a_parabola() {
+        // f(x) = (x − 0.3)² at −1, 0, 1.
+        let f = |x: f64| (x - 0.3) * (x - 0.3);
+        assert!((vertex(Some(f(-1.0)), Some(f(0.0)), Some(f(1.0))) - 0.3).abs() < 1e-12);
+        assert_eq!(vertex(None, Some(1.0), Some(2.0)), 0.0);
+        assert_eq!(vertex(Some(1.0), Some(1.0), Some(1.0)), 0.0);
+    }
+
+    #[test]
+    fn no_estimate_without_motion_or_before_a_second() {
+        let c = PlantConstants::benchmark();
+        let grid = ActuatorGrid::new(&c);
+        let mut still = ActuatorFit::default();
+        still.start(3.0, 0.0);
+        for _ in 0..1000 {
+            still.add(&grid, 3.0, 3.0);
+        }
+        assert_eq!(still.estimate(&grid), None);
+        assert!(fit(5.73, 0.45, 0.316, 0.5).is_none());
+        let mut idle = ActuatorFit::default();
+        idle.add(&grid, 1.0, 2.0);
+        assert_eq!(idle.estimate(&grid), None);
+    }
+}
