@@ -17,14 +17,17 @@
 //! The diagnosis bank (`DiagnosisBank::step`, 23 residuals, 68 detectors and the isolation)
 //! is timed in the same run on noisy readings with a stuck pitch sensor and a biased speed
 //! sensor in turn (so that its isolation and estimates run); its target is at most 10× the
-//! observer's step measured here (the diagnosis issue).
+//! observer's step measured here (the diagnosis issue). The ω_n/ζ fit that runs beside it
+//! while a pitch actuator is isolated with changed dynamics is timed alone and added.
 
 use std::hint::black_box;
 use std::time::Instant;
 
 use criterion::Criterion;
 use estimation::Model;
-use estimation::diagnosis::{DiagnosisBank, PlantSample, synthetic};
+use estimation::diagnosis::actuator::{ActuatorFit, ActuatorGrid};
+use estimation::diagnosis::isolate::pitch_actuator;
+use estimation::diagnosis::{DiagnosisBank, FaultClass, PlantConstants, PlantSample, synthetic};
 use estimation::gains_file::GainsFile;
 use estimation::runtime::observer::RuntimeObserver;
 
@@ -160,9 +163,36 @@ fn main() {
     }
     let ns = started.elapsed().as_secs_f64() * 1e9 / STEPS as f64;
     black_box(alarmed);
+    // How many pitch actuators the bank holds with changed dynamics on these readings (each
+    // runs its ω_n/ζ fit, `estimation::diagnosis::actuator`, the costly part).
+    let (mut diagnosis, _) = bank();
+    let mut fitting = 0_u64;
+    for s in readings.iter().cycle().take(100_000) {
+        let step = diagnosis.step(s);
+        fitting += (0..3)
+            .filter(|&b| step.estimates[pitch_actuator(b)].class == FaultClass::Dynamics)
+            .count() as u64;
+    }
     println!(
-        "diagnosis bank: {ns:.0} ns per step ({:.1} % of the steps with an alarm)",
-        100.0 * alarmed as f64 / STEPS as f64
+        "diagnosis bank: {ns:.0} ns per step ({:.1} % of the steps with an alarm, on average \
+         {:.2} pitch actuators fitted for changed dynamics)",
+        100.0 * alarmed as f64 / STEPS as f64,
+        fitting as f64 / 100_000.0
+    );
+    let grid = ActuatorGrid::new(&PlantConstants::benchmark());
+    let mut fit = ActuatorFit::default();
+    fit.start(8.0, 0.0);
+    const FIT_STEPS: usize = 200_000;
+    let started = Instant::now();
+    for s in readings.iter().cycle().take(FIT_STEPS) {
+        let [m1, m2] = s.pitch_deg[2];
+        fit.add(&grid, black_box(0.5 * (m1 + m2)), s.pitch_setpoint_deg[2]);
+    }
+    let fit_ns = started.elapsed().as_secs_f64() * 1e9 / FIT_STEPS as f64;
+    black_box(fit.estimate());
+    println!(
+        "  of which one pitch actuator's dynamics fit: {fit_ns:.0} ns per step (only while it \
+         is isolated with changed dynamics)"
     );
     for (label, observer) in observer_ns {
         let ratio = ns / observer;

@@ -38,13 +38,14 @@ fn fault<'a>(score: &'a DiagnosisScore, name: &str) -> &'a FaultScore {
 fn show(score: &DiagnosisScore) {
     for f in &score.faults {
         eprintln!(
-            "{:<30} delay {:?} first {:?} isolated {} class {:?} estimate {:?} clear {:?}",
+            "{:<30} delay {:?} first {:?} isolated {} class {:?} estimate {:?} ζ {:?} clear {:?}",
             f.name,
             f.delay_samples,
             f.first_alarm,
             f.isolated,
             f.class,
             f.estimate,
+            f.damping_ratio,
             f.clearing_delay_s
         );
     }

@@ -39,18 +39,24 @@ pub const MIN_FIT_S: f64 = 1.0;
 /// Least weighted standard deviation of the setpoint over the fit for an estimate [deg].
 pub const MIN_INPUT_SPREAD_DEG: f64 = 0.5;
 
-/// Exact discretisation of one candidate: `x_{k+1} = Φ x_k + Γ u_k`, `x = [β, β̇]`.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-struct Candidate {
-    phi: [[f64; 2]; 2],
-    gamma: [f64; 2],
-}
+/// How often the best candidate is looked up again [samples] (the scan costs as much as a
+/// step of every candidate; the estimate moves with the 10 s forgetting, not per sample).
+pub const REFRESH_SAMPLES: u32 = 10;
 
-/// The grid of candidate actuators for one sample time (shared by the blades).
+/// The grid of candidate actuators for one sample time (shared by the blades): the exact
+/// discretisation `x_{k+1} = Φ x_k + Γ u_k`, `x = [β, β̇]`, of each, stored column by column
+/// so that the step over all candidates vectorises. Single precision: four candidates per SSE
+/// instruction; the recursion is stable, so rounding stays near 10⁻⁷ of the pitch (10⁻⁵°,
+/// against 0.3° of noise).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ActuatorGrid {
-    candidates: Box<[Candidate]>,
-    forget: f64,
+    phi_bb: Box<[f32]>,
+    phi_br: Box<[f32]>,
+    phi_rb: Box<[f32]>,
+    phi_rr: Box<[f32]>,
+    gamma_b: Box<[f32]>,
+    gamma_r: Box<[f32]>,
+    forget: f32,
     min_fit_samples: u32,
 }
 
@@ -59,25 +65,27 @@ impl ActuatorGrid {
     #[must_use]
     pub fn new(constants: &PlantConstants) -> Self {
         let t = constants.sample_time_s;
-        let candidates = (0..CANDIDATES)
+        let discretised: Vec<[[f64; 3]; 3]> = (0..CANDIDATES)
             .map(|i| {
                 let (omega, zeta) = grid_point(i);
                 let a = omega * omega;
-                let m = [
+                expm3(&[
                     [0.0, t, 0.0],
                     [-a * t, -2.0 * zeta * omega * t, a * t],
                     [0.0, 0.0, 0.0],
-                ];
-                let e = expm3(&m);
-                Candidate {
-                    phi: [[e[0][0], e[0][1]], [e[1][0], e[1][1]]],
-                    gamma: [e[0][2], e[1][2]],
-                }
+                ])
             })
             .collect();
+        let column =
+            |row: usize, col: usize| discretised.iter().map(|e| e[row][col] as f32).collect();
         Self {
-            candidates,
-            forget: (-t / FORGET_TIME_S).exp(),
+            phi_bb: column(0, 0),
+            phi_br: column(0, 1),
+            phi_rb: column(1, 0),
+            phi_rr: column(1, 1),
+            gamma_b: column(0, 2),
+            gamma_r: column(1, 2),
+            forget: (-t / FORGET_TIME_S).exp() as f32,
             min_fit_samples: (MIN_FIT_S / t).round().max(1.0) as u32,
         }
     }
@@ -97,14 +105,17 @@ fn grid_point(i: usize) -> (f64, f64) {
 pub struct ActuatorFit {
     running: bool,
     samples: u32,
-    /// Per candidate: simulated `[β, β̇]` at the next sample [deg, deg/s].
-    states: Box<[[f64; 2]]>,
+    /// Per candidate: simulated pitch and rate at the next sample [deg], [deg/s].
+    position: Box<[f32]>,
+    rate: Box<[f32]>,
     /// Per candidate: weighted sum of squared output errors [deg²].
-    errors: Box<[f64]>,
+    errors: Box<[f32]>,
     /// Weighted sums of 1, `u` and `u²` (the excitation).
     weight: f64,
     sum_u: f64,
     sum_uu: f64,
+    /// The estimate at the last refresh.
+    estimate: Option<(f64, f64)>,
 }
 
 impl Default for ActuatorFit {
@@ -112,11 +123,13 @@ impl Default for ActuatorFit {
         Self {
             running: false,
             samples: 0,
-            states: vec![[0.0; 2]; CANDIDATES].into_boxed_slice(),
+            position: vec![0.0; CANDIDATES].into_boxed_slice(),
+            rate: vec![0.0; CANDIDATES].into_boxed_slice(),
             errors: vec![0.0; CANDIDATES].into_boxed_slice(),
             weight: 0.0,
             sum_u: 0.0,
             sum_uu: 0.0,
+            estimate: None,
         }
     }
 }
@@ -133,16 +146,19 @@ impl ActuatorFit {
     pub fn start(&mut self, position_deg: f64, rate_deg_s: f64) {
         self.running = true;
         self.samples = 0;
-        self.states.fill([position_deg, rate_deg_s]);
+        self.position.fill(position_deg as f32);
+        self.rate.fill(rate_deg_s as f32);
         self.errors.fill(0.0);
         self.weight = 0.0;
         self.sum_u = 0.0;
         self.sum_uu = 0.0;
+        self.estimate = None;
     }
 
     /// Ends the fit.
     pub fn stop(&mut self) {
         self.running = false;
+        self.estimate = None;
     }
 
     /// Adds one sample: the mean of the blade's readings `measured_deg` at this sample and the
@@ -152,32 +168,47 @@ impl ActuatorFit {
         if !(self.running && measured_deg.is_finite() && setpoint_deg.is_finite()) {
             return;
         }
-        let f = grid.forget;
-        for ((state, error), c) in self
-            .states
-            .iter_mut()
-            .zip(self.errors.iter_mut())
-            .zip(grid.candidates.iter())
-        {
-            let e = measured_deg - state[0];
-            *error = f * *error + e * e;
-            let [b, r] = *state;
-            *state = [
-                c.phi[0][0] * b + c.phi[0][1] * r + c.gamma[0] * setpoint_deg,
-                c.phi[1][0] * b + c.phi[1][1] * r + c.gamma[1] * setpoint_deg,
-            ];
+        let (f, u, m) = (grid.forget, setpoint_deg as f32, measured_deg as f32);
+        let n = CANDIDATES;
+        let (b, r, error) = (
+            &mut self.position[..n],
+            &mut self.rate[..n],
+            &mut self.errors[..n],
+        );
+        let (bb, br, rb, rr) = (
+            &grid.phi_bb[..n],
+            &grid.phi_br[..n],
+            &grid.phi_rb[..n],
+            &grid.phi_rr[..n],
+        );
+        let (gb, gr) = (&grid.gamma_b[..n], &grid.gamma_r[..n]);
+        for i in 0..n {
+            let e = m - b[i];
+            error[i] = f * error[i] + e * e;
+            let (b0, r0) = (b[i], r[i]);
+            b[i] = bb[i] * b0 + br[i] * r0 + gb[i] * u;
+            r[i] = rb[i] * b0 + rr[i] * r0 + gr[i] * u;
         }
+        let (f, u) = (f64::from(grid.forget), setpoint_deg);
         self.weight = f * self.weight + 1.0;
-        self.sum_u = f * self.sum_u + setpoint_deg;
-        self.sum_uu = f * self.sum_uu + setpoint_deg * setpoint_deg;
+        self.sum_u = f * self.sum_u + u;
+        self.sum_uu = f * self.sum_uu + u * u;
         self.samples = self.samples.saturating_add(1);
+        if self.samples % REFRESH_SAMPLES == 0 {
+            self.estimate = self.best(grid);
+        }
     }
 
-    /// `(ω_n [rad/s], ζ)` of the best candidate refined on each axis; `None` before
+    /// `(ω_n [rad/s], ζ)` at the last refresh (every [`REFRESH_SAMPLES`]); `None` before
     /// [`MIN_FIT_S`], without excitation ([`MIN_INPUT_SPREAD_DEG`]) or when not running.
     #[must_use]
-    pub fn estimate(&self, grid: &ActuatorGrid) -> Option<(f64, f64)> {
-        if !self.running || self.samples < grid.min_fit_samples || self.weight <= 0.0 {
+    pub fn estimate(&self) -> Option<(f64, f64)> {
+        self.estimate.filter(|_| self.running)
+    }
+
+    /// The best candidate refined on each axis, or `None` (see [`Self::estimate`]).
+    fn best(&self, grid: &ActuatorGrid) -> Option<(f64, f64)> {
+        if self.samples < grid.min_fit_samples || self.weight <= 0.0 {
             return None;
         }
         let mean = self.sum_u / self.weight;
@@ -193,7 +224,7 @@ impl ActuatorFit {
             .min_by(|a, b| a.1.total_cmp(b.1))
             .map(|(i, _)| i)?;
         let (w, z) = (best / ZETA_COUNT, best % ZETA_COUNT);
-        let at = |w: usize, z: usize| self.errors.get(w * ZETA_COUNT + z).copied();
+        let at = |w: usize, z: usize| self.errors.get(w * ZETA_COUNT + z).map(|&e| f64::from(e));
         let dw = vertex(
             w.checked_sub(1).and_then(|w| at(w, z)),
             at(w, z),
@@ -263,7 +294,7 @@ mod tests {
                 r += h * acc(bm, rm);
             }
         }
-        fit.estimate(&grid)
+        fit.estimate()
     }
 
     #[test]
@@ -293,10 +324,10 @@ mod tests {
         for _ in 0..1000 {
             still.add(&grid, 3.0, 3.0);
         }
-        assert_eq!(still.estimate(&grid), None);
+        assert_eq!(still.estimate(), None);
         assert!(fit(5.73, 0.45, 0.316, 0.5).is_none());
         let mut idle = ActuatorFit::default();
         idle.add(&grid, 1.0, 2.0);
-        assert_eq!(idle.estimate(&grid), None);
+        assert_eq!(idle.estimate(), None);
     }
 }

@@ -410,7 +410,7 @@ impl DiagnosisBank {
                             sample.pitch_setpoint_deg[blade],
                         );
                     }
-                    if let Some((omega, zeta)) = fit.estimate(&self.actuator_grid) {
+                    if let Some((omega, zeta)) = fit.estimate() {
                         estimate.value = omega;
                         estimate.damping_ratio = zeta;
                     }
