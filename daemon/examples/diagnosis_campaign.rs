@@ -134,6 +134,28 @@ fn print_per_fault(title: &str, scores: &[DiagnosisScore]) {
             firsts.join(", ")
         );
     }
+    // A pitch actuator's changed dynamics: ω_n/ζ at the window's end, per seed.
+    let names: Vec<String> = scores
+        .first()
+        .map(|s| s.faults.iter().map(|f| f.name.clone()).collect())
+        .unwrap_or_default();
+    for name in names {
+        let estimates: Vec<String> = scores
+            .iter()
+            .filter_map(|s| s.faults.iter().find(|f| f.name == name))
+            .filter_map(|f| match (f.estimate, f.damping_ratio) {
+                (Some(omega), Some(zeta)) => Some(format!("{omega:.2}/{zeta:.2}")),
+                _ => None,
+            })
+            .collect();
+        if !estimates.is_empty() {
+            println!(
+                "{name}: ω_n [rad/s] / ζ at the window's end in {} seeds: {}",
+                estimates.len(),
+                estimates.join(" ")
+            );
+        }
+    }
     let false_alarms: usize = scores.iter().map(|s| s.false_alarms.len()).sum();
     println!("false alarms over the seeds: {false_alarms}");
     for (seed, s) in scores.iter().enumerate() {

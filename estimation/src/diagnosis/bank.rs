@@ -286,11 +286,15 @@ impl DiagnosisBank {
     }
 
     /// Runs the bank on one sample. A sample with a non-finite value restarts the generators
-    /// (their state would be meaningless) and holds the conclusion, marked invalid.
+    /// and the dynamics fits (their simulated actuators would lose step with the blade) and
+    /// holds the conclusion, marked invalid.
     pub fn step(&mut self, sample: &PlantSample) -> &DiagnosisStep {
         self.sample += 1;
         if !sample.is_finite() {
             self.residuals.reset();
+            for fit in &mut self.actuator_fits {
+                fit.stop();
+            }
             self.step.valid = false;
             return &self.step;
         }
