@@ -564,37 +564,48 @@ fn replay_speed(env: &Env) -> f64 {
     2.0 / env.slowness
 }
 
-/// The input samples the daemon received in `frames` (complete samples only), as a recording
-/// starting at `from_s`, for `fdid analyze`'s engine and bank.
+/// The input samples the daemon received in `frames`, as a recording starting at `from_s`, for
+/// `fdid analyze`'s engine and bank. `Err` when a captured sample lacks a signal: the capture's
+/// socket lost a frame (its receive queue overflows when the emulated CPU stalls the capture
+/// thread for a few hundred ms, seen at slowness 1.43 with the replay 356 ms behind), so the
+/// attempt is replayed again like one cut by a stall.
 fn received_recording(
     dbc: &fdid_dbc::Dbc,
     frames: &[Captured],
     from_s: f64,
-) -> fdid::analyze::recording::Recording {
+) -> Result<fdid::analyze::recording::Recording, String> {
     use fdid::analyze::recording::{Commands, RecordedSample, Recording, SENSOR_NAMES, Sensors};
-    let samples = fdid_e2e::vcan::input_samples(dbc, frames)
+    let mut samples = Vec::new();
+    for (k, values) in fdid_e2e::vcan::input_samples(dbc, frames)
         .iter()
         .enumerate()
-        .map(|(k, values)| {
-            let get = |name: &str| value(values, name).unwrap_or_else(|| panic!("{name}"));
-            RecordedSample {
-                log_time_ns: ((from_s + k as f64 * 0.01) * 1e9).round() as u64,
-                sensors: Sensors::from_array(SENSOR_NAMES.map(get)),
-                commands: Commands {
-                    generator_torque_ref_nm: get("generator_torque_ref"),
-                    pitch_ref_deg: get("pitch_ref"),
-                    converter_input_nm: f64::NAN,
-                },
-                faults: Vec::new(),
-            }
-        })
-        .collect();
-    Recording {
+    {
+        let get = |name: &str| {
+            value(values, name).ok_or_else(|| {
+                format!("the capture lost a frame of input sample {k} (no {name} in it)")
+            })
+        };
+        let mut sensors = [0.0; SENSOR_NAMES.len()];
+        for (slot, name) in sensors.iter_mut().zip(SENSOR_NAMES) {
+            *slot = get(name)?;
+        }
+        samples.push(RecordedSample {
+            log_time_ns: ((from_s + k as f64 * 0.01) * 1e9).round() as u64,
+            sensors: Sensors::from_array(sensors),
+            commands: Commands {
+                generator_torque_ref_nm: get("generator_torque_ref")?,
+                pitch_ref_deg: get("pitch_ref")?,
+                converter_input_nm: f64::NAN,
+            },
+            faults: Vec::new(),
+        });
+    }
+    Ok(Recording {
         samples,
         has_truth: false,
         faults: Vec::new(),
         sample_time_s: 0.01,
-    }
+    })
 }
 
 /// Replays `[from_s, to_s)` of the thesis recording to a fresh daemon at [`replay_speed`],
@@ -605,8 +616,8 @@ fn received_recording(
 ///
 /// The comparison needs every sample complete at the daemon. A stall of the emulated CPU
 /// between the frames of one sample (not the daemon's doing: the sender's or the guest's)
-/// cuts that sample at the tick deadline; the window is then replayed again, at most three
-/// times in all, and the test says so.
+/// cuts that sample at the tick deadline, or makes the capture lose a frame; the window is
+/// then replayed again, at most three times in all, and the test says so.
 fn replay_thesis_window(from_s: f64, to_s: f64) -> Vec<(f64, [bool; 2])> {
     const ATTEMPTS: usize = 3;
     for attempt in 1..=ATTEMPTS {
@@ -650,7 +661,7 @@ fn replay_thesis_attempt(from_s: f64, to_s: f64) -> Result<Vec<(f64, [bool; 2])>
     let (frames, _) = capture.finish(Duration::from_millis(50));
 
     // What the daemon received, as a recording for the analysis.
-    let recording = received_recording(&dbc, &frames, from_s);
+    let recording = received_recording(&dbc, &frames, from_s)?;
     assert_eq!(recording.samples.len(), n, "samples on the bus");
     let root = fdid_e2e::vcan::root();
     let estimates = dir.path().join("estimates.mcap");
@@ -818,7 +829,7 @@ fn replay_diagnosis_attempt() -> Result<Vec<estimation::diagnosis::Components>, 
     }
 
     // The analysis of what the daemon received.
-    let recording = received_recording(&dbc, &frames, 0.0);
+    let recording = received_recording(&dbc, &frames, 0.0)?;
     assert_eq!(recording.samples.len(), n, "samples on the bus");
     let root = fdid_e2e::vcan::root();
     let config = fdid::analyze::run::diagnosis_of_config(&root.join("examples/fdid.toml"), 0.01)
