@@ -100,10 +100,10 @@ fn print_per_fault(title: &str, scores: &[DiagnosisScore]) {
         .first()
         .map(|s| s.faults.iter().map(|f| f.name.clone()).collect())
         .unwrap_or_default();
-    for name in names {
+    for name in &names {
         let of: Vec<_> = scores
             .iter()
-            .filter_map(|s| s.faults.iter().find(|f| f.name == name))
+            .filter_map(|s| s.faults.iter().find(|f| &f.name == name))
             .collect();
         let detected = of.iter().filter(|f| f.detected).count();
         let isolated = of.iter().filter(|f| f.isolated).count();
@@ -135,14 +135,10 @@ fn print_per_fault(title: &str, scores: &[DiagnosisScore]) {
         );
     }
     // A pitch actuator's changed dynamics: ω_n/ζ at the window's end, per seed.
-    let names: Vec<String> = scores
-        .first()
-        .map(|s| s.faults.iter().map(|f| f.name.clone()).collect())
-        .unwrap_or_default();
-    for name in names {
+    for name in &names {
         let estimates: Vec<String> = scores
             .iter()
-            .filter_map(|s| s.faults.iter().find(|f| f.name == name))
+            .filter_map(|s| s.faults.iter().find(|f| &f.name == name))
             .filter_map(|f| match (f.estimate, f.damping_ratio) {
                 (Some(omega), Some(zeta)) => Some(format!("{omega:.2}/{zeta:.2}")),
                 _ => None,

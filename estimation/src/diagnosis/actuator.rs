@@ -203,7 +203,7 @@ impl ActuatorFit {
     /// [`MIN_FIT_S`], without excitation ([`MIN_INPUT_SPREAD_DEG`]) or when not running.
     #[must_use]
     pub fn estimate(&self) -> Option<(f64, f64)> {
-        self.estimate.filter(|_| self.running)
+        self.estimate
     }
 
     /// The best candidate refined on each axis, or `None` (see [`Self::estimate`]).
