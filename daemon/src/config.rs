@@ -176,31 +176,77 @@ impl Default for LogSection {
     }
 }
 
-/// `[diagnosis.plant]`: the plant constants of the residual generators (benchmark defaults).
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+/// `[diagnosis.plant]`: the plant constants of the residual generators; each one left out is
+/// the benchmark turbine's (`estimation::diagnosis::PlantConstants::benchmark`). The keys are
+/// the constants' names.
+#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct DiagnosisPlant {
     /// Gear ratio `N_g` [-].
-    pub gear_ratio: f64,
+    pub gear_ratio: Option<f64>,
     /// Converter bandwidth `α_gc` [rad/s].
-    pub converter_bandwidth_rad_s: f64,
+    pub converter_bandwidth_rad_s: Option<f64>,
     /// Generator efficiency `η_gc` [-].
-    pub generator_efficiency: f64,
+    pub generator_efficiency: Option<f64>,
     /// Pitch actuator natural frequency `ω_n` [rad/s].
-    pub pitch_natural_frequency_rad_s: f64,
+    pub pitch_natural_frequency_rad_s: Option<f64>,
     /// Pitch actuator damping ratio `ζ` [-].
-    pub pitch_damping_ratio: f64,
+    pub pitch_damping_ratio: Option<f64>,
+    /// Rotor radius `R` [m].
+    pub rotor_radius_m: Option<f64>,
+    /// Air density `ρ` [kg/m³].
+    pub air_density_kg_m3: Option<f64>,
+    /// Rotor inertia `J_r` [kg·m²].
+    pub rotor_inertia_kg_m2: Option<f64>,
+    /// Generator inertia `J_g` [kg·m²].
+    pub generator_inertia_kg_m2: Option<f64>,
+    /// Rotor viscous friction `B_r` [N·m·s/rad].
+    pub rotor_damping_nms_per_rad: Option<f64>,
+    /// Generator viscous friction `B_g` [N·m·s/rad].
+    pub generator_damping_nms_per_rad: Option<f64>,
+    /// Nominal drive-train efficiency `η_dt` [-].
+    pub drive_train_efficiency: Option<f64>,
 }
 
-impl Default for DiagnosisPlant {
-    fn default() -> Self {
-        let p = turbine::TurbineParams::BENCHMARK;
-        Self {
-            gear_ratio: p.gear_ratio,
-            converter_bandwidth_rad_s: p.converter_bandwidth_rad_s,
-            generator_efficiency: p.generator_efficiency,
-            pitch_natural_frequency_rad_s: p.pitch_natural_frequency_rad_s,
-            pitch_damping_ratio: p.pitch_damping_ratio,
+impl DiagnosisPlant {
+    /// The plant constants at `sample_time_s` with the anemometer's calibration.
+    #[must_use]
+    pub fn constants(
+        &self,
+        sample_time_s: f64,
+        wind_offset_m_s: f64,
+        wind_gain: f64,
+    ) -> estimation::diagnosis::PlantConstants {
+        let b = estimation::diagnosis::PlantConstants::benchmark();
+        estimation::diagnosis::PlantConstants {
+            sample_time_s,
+            gear_ratio: self.gear_ratio.unwrap_or(b.gear_ratio),
+            converter_bandwidth_rad_s: self
+                .converter_bandwidth_rad_s
+                .unwrap_or(b.converter_bandwidth_rad_s),
+            generator_efficiency: self.generator_efficiency.unwrap_or(b.generator_efficiency),
+            pitch_natural_frequency_rad_s: self
+                .pitch_natural_frequency_rad_s
+                .unwrap_or(b.pitch_natural_frequency_rad_s),
+            pitch_damping_ratio: self.pitch_damping_ratio.unwrap_or(b.pitch_damping_ratio),
+            rotor_radius_m: self.rotor_radius_m.unwrap_or(b.rotor_radius_m),
+            air_density_kg_m3: self.air_density_kg_m3.unwrap_or(b.air_density_kg_m3),
+            rotor_inertia_kg_m2: self.rotor_inertia_kg_m2.unwrap_or(b.rotor_inertia_kg_m2),
+            generator_inertia_kg_m2: self
+                .generator_inertia_kg_m2
+                .unwrap_or(b.generator_inertia_kg_m2),
+            rotor_damping_nms_per_rad: self
+                .rotor_damping_nms_per_rad
+                .unwrap_or(b.rotor_damping_nms_per_rad),
+            generator_damping_nms_per_rad: self
+                .generator_damping_nms_per_rad
+                .unwrap_or(b.generator_damping_nms_per_rad),
+            drive_train_efficiency: self
+                .drive_train_efficiency
+                .unwrap_or(b.drive_train_efficiency),
+            wind_offset_m_s,
+            wind_gain,
+            aero: b.aero,
         }
     }
 }
@@ -213,6 +259,8 @@ struct DiagnosisFile {
     warm_up_s: f64,
     #[serde(default = "default_clear_after_s")]
     clear_after_s: f64,
+    wind_offset_m_s: f64,
+    wind_gain: f64,
     residual_sigma: BTreeMap<String, f64>,
     sensor_sigma: BTreeMap<String, f64>,
     #[serde(default)]
@@ -238,16 +286,13 @@ pub struct DiagnosisSection {
     pub residual_sigma: [f64; estimation::diagnosis::RESIDUAL_COUNT],
     /// Fault-free noise of each sensor, by `estimation::diagnosis::SENSOR_NAMES`.
     pub sensor_sigma: [f64; estimation::diagnosis::SENSOR_COUNT],
+    /// The anemometer's calibration `v = wind_gain · (v_m − wind_offset_m_s)` of the
+    /// drive-train balance [m/s].
+    pub wind_offset_m_s: f64,
+    /// Gain of the same calibration [-].
+    pub wind_gain: f64,
     /// The plant constants.
-    pub plant_gear_ratio: f64,
-    /// Converter bandwidth [rad/s].
-    pub plant_converter_bandwidth_rad_s: f64,
-    /// Generator efficiency [-].
-    pub plant_generator_efficiency: f64,
-    /// Pitch natural frequency [rad/s].
-    pub plant_pitch_natural_frequency_rad_s: f64,
-    /// Pitch damping ratio [-].
-    pub plant_pitch_damping_ratio: f64,
+    pub plant: DiagnosisPlant,
 }
 
 impl DiagnosisSection {
@@ -271,14 +316,8 @@ impl DiagnosisSection {
     /// The plant constants at `sample_time_s`.
     #[must_use]
     pub fn constants(&self, sample_time_s: f64) -> estimation::diagnosis::PlantConstants {
-        estimation::diagnosis::PlantConstants {
-            sample_time_s,
-            gear_ratio: self.plant_gear_ratio,
-            converter_bandwidth_rad_s: self.plant_converter_bandwidth_rad_s,
-            generator_efficiency: self.plant_generator_efficiency,
-            pitch_natural_frequency_rad_s: self.plant_pitch_natural_frequency_rad_s,
-            pitch_damping_ratio: self.plant_pitch_damping_ratio,
-        }
+        self.plant
+            .constants(sample_time_s, self.wind_offset_m_s, self.wind_gain)
     }
 
     /// The section as TOML, for a configuration file (what `fdid analyze --calibrate` prints).
@@ -288,6 +327,9 @@ impl DiagnosisSection {
         let mut out = String::from("[diagnosis]\n");
         let _ = writeln!(out, "warm_up_s = {:?}", config.warm_up_s);
         let _ = writeln!(out, "clear_after_s = {:?}", config.clear_after_s);
+        let c = &config.constants;
+        let _ = writeln!(out, "wind_offset_m_s = {:.6}", c.wind_offset_m_s);
+        let _ = writeln!(out, "wind_gain = {:.6}", c.wind_gain);
         out.push_str("\n[diagnosis.residual_sigma]\n");
         for (name, v) in estimation::diagnosis::RESIDUAL_NAMES
             .iter()
@@ -365,37 +407,29 @@ fn diagnosis_section(problems: &mut Problems<'_>, raw: &DiagnosisFile) -> Diagno
             problems.key(name, format!("{value} must be a finite number ≥ 0"));
         }
     }
-    let p = &raw.plant;
-    for (name, value) in [
-        ("diagnosis.plant.gear_ratio", p.gear_ratio),
-        (
-            "diagnosis.plant.converter_bandwidth_rad_s",
-            p.converter_bandwidth_rad_s,
-        ),
-        (
-            "diagnosis.plant.generator_efficiency",
-            p.generator_efficiency,
-        ),
-        (
-            "diagnosis.plant.pitch_natural_frequency_rad_s",
-            p.pitch_natural_frequency_rad_s,
-        ),
-        ("diagnosis.plant.pitch_damping_ratio", p.pitch_damping_ratio),
-    ] {
-        if !(value.is_finite() && value > 0.0) {
-            problems.key(name, format!("{value} must be a finite number > 0"));
-        }
+    // The sample time is checked with the engine's; any valid one checks the rest here.
+    let constants = raw
+        .plant
+        .constants(0.01, raw.wind_offset_m_s, raw.wind_gain);
+    if let Some(name) = constants.problem() {
+        let key = if name.starts_with("wind_") {
+            format!("diagnosis.{name}")
+        } else {
+            format!("diagnosis.plant.{name}")
+        };
+        problems.key(
+            &key,
+            estimation::diagnosis::PlantConstants::expectation(name),
+        );
     }
     DiagnosisSection {
         warm_up_s: raw.warm_up_s,
         clear_after_s: raw.clear_after_s,
         residual_sigma,
         sensor_sigma,
-        plant_gear_ratio: p.gear_ratio,
-        plant_converter_bandwidth_rad_s: p.converter_bandwidth_rad_s,
-        plant_generator_efficiency: p.generator_efficiency,
-        plant_pitch_natural_frequency_rad_s: p.pitch_natural_frequency_rad_s,
-        plant_pitch_damping_ratio: p.pitch_damping_ratio,
+        wind_offset_m_s: raw.wind_offset_m_s,
+        wind_gain: raw.wind_gain,
+        plant: raw.plant.clone(),
     }
 }
 

@@ -388,8 +388,10 @@ fn print_diagnosis(r: &AnalyzeReport) {
     );
     if score.false_alarms.is_empty() {
         println!(
-            "no false alarm (outside the windows and {} s after each)",
-            score.clear_allowance_s
+            "no false alarm (outside the windows and {} s after each; {} s for the drive \
+             train's balance)",
+            score.clear_allowance_s,
+            fdid::analyze::diagnosis::BALANCE_CLEAR_ALLOWANCE_S
         );
     } else {
         let shown: Vec<String> = score
@@ -399,9 +401,11 @@ fn print_diagnosis(r: &AnalyzeReport) {
             .map(|a| format!("{} at {:.2} s", a.alarm, a.start_s))
             .collect();
         println!(
-            "{} false alarms (outside the windows and {} s after each): {}",
+            "{} false alarms (outside the windows and {} s after each; {} s for the drive \
+             train's balance): {}",
             score.false_alarms.len(),
             score.clear_allowance_s,
+            fdid::analyze::diagnosis::BALANCE_CLEAR_ALLOWANCE_S,
             shown.join(", ")
         );
     }

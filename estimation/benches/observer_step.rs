@@ -14,7 +14,7 @@
 //! changes from step to step. After criterion's report, a plain timing loop prints ns per step
 //! and the share of the sample time.
 //!
-//! The diagnosis bank (`DiagnosisBank::step`, 23 residuals, 68 detectors and the isolation)
+//! The diagnosis bank (`DiagnosisBank::step`, 24 residuals, 70 detectors and the isolation)
 //! is timed in the same run on noisy readings with a stuck pitch sensor and a biased speed
 //! sensor in turn (so that its isolation and estimates run); its target is at most 10× the
 //! observer's step measured here (the diagnosis issue). The ω_n/ζ fit that runs beside it

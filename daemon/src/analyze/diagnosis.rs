@@ -14,7 +14,8 @@
 //! - *other alarms*: components alarmed in the window besides the first alarm's;
 //! - *clearing delay*: from the window's end to the first sample without any alarm;
 //! - *false alarm*: a component alarm rising outside every window and its clearing
-//!   allowance, [`CLEAR_ALLOWANCE_S`] after the window's end.
+//!   allowance, [`CLEAR_ALLOWANCE_S`] after the window's end ([`BALANCE_CLEAR_ALLOWANCE_S`]
+//!   for the alarms of the drive train's torque balance, which works in blocks of 10 s).
 
 use estimation::diagnosis::{
     COMPONENT_COUNT, COMPONENT_NAMES, Calibration, CalibrationError, Components, DiagnosisBank,
@@ -31,10 +32,23 @@ use crate::plant::PlantInterface;
 /// within 7.6 s.
 pub const CLEAR_ALLOWANCE_S: f64 = 15.0;
 
+/// The allowance of the alarms that the drive train's torque balance raises (the drive train,
+/// or the anemometer it names) [s]: [`CLEAR_ALLOWANCE_S`] plus three of its blocks
+/// (`estimation::diagnosis::drive_train::BLOCK_S`). The block in progress at the window's end
+/// still holds some of the fault; each healthy block after it ends the test's alarm with
+/// probability 0.84 (`MeanShift::capped_at_threshold`), so two more leave it on with
+/// probability 0.03.
+pub const BALANCE_CLEAR_ALLOWANCE_S: f64 =
+    CLEAR_ALLOWANCE_S + 3.0 * estimation::diagnosis::drive_train::BLOCK_S;
+
+/// Components whose alarms have [`BALANCE_CLEAR_ALLOWANCE_S`].
+const BALANCE_COMPONENTS: Components = (1 << estimation::diagnosis::isolate::DRIVE_TRAIN)
+    | (1 << estimation::diagnosis::isolate::WIND_SENSOR);
+
 /// The component a scenario fault is on, by its target and kind (`synth/SCENARIOS.md`): a
 /// sensor fault on the sensor, an actuator fault on the converter or the blade's pitch
-/// actuator, a pitch-dynamics change on the pitch actuator; `None` for a fault the bank has no
-/// component for (the drive train's efficiency).
+/// actuator, a pitch-dynamics change on the pitch actuator, an efficiency change on the drive
+/// train; `None` for a fault the bank has no component for.
 #[must_use]
 pub fn expected_component(fault: &DeclaredFault) -> Option<usize> {
     let name = match (fault.kind.as_str(), fault.target.as_str()) {
@@ -46,6 +60,7 @@ pub fn expected_component(fault: &DeclaredFault) -> Option<usize> {
         ("pitch_dynamics" | "actuator_loss" | "actuator_offset", "pitch1") => "pitch_actuator_1",
         ("pitch_dynamics" | "actuator_loss" | "actuator_offset", "pitch2") => "pitch_actuator_2",
         ("pitch_dynamics" | "actuator_loss" | "actuator_offset", "pitch3") => "pitch_actuator_3",
+        ("drivetrain_efficiency", _) => "drive_train",
         _ => return None,
     };
     COMPONENT_NAMES.iter().position(|&n| n == name)
@@ -270,15 +285,22 @@ pub fn score(recording: &Recording, series: &DiagnosisSeries) -> DiagnosisScore 
     let windows: Vec<Option<(usize, usize)>> = (0..recording.faults.len())
         .map(|i| window(recording, i))
         .collect();
+    // Per sample, the components whose alarms are excused there.
     let allowance = (CLEAR_ALLOWANCE_S / ts).round() as usize;
-    let mut excused = vec![false; n];
+    let balance_allowance = (BALANCE_CLEAR_ALLOWANCE_S / ts).round() as usize;
+    let mut excused: Vec<Components> = vec![0; n];
     for &(start, end) in windows.iter().flatten() {
-        for slot in excused
+        for (k, slot) in excused
             .iter_mut()
-            .take((end + allowance).min(n))
+            .enumerate()
+            .take((end + balance_allowance).min(n))
             .skip(start)
         {
-            *slot = true;
+            *slot |= if k < end + allowance {
+                Components::MAX
+            } else {
+                BALANCE_COMPONENTS
+            };
         }
     }
     let own: Vec<Option<usize>> = recording.faults.iter().map(expected_component).collect();
@@ -339,15 +361,14 @@ pub fn score(recording: &Recording, series: &DiagnosisSeries) -> DiagnosisScore 
     }
     let mut false_alarms = Vec::new();
     for k in 0..n {
-        if excused[k] {
-            continue;
-        }
-        let previous = if k == 0 || excused[k - 1] {
+        // A component excused at the previous sample counts as quiet there: an alarm still on
+        // when its allowance ends is a false one.
+        let previous = if k == 0 {
             0
         } else {
-            series.faulty[k - 1]
+            series.faulty[k - 1] & !excused[k - 1]
         };
-        let rose = series.faulty[k] & !previous;
+        let rose = series.faulty[k] & !previous & !excused[k];
         for (c, name) in COMPONENT_NAMES.iter().enumerate() {
             if rose & (1 << c) != 0 {
                 false_alarms.push(FalseAlarm {
@@ -406,6 +427,9 @@ mod tests {
             component("actuator_offset", "pitch2"),
             Some("pitch_actuator_2")
         );
-        assert_eq!(component("drivetrain_efficiency", ""), None);
+        assert_eq!(
+            component("drivetrain_efficiency", "drive_train"),
+            Some("drive_train")
+        );
     }
 }

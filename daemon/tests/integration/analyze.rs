@@ -178,7 +178,7 @@ fn analyze_takes_its_thresholds_from_the_configuration_and_names_a_bad_file() {
     let stdout = String::from_utf8_lossy(&output.stdout);
     assert!(output.status.success(), "{stdout}");
     assert!(stdout.contains("fault-free σ 2.1094e1"), "{stdout}");
-    assert!(stdout.contains("diagnosis bank: 23 residuals"), "{stdout}");
+    assert!(stdout.contains("diagnosis bank: 24 residuals"), "{stdout}");
 
     // A configuration that is not there, and one whose [diagnosis] misses a residual.
     let output = Command::new(env!("CARGO_BIN_EXE_fdid"))

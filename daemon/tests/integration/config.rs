@@ -154,6 +154,45 @@ fn config_bad_values_name_the_key() {
 }
 
 #[test]
+fn config_diagnosis_plant_and_wind_calibration_errors_name_the_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let b = format!(
+        "{}\n{}",
+        base(dir.path()),
+        common::shipped_diagnosis_section()
+    );
+    // The shipped section loads; then one bad value at a time.
+    let path = dir.path().join("fdid.toml");
+    std::fs::write(&path, &b).unwrap();
+    Setup::load(Config::load(&path).unwrap()).unwrap();
+    let gain = b
+        .lines()
+        .find(|l| l.starts_with("wind_gain"))
+        .unwrap()
+        .to_owned();
+    for (text, key, problem) in [
+        (
+            b.replace(&gain, "wind_gain = 0.0"),
+            "diagnosis.wind_gain",
+            "> 0",
+        ),
+        (
+            format!("{b}\n[diagnosis.plant]\nrotor_radius_m = -57.5\n"),
+            "diagnosis.plant.rotor_radius_m",
+            "> 0",
+        ),
+        (
+            format!("{b}\n[diagnosis.plant]\nrotor_damping_nms_per_rad = -1.0\n"),
+            "diagnosis.plant.rotor_damping_nms_per_rad",
+            "≥ 0",
+        ),
+        (b.replace(&gain, ""), "wind_gain", "missing"),
+    ] {
+        assert_mentions(&error(dir.path(), &text), &["fdid.toml", key, problem]);
+    }
+}
+
+#[test]
 fn config_signal_mapping_errors_name_the_key() {
     let dir = tempfile::tempdir().unwrap();
     let b = base(dir.path());

@@ -61,11 +61,10 @@ fn benchmark_faults_are_detected_isolated_and_nothing_else_is_raised() {
     let score = diagnose(&recordings::builtin("benchmark", 1));
     show(&score);
     assert!(score.false_alarms.is_empty(), "{:?}", score.false_alarms);
-    // Every fault but the drive train's efficiency (no residual decouples it from the
-    // aerodynamic torque yet: DIAGNOSIS.md) is found and named right. Delay bounds: the
-    // benchmark's requirement where it holds on every campaign seed, else the campaign's worst
-    // with a margin (a gain on a pitch sensor near 0° and the pitch dynamics show only as the
-    // blade moves).
+    // Every fault is found and named right. Delay bounds: the benchmark's requirement where it
+    // holds on every campaign seed, else the campaign's worst with a margin (a gain on a pitch
+    // sensor near 0° and the pitch dynamics show only as the blade moves; the drive train's
+    // balance works in blocks of 10 s).
     let bounds = [
         ("f1-pitch1-m1-fixed", 10),
         ("f2-pitch2-m2-gain", 1000),
@@ -76,6 +75,7 @@ fn benchmark_faults_are_detected_isolated_and_nothing_else_is_raised() {
         ("f6-pitch2-dynamics", 500),
         ("f7-pitch3-dynamics", 8000),
         ("f8-torque-offset", 15),
+        ("f9-drivetrain-efficiency", 6000),
     ];
     for (name, bound) in bounds {
         let f = fault(&score, name);
@@ -100,6 +100,10 @@ fn benchmark_faults_are_detected_isolated_and_nothing_else_is_raised() {
     let (omega, zeta) = (dynamics.estimate.unwrap(), dynamics.damping_ratio.unwrap());
     assert!((omega - 5.73).abs() < 0.1 * 5.73, "ω_n {omega}");
     assert!((zeta - 0.45).abs() < 0.05, "ζ {zeta}");
+    // The drive train's efficiency (benchmark fault 9: 0.97 → 0.92).
+    let efficiency = fault(&score, "f9-drivetrain-efficiency");
+    assert_eq!(efficiency.class.as_deref(), Some("gain"));
+    assert!((efficiency.estimate.unwrap() - 0.92).abs() < 0.01);
 }
 
 #[test]
@@ -232,6 +236,14 @@ target = "pitch1"
 start = 460
 end = 520
 offset = "1 deg"
+
+[[faults]]
+name = "wind-speed-offset"
+kind = "sensor_offset"
+target = "wind_speed"
+start = 545
+end = 600
+offset = "-2 m/s"
 "#,
     );
     let full = run_with(
@@ -278,6 +290,13 @@ target = "generator_speed_m2"
 start = 460
 end = 520
 rate = "1 rad/s/s"
+
+[[faults]]
+name = "drive-train-efficiency"
+kind = "drivetrain_efficiency"
+start = 545
+end = 600
+efficiency = 0.9
 "#,
     );
     for score in [&partial, &full] {
@@ -285,8 +304,14 @@ rate = "1 rad/s/s"
         assert!(score.false_alarms.is_empty(), "{:?}", score.false_alarms);
         for f in &score.faults {
             assert!(f.isolated, "{}: first alarm {:?}", f.name, f.first_alarm);
+            // The drive train's balance (the efficiency, the anemometer) works in 10 s blocks.
+            let bound = if f.name.starts_with("drive") || f.name.starts_with("wind") {
+                4000
+            } else {
+                1000
+            };
             assert!(
-                f.delay_samples.unwrap() < 1000,
+                f.delay_samples.unwrap() < bound,
                 "{}: {:?}",
                 f.name,
                 f.delay_samples
@@ -307,4 +332,36 @@ rate = "1 rad/s/s"
     assert!(c == "offset" && (v - 1.0).abs() < 0.2, "{c} {v}");
     let (c, v) = class(&full, "pitch3-air-in-oil");
     assert!(c == "dynamics" && (v - 3.42).abs() < 0.5, "{c} {v}");
+    let (c, v) = class(&full, "drive-train-efficiency");
+    assert!(c == "gain" && (v - 0.9).abs() < 0.01, "{c} {v}");
+}
+
+#[test]
+fn calibration_finds_the_anemometer_bias_and_the_balance_noise() {
+    // The benchmark's anemometer reads 1.5 m/s high (DESIGN.md §3); the drive-train balance's
+    // calibration finds that offset, a gain near 1 (the rotor-effective wind against the hub's),
+    // and a block σ near the shipped one, from one fault-free run it was not shipped from.
+    let recording = recordings::builtin("fault-free", 3);
+    let config = fdid::analyze::diagnosis::calibrate(
+        estimation::diagnosis::PlantConstants::benchmark(),
+        &plant(),
+        &[recording],
+        shipped().sensor_quantum,
+        5.0,
+        3.0,
+    )
+    .unwrap();
+    let c = config.constants;
+    assert!(
+        (c.wind_offset_m_s - 1.5).abs() < 0.1,
+        "{}",
+        c.wind_offset_m_s
+    );
+    assert!((c.wind_gain - 0.993).abs() < 0.01, "{}", c.wind_gain);
+    let r = estimation::diagnosis::residuals::DRIVE_TRAIN_BALANCE;
+    let (sigma, shipped_sigma) = (config.residual_sigma[r], shipped().residual_sigma[r]);
+    assert!(
+        (sigma / shipped_sigma - 1.0).abs() < 0.2,
+        "{sigma} vs {shipped_sigma}"
+    );
 }

@@ -5,12 +5,14 @@ use super::actuator::{ActuatorFit, ActuatorGrid, ActuatorVerdict};
 use super::detect::{FrozenReading, LLR_THRESHOLD, MeanShift, SLOW_SHIFT_SIGMAS, VarianceIncrease};
 use super::estimate::{ErrorFit, FaultClass, FaultEstimate};
 use super::isolate::{
-    COMPONENT_COUNT, CONVERTER, Components, Diagnosis, POWER_SENSOR, SENSOR_COMPONENT, SUPPORT,
-    Silence, TORQUE_SENSOR, WIND_SENSOR, diagnose, generator_speed, pitch_actuator, pitch_sensor,
-    rotor_speed,
+    COMPONENT_COUNT, CONVERTER, Components, DRIVE_TRAIN, Diagnosis, POWER_SENSOR, SENSOR_COMPONENT,
+    SUPPORT, Silence, TORQUE_SENSOR, WIND_SENSOR, diagnose, generator_speed, pitch_actuator,
+    pitch_sensor, rotor_speed,
 };
 use super::plant::{PlantConstants, PlantSample};
-use super::residuals::{CONVERTER_MODEL, RESIDUAL_COUNT, ResidualBank, pitch_base};
+use super::residuals::{
+    CONVERTER_MODEL, DRIVE_TRAIN_BALANCE, RESIDUAL_COUNT, ResidualBank, pitch_base,
+};
 
 /// Number of variance tests: the three model residuals of each blade.
 const VARIANCE_TESTS: usize = 9;
@@ -27,6 +29,15 @@ pub const ACTUATOR_FIT_HOLD_S: f64 = 30.0;
 
 /// A set of detectors, one bit each.
 pub type Detectors = u128;
+
+/// The drive train is named for a balance shift that reads as an efficiency between this
+/// fraction of the nominal and the nominal; any other shift (a larger drop, or a rise, which a
+/// drive train cannot produce) names the anemometer (DIAGNOSIS.md, "Drive train").
+pub const MIN_EFFICIENCY_RATIO: f64 = 0.8;
+
+/// The detector bit of the drive-train balance's test (its fast mean test; the slow one is not
+/// run on it).
+const BALANCE_TEST: Detectors = 1 << DRIVE_TRAIN_BALANCE;
 
 /// Per-sample false-alarm probability the frozen-reading tests are sized for (13 sensors over
 /// 8.8·10⁶ samples: 10⁻⁴ expected false alarms).
@@ -65,8 +76,8 @@ pub struct DiagnosisConfig {
 /// Error in a [`DiagnosisConfig`].
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum DiagnosisConfigError {
-    /// A plant constant is not finite and positive.
-    #[error("plant constant `{0}` must be finite and positive")]
+    /// A plant constant is out of range (`PlantConstants::expectation`).
+    #[error("plant constant `{0}` is out of range (finite; > 0, frictions ≥ 0)")]
     Constant(&'static str),
     /// A residual's σ is not finite and positive.
     #[error("noise of residual `{name}` must be finite and positive, found {value}")]
@@ -197,6 +208,10 @@ pub struct DiagnosisBank {
     /// Per blade: the class its fit settled on (changed dynamics is kept while the blade
     /// stands still; an offset or gain replaces it only when told with the blade moving).
     actuator_verdicts: [Option<ActuatorVerdict>; 3],
+    /// The component the balance's test names, as last used in the conflicts.
+    balance_names: Components,
+    /// Sum and number of the balance's log ratios since the drive train was isolated.
+    balance_since_isolated: (f64, u32),
 }
 
 impl DiagnosisBank {
@@ -211,7 +226,13 @@ impl DiagnosisBank {
         let frozen = config.frozen_samples();
         Ok(Self {
             residuals: ResidualBank::new(config.constants),
-            mean_tests: [MeanShift::default(); RESIDUAL_COUNT],
+            mean_tests: core::array::from_fn(|r| {
+                if r == DRIVE_TRAIN_BALANCE {
+                    MeanShift::default().capped_at_threshold()
+                } else {
+                    MeanShift::default()
+                }
+            }),
             slow_tests: [MeanShift::designed_for(SLOW_SHIFT_SIGMAS); RESIDUAL_COUNT],
             variance_tests: [VarianceIncrease::default(); VARIANCE_TESTS],
             frozen_tests: core::array::from_fn(|s| {
@@ -237,6 +258,8 @@ impl DiagnosisBank {
             actuator_fits: core::array::from_fn(|_| ActuatorFit::default()),
             actuator_seen_at: [0; 3],
             actuator_verdicts: [None; 3],
+            balance_names: 1 << DRIVE_TRAIN,
+            balance_since_isolated: (0.0, 0),
             config,
         })
     }
@@ -265,7 +288,9 @@ impl DiagnosisBank {
         &self.step
     }
 
-    /// Support of detector `d` (components whose faults can fire it).
+    /// Support of detector `d` (components whose faults can fire it). The balance's test has
+    /// both the drive train and the anemometer; the bank names one of them by the shift
+    /// ([`MIN_EFFICIENCY_RATIO`]).
     #[must_use]
     pub fn detector_support(d: usize) -> Components {
         if d < RESIDUAL_COUNT {
@@ -307,11 +332,12 @@ impl DiagnosisBank {
             self.z[r] = raw[r] / (scales[r] * self.config.residual_sigma[r]);
         }
         if self.sample <= self.warm_up_samples {
+            self.residuals.spoil_balance();
             self.step.valid = false;
             return &self.step;
         }
         let mut active: Detectors = 0;
-        for r in 0..RESIDUAL_COUNT {
+        for r in (0..RESIDUAL_COUNT).filter(|&r| r != DRIVE_TRAIN_BALANCE) {
             if self.mean_tests[r].update(self.z[r]) {
                 active |= 1 << r;
             }
@@ -329,6 +355,9 @@ impl DiagnosisBank {
                 active |= 1 << (RESIDUAL_COUNT + VARIANCE_TESTS + s);
             }
         }
+        if self.balance_test(active) {
+            active |= BALANCE_TEST;
+        }
         if active != 0 {
             self.last_active = self.sample;
         } else if self.step.episode_detectors != 0
@@ -339,7 +368,10 @@ impl DiagnosisBank {
             self.step.ambiguous = 0;
             self.step.unexplained = false;
         }
-        let grown = active & !self.step.episode_detectors != 0;
+        let names = self.balance_names(active & BALANCE_TEST != 0);
+        let renamed = active & BALANCE_TEST != 0 && names != self.balance_names;
+        self.balance_names = names;
+        let grown = active & !self.step.episode_detectors != 0 || renamed;
         self.step.active_detectors = active;
         self.step.episode_detectors |= active;
         self.step.valid = true;
@@ -349,6 +381,50 @@ impl DiagnosisBank {
         }
         self.estimate(sample, before);
         &self.step
+    }
+
+    /// Runs the balance's test on the block that this sample finished, if any, and says
+    /// whether the test is active. `others` are this sample's other active detectors. The
+    /// balance reads every sensor of the drive train's torque: while any other detector is
+    /// active or in the episode, its blocks are not used (a faulty input would move it, and
+    /// that fault is named by its own residuals, within samples where the balance needs a
+    /// block).
+    fn balance_test(&mut self, others: Detectors) -> bool {
+        let doubt = (others | self.step.episode_detectors) & !BALANCE_TEST != 0;
+        let test = &mut self.mean_tests[DRIVE_TRAIN_BALANCE];
+        if doubt {
+            self.residuals.spoil_balance();
+            return test.active();
+        }
+        let Some(block) = self.residuals.balance_block() else {
+            return test.active();
+        };
+        let z = self.z[DRIVE_TRAIN_BALANCE];
+        let active = test.update(z);
+        if self.step.faulty & (1 << DRIVE_TRAIN) != 0 {
+            let (sum, count) = self.balance_since_isolated;
+            self.balance_since_isolated = (sum + block.log_ratio, count + 1);
+        }
+        active
+    }
+
+    /// The component the balance's test names: the drive train for a fall of the efficiency
+    /// read from the last block to at least [`MIN_EFFICIENCY_RATIO`] of the nominal, else the
+    /// anemometer. While the test stays `active`, the name changes only from the drive train to
+    /// the anemometer (an error that grows out of the plausible range, e.g. an anemometer
+    /// drift); the other way round is an anemometer fault fading out.
+    fn balance_names(&self, active: bool) -> Components {
+        let was_active = self.step.active_detectors & BALANCE_TEST != 0;
+        if active && was_active && self.balance_names == 1 << WIND_SENSOR {
+            return self.balance_names;
+        }
+        let falling = self.mean_tests[DRIVE_TRAIN_BALANCE].statistic() < 0.0;
+        let ratio = self.residuals.residuals()[DRIVE_TRAIN_BALANCE].exp();
+        if falling && ratio >= MIN_EFFICIENCY_RATIO {
+            1 << DRIVE_TRAIN
+        } else {
+            1 << WIND_SENSOR
+        }
     }
 
     /// Updates the class and size of every isolated component; `before` is the set isolated
@@ -398,6 +474,18 @@ impl DiagnosisBank {
             }
             if let Some(blade) = (0..3).find(|&b| pitch_actuator(b) == c) {
                 self.actuator_estimate(blade, sample, &mut estimate);
+            }
+            if c == DRIVE_TRAIN {
+                if before & bit == 0 {
+                    // The block that isolated it is the first of the estimate.
+                    self.balance_since_isolated =
+                        (self.residuals.residuals()[DRIVE_TRAIN_BALANCE], 1);
+                }
+                let (sum, count) = self.balance_since_isolated;
+                estimate.class = FaultClass::Gain;
+                estimate.value = self.config.constants.drive_train_efficiency
+                    * (sum / f64::from(count.max(1))).exp();
+                estimate.damping_ratio = 0.0;
             }
             self.step.estimates[c] = estimate;
         }
@@ -594,7 +682,11 @@ impl DiagnosisBank {
             if self.step.episode_detectors & (1 << d) == 0 {
                 continue;
             }
-            let support = Self::detector_support(d);
+            let support = if 1 << d == BALANCE_TEST {
+                self.balance_names
+            } else {
+                Self::detector_support(d)
+            };
             if !conflicts[..count].contains(&support) {
                 conflicts[count] = support;
                 count += 1;

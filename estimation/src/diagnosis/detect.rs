@@ -9,8 +9,9 @@
 //! ratio the mean time between false alarms is at least `e^h` samples (Lorden 1971), whatever
 //! the change looked for. With [`LLR_THRESHOLD`] `h = 27`, `e^h = 5.3·10¹¹` samples: over the
 //! acceptance campaign of 20 fault-free runs of 4400 s at 100 Hz (8.8·10⁶ samples) and the
-//! bank's 101 one-sided tests (23 residuals × 2 sides × 2 designs, 9 variance tests), the
-//! expected number of false alarms is at most `8.9·10⁸ / 5.3·10¹¹ = 1.7·10⁻³`. The margin
+//! bank's 101 one-sided per-sample tests (23 residuals × 2 sides × 2 designs, 9 variance
+//! tests), the expected number of false alarms is at most `8.9·10⁸ / 5.3·10¹¹ = 1.7·10⁻³`
+//! (the drive-train balance's test sees one value per 10 s block and adds nothing to that). The margin
 //! over `ln(8.9·10⁸ / 10⁻²) = 25.2` covers a σ underestimated by a few percent. The bound needs the residuals white and Gaussian on the
 //! healthy plant; `estimation/DIAGNOSIS.md` shows that they are (lag-1 correlation below 0.01,
 //! largest |z| near 5 in 4.4·10⁵ samples).
@@ -46,6 +47,7 @@ pub struct MeanShift {
     up: f64,
     down: f64,
     shift: f64,
+    cap: f64,
 }
 
 impl Default for MeanShift {
@@ -63,7 +65,20 @@ impl MeanShift {
             up: 0.0,
             down: 0.0,
             shift,
+            cap: CAP_FACTOR * LLR_THRESHOLD,
         }
+    }
+
+    /// The same test with its sums capped just above the threshold (`h (1 + 10⁻³)`) instead of
+    /// at [`CAP_FACTOR`]` · h`: any value with a negative log-likelihood ratio (`z` on the
+    /// healthy side of the reference `δ/2`, probability `Φ(1) = 0.84` on the healthy plant)
+    /// brings it back below the threshold. For a test that sees one value per block of seconds
+    /// (`super::drive_train`), whose alarm would otherwise outlast its fault by several blocks.
+    /// The bound is the same (a capped sum is never above the uncapped one).
+    #[must_use]
+    pub fn capped_at_threshold(mut self) -> Self {
+        self.cap = LLR_THRESHOLD * (1.0 + 1e-3);
+        self
     }
 
     /// Adds one whitened residual; returns `true` while either side is above the threshold.
@@ -72,7 +87,7 @@ impl MeanShift {
             return self.active();
         }
         let d = self.shift;
-        let cap = CAP_FACTOR * LLR_THRESHOLD;
+        let cap = self.cap;
         self.up = (self.up + d * z - 0.5 * d * d).clamp(0.0, cap);
         self.down = (self.down - d * z - 0.5 * d * d).clamp(0.0, cap);
         self.active()
@@ -96,7 +111,8 @@ impl MeanShift {
 
     /// Starts again from 0.
     pub fn reset(&mut self) {
-        *self = Self::designed_for(self.shift);
+        self.up = 0.0;
+        self.down = 0.0;
     }
 }
 

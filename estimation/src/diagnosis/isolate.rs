@@ -11,12 +11,12 @@
 
 use super::plant::PlantSample;
 use super::residuals::{
-    CONVERTER_MODEL, GENERATOR_PAIR, POWER_VS_MODEL, POWER_VS_TORQUE, RESIDUAL_COUNT, ROTOR_PAIR,
-    ResidualBank, SPEED_CROSS, pitch_base,
+    CONVERTER_MODEL, DRIVE_TRAIN_BALANCE, GENERATOR_PAIR, POWER_VS_MODEL, POWER_VS_TORQUE,
+    RESIDUAL_COUNT, ROTOR_PAIR, ResidualBank, SPEED_CROSS, pitch_base,
 };
 
 /// Number of components the bank tells apart.
-pub const COMPONENT_COUNT: usize = 17;
+pub const COMPONENT_COUNT: usize = 18;
 
 /// Names of the components, by index: the alarm names on the bus and in the log.
 pub const COMPONENT_NAMES: [&str; COMPONENT_COUNT] = [
@@ -37,6 +37,7 @@ pub const COMPONENT_NAMES: [&str; COMPONENT_COUNT] = [
     "generator_power_sensor",
     "converter",
     "wind_speed_sensor",
+    "drive_train",
 ];
 
 /// Index of blade `k`'s (0-based) pitch sensor `j` (0-based).
@@ -67,6 +68,8 @@ pub const POWER_SENSOR: usize = 14;
 pub const CONVERTER: usize = 15;
 /// The anemometer.
 pub const WIND_SENSOR: usize = 16;
+/// The drive train (its efficiency `η_dt`).
+pub const DRIVE_TRAIN: usize = 17;
 
 /// Component of each of the thirteen sensors, in the order of [`super::SENSOR_NAMES`].
 pub const SENSOR_COMPONENT: [usize; 13] = [
@@ -128,6 +131,8 @@ const fn support_table() -> [Components; RESIDUAL_COUNT] {
         table[POWER_VS_MODEL + j] = bit(POWER_SENSOR) | bit(CONVERTER) | bit(generator_speed(j));
         j += 1;
     }
+    // The balance reacts to both; the bank names one by the shift's sign and size.
+    table[DRIVE_TRAIN_BALANCE] = bit(DRIVE_TRAIN) | bit(WIND_SENSOR);
     table
 }
 
@@ -155,7 +160,13 @@ pub fn sensitivity(bank: &ResidualBank, r: usize, c: usize, s: &PlantSample) -> 
             (_, true, _) | (_, _, true) => 1.0,
             _ => 0.0,
         }
-    } else if r == ROTOR_PAIR || r == GENERATOR_PAIR || r == CONVERTER_MODEL {
+    } else if r == ROTOR_PAIR
+        || r == GENERATOR_PAIR
+        || r == CONVERTER_MODEL
+        || r == DRIVE_TRAIN_BALANCE
+    {
+        // The balance is the only residual of the drive train and (with the frozen-reading
+        // test, not a residual) of the anemometer: its weight against them is never compared.
         1.0
     } else if r < CONVERTER_MODEL {
         // ω_r,mi − ω_g,mj / N_g.
@@ -305,9 +316,11 @@ mod tests {
                 .copied()
                 .filter(|s| s & bit(component) != 0)
                 .collect();
-            if conflicts.is_empty() {
-                // The anemometer: only its frozen-reading test.
-                conflicts.push(bit(component));
+            if component == WIND_SENSOR || component == DRIVE_TRAIN {
+                // The drive-train balance reacts to both; the bank names one of them by the
+                // shift's sign and size (`super::bank::MIN_EFFICIENCY_RATIO`), so that its test's
+                // conflict is that one alone. The anemometer also has its frozen-reading test.
+                conflicts = vec![bit(component)];
             }
             assert_eq!(
                 diagnose(&conflicts, &[]),

@@ -3,7 +3,8 @@
 //! design, the signature table and the false-alarm arguments).
 //!
 //! Data flow per sample: [`PlantSample`] (13 sensors, the setpoints sent) →
-//! [`residuals::ResidualBank`] (pitch loops, speed sensors, converter and power) → whitening by
+//! [`residuals::ResidualBank`] (pitch loops, speed sensors, converter and power, the drive
+//! train's torque balance of [`drive_train`]) → whitening by
 //! the calibrated fault-free σ → [`detect`] (CUSUM of a mean shift and of a variance increase,
 //! frozen readings) → [`isolate`] (minimum-cardinality explanation of the conflicts) →
 //! [`DiagnosisStep`]. [`DiagnosisBank::step`] allocates nothing.
@@ -15,6 +16,7 @@ pub mod actuator;
 pub mod bank;
 pub mod calibrate;
 pub mod detect;
+pub mod drive_train;
 pub mod estimate;
 pub mod isolate;
 pub mod plant;

@@ -102,27 +102,63 @@ pub struct PlantConstants {
     pub pitch_natural_frequency_rad_s: f64,
     /// Pitch actuator damping ratio `ζ` [-] (7-1-3).
     pub pitch_damping_ratio: f64,
+    /// Rotor radius `R` [m] of `λ = ω_r R / v` (7-1-2).
+    pub rotor_radius_m: f64,
+    /// Air density `ρ` [kg/m³] of the aerodynamic torque `½ ρ π R³ C_q v²` (7-1-1).
+    pub air_density_kg_m3: f64,
+    /// Rotor inertia `J_r` [kg·m²] (7-1-4).
+    pub rotor_inertia_kg_m2: f64,
+    /// Generator inertia `J_g` [kg·m²] (7-1-4).
+    pub generator_inertia_kg_m2: f64,
+    /// Rotor viscous friction `B_r` [N·m·s/rad] (7-1-4).
+    pub rotor_damping_nms_per_rad: f64,
+    /// Generator viscous friction `B_g` [N·m·s/rad] (7-1-4).
+    pub generator_damping_nms_per_rad: f64,
+    /// Nominal drive-train efficiency `η_dt` [-] (7-1-4).
+    pub drive_train_efficiency: f64,
+    /// The anemometer's calibration, `v = gain · (v_m − offset)`: the rotor-effective wind from
+    /// the reading (a nacelle transfer function). Offset [m/s], found by
+    /// `super::Calibration` from fault-free runs (0 uncalibrated).
+    pub wind_offset_m_s: f64,
+    /// Gain of the same calibration [-] (1 uncalibrated).
+    pub wind_gain: f64,
+    /// Aerodynamic torque coefficient `C_q(λ, β)` of the rotor (the model shipped with the
+    /// product unless configured otherwise).
+    pub aero: turbine::AnalyticAero,
 }
 
 impl PlantConstants {
-    /// The benchmark turbine (DESIGN.md §3) sampled at 100 Hz.
+    /// The benchmark turbine (DESIGN.md §3, `turbine::TurbineParams::BENCHMARK`) sampled at
+    /// 100 Hz, with the shipped aerodynamic model and an uncalibrated anemometer.
     #[must_use]
     pub fn benchmark() -> Self {
+        let p = turbine::TurbineParams::BENCHMARK;
         Self {
             sample_time_s: 0.01,
-            gear_ratio: 95.0,
-            converter_bandwidth_rad_s: 50.0,
-            generator_efficiency: 0.98,
-            pitch_natural_frequency_rad_s: 11.11,
-            pitch_damping_ratio: 0.6,
+            gear_ratio: p.gear_ratio,
+            converter_bandwidth_rad_s: p.converter_bandwidth_rad_s,
+            generator_efficiency: p.generator_efficiency,
+            pitch_natural_frequency_rad_s: p.pitch_natural_frequency_rad_s,
+            pitch_damping_ratio: p.pitch_damping_ratio,
+            rotor_radius_m: p.rotor_radius_m,
+            air_density_kg_m3: p.air_density_kg_m3,
+            rotor_inertia_kg_m2: p.rotor_inertia_kg_m2,
+            generator_inertia_kg_m2: p.generator_inertia_kg_m2,
+            rotor_damping_nms_per_rad: p.rotor_damping_nms_per_rad,
+            generator_damping_nms_per_rad: p.generator_damping_nms_per_rad,
+            drive_train_efficiency: p.drive_train_efficiency,
+            wind_offset_m_s: 0.0,
+            wind_gain: 1.0,
+            aero: turbine::AnalyticAero::SHIPPED,
         }
     }
 
-    /// The first problem with the constants, if any (every value finite and positive, `ζ`
-    /// positive).
+    /// The first problem with the constants, if any, by field name: every value finite,
+    /// the frictions ≥ 0, the anemometer offset any finite value, the others > 0
+    /// ([`Self::expectation`]).
     #[must_use]
     pub fn problem(&self) -> Option<&'static str> {
-        let checks = [
+        let sizes = [
             (self.sample_time_s, "sample_time_s"),
             (self.gear_ratio, "gear_ratio"),
             (self.converter_bandwidth_rad_s, "converter_bandwidth_rad_s"),
@@ -132,10 +168,42 @@ impl PlantConstants {
                 "pitch_natural_frequency_rad_s",
             ),
             (self.pitch_damping_ratio, "pitch_damping_ratio"),
+            (self.rotor_radius_m, "rotor_radius_m"),
+            (self.air_density_kg_m3, "air_density_kg_m3"),
+            (self.rotor_inertia_kg_m2, "rotor_inertia_kg_m2"),
+            (self.generator_inertia_kg_m2, "generator_inertia_kg_m2"),
+            (self.drive_train_efficiency, "drive_train_efficiency"),
+            (self.wind_gain, "wind_gain"),
         ];
-        checks
+        let frictions = [
+            (self.rotor_damping_nms_per_rad, "rotor_damping_nms_per_rad"),
+            (
+                self.generator_damping_nms_per_rad,
+                "generator_damping_nms_per_rad",
+            ),
+        ];
+        let offset = [(self.wind_offset_m_s, "wind_offset_m_s")];
+        sizes
             .iter()
             .find(|(v, _)| !(v.is_finite() && *v > 0.0))
+            .or_else(|| {
+                frictions
+                    .iter()
+                    .find(|(v, _)| !(v.is_finite() && *v >= 0.0))
+            })
+            .or_else(|| offset.iter().find(|(v, _)| !v.is_finite()))
             .map(|&(_, name)| name)
+    }
+
+    /// What the constant `name` must be (for the message of [`Self::problem`]).
+    #[must_use]
+    pub fn expectation(name: &str) -> &'static str {
+        if name.ends_with("_damping_nms_per_rad") {
+            "must be a finite number ≥ 0"
+        } else if name == "wind_offset_m_s" {
+            "must be a finite number [m/s]"
+        } else {
+            "must be a finite number > 0"
+        }
     }
 }

@@ -7,10 +7,11 @@
 //! carry sensor noise and, for the speed cross-checks, the drive train's torsion (below the
 //! noise), nothing else. All state is fixed-size; [`ResidualBank::step`] allocates nothing.
 
+use super::drive_train::{BalanceBlock, DriveTrainBalance};
 use super::plant::{PlantConstants, PlantSample};
 
 /// Number of residuals.
-pub const RESIDUAL_COUNT: usize = 23;
+pub const RESIDUAL_COUNT: usize = 24;
 
 /// Names of the residuals, by index (see [`ResidualBank::step`] for each definition).
 pub const RESIDUAL_NAMES: [&str; RESIDUAL_COUNT] = [
@@ -37,6 +38,7 @@ pub const RESIDUAL_NAMES: [&str; RESIDUAL_COUNT] = [
     "power_g2_vs_torque",
     "power_g1_vs_model",
     "power_g2_vs_model",
+    "drive_train_balance",
 ];
 
 /// Index of the first pitch residual of blade `k` (0-based): pair, m1 model, m2 model, mean
@@ -57,6 +59,8 @@ pub const CONVERTER_MODEL: usize = 18;
 pub const POWER_VS_TORQUE: usize = 19;
 /// First of the two `P_g,m / (η_gc ω_g,mj) − τ̂_g` (j = 1, 2).
 pub const POWER_VS_MODEL: usize = 21;
+/// The drive train's torque balance `ln(G/A) − ln η_dt` over blocks (`super::drive_train`).
+pub const DRIVE_TRAIN_BALANCE: usize = 23;
 
 /// Nominal noise of the torque sensor and of one generator-speed sensor, used only for the
 /// shape of the power residuals' operating-point scaling (their level is calibrated) [N·m],
@@ -186,6 +190,9 @@ pub struct ResidualBank {
     torque_model_nm: f64,
     torque_setpoint_previous_nm: f64,
     converter_decay: f64,
+    drive_train: DriveTrainBalance,
+    /// The drive-train block this step finished, if any.
+    balance_block: Option<BalanceBlock>,
     started: bool,
     residuals: [f64; RESIDUAL_COUNT],
     scales: [f64; RESIDUAL_COUNT],
@@ -204,6 +211,8 @@ impl ResidualBank {
             torque_model_nm: 0.0,
             torque_setpoint_previous_nm: 0.0,
             converter_decay: (-constants.converter_bandwidth_rad_s * constants.sample_time_s).exp(),
+            drive_train: DriveTrainBalance::new(constants),
+            balance_block: None,
             started: false,
             residuals: [0.0; RESIDUAL_COUNT],
             scales: [1.0; RESIDUAL_COUNT],
@@ -244,6 +253,18 @@ impl ResidualBank {
         Some([o.position_deg, o.rate_deg_s])
     }
 
+    /// The drive-train block that the last step finished, if it can be used: the
+    /// `drive_train_balance` residual is new only then (it holds its value in between).
+    #[must_use]
+    pub fn balance_block(&self) -> Option<BalanceBlock> {
+        self.balance_block
+    }
+
+    /// The drive-train block in progress will not be reported (an input is in doubt).
+    pub fn spoil_balance(&mut self) {
+        self.drive_train.spoil();
+    }
+
     /// The plant constants the generators were built with.
     #[must_use]
     pub fn constants(&self) -> &PlantConstants {
@@ -278,8 +299,20 @@ impl ResidualBank {
     /// - `converter_model = τ_g,m − τ̂_g`, `τ̂_g` the converter's first-order response (7-1-5)
     ///   to the setpoints sent, discretised exactly; `power_gj_vs_torque = P_g,m/(η_gc ω_g,mj) −
     ///   τ_g,m` and `power_gj_vs_model = P_g,m/(η_gc ω_g,mj) − τ̂_g` (7-1-6), one pair per
-    ///   generator-speed sensor so that each involves one speed sensor only.
+    ///   generator-speed sensor so that each involves one speed sensor only;
+    /// - `drive_train_balance`, the torque balance of the drive train over blocks
+    ///   (`super::drive_train`), updated when a block ends.
     pub fn step(&mut self, s: &PlantSample) -> &[f64; RESIDUAL_COUNT] {
+        self.balance_block = self.drive_train.step(
+            s.wind_speed_m_s,
+            0.5 * (s.generator_speed_rad_s[0] + s.generator_speed_rad_s[1]),
+            s.generator_torque_nm,
+            core::array::from_fn(|k| 0.5 * (s.pitch_deg[k][0] + s.pitch_deg[k][1])),
+        );
+        if let Some(block) = self.balance_block {
+            self.residuals[DRIVE_TRAIN_BALANCE] = block.log_ratio;
+            self.scales[DRIVE_TRAIN_BALANCE] = block.scale;
+        }
         if !self.started {
             self.start(s);
             self.residuals = [0.0; RESIDUAL_COUNT];
@@ -396,7 +429,8 @@ mod tests {
                 pitch_setpoint_deg: [setpoint; 3],
             };
             let r = *bank.step(&sample);
-            for (name, value) in RESIDUAL_NAMES.iter().zip(r) {
+            // The drive-train balance needs a physical drive train (its own tests).
+            for (name, value) in RESIDUAL_NAMES.iter().zip(r).take(DRIVE_TRAIN_BALANCE) {
                 assert!(value.abs() < 1e-6, "{name} = {value} at sample {k}");
             }
             let w = setpoint - beta;

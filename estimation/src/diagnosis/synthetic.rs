@@ -48,13 +48,13 @@ pub fn readings(k: u64, faults: bool) -> PlantSample {
     s
 }
 
-/// A bank calibrated on 20 000 healthy [`readings`] (bus resolution 0.01 on every sensor).
+/// A bank calibrated on 30 000 healthy [`readings`] (bus resolution 0.01 on every sensor).
 ///
 /// # Errors
 /// None in practice: the readings are noisy and long enough.
 pub fn calibrated_bank() -> Result<DiagnosisBank, CalibrationError> {
     let mut calibration = Calibration::new(PlantConstants::benchmark(), 1.0);
-    for k in 0..20_000 {
+    for k in 0..30_000 {
         calibration.add(&readings(k, false));
     }
     let config = calibration.finish([0.01; super::SENSOR_COUNT], 1.0, 3.0)?;
