@@ -105,7 +105,7 @@ pub fn topics(
         "",
         FieldKind::Integer,
         "fault class while faulty: 0 unknown, 1 fixed value, 2 offset, 3 gain, 4 drift, 5 \
-         dynamics [1]",
+         dynamics, 6 efficiency [1]",
     );
     let mut diagnosis_estimates = per_component(
         "",

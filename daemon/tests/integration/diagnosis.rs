@@ -102,7 +102,7 @@ fn benchmark_faults_are_detected_isolated_and_nothing_else_is_raised() {
     assert!((zeta - 0.45).abs() < 0.05, "ζ {zeta}");
     // The drive train's efficiency (benchmark fault 9: 0.97 → 0.92).
     let efficiency = fault(&score, "f9-drivetrain-efficiency");
-    assert_eq!(efficiency.class.as_deref(), Some("gain"));
+    assert_eq!(efficiency.class.as_deref(), Some("efficiency"));
     assert!((efficiency.estimate.unwrap() - 0.92).abs() < 0.01);
 }
 
@@ -333,7 +333,7 @@ efficiency = 0.9
     let (c, v) = class(&full, "pitch3-air-in-oil");
     assert!(c == "dynamics" && (v - 3.42).abs() < 0.5, "{c} {v}");
     let (c, v) = class(&full, "drive-train-efficiency");
-    assert!(c == "gain" && (v - 0.9).abs() < 0.01, "{c} {v}");
+    assert!(c == "efficiency" && (v - 0.9).abs() < 0.01, "{c} {v}");
 }
 
 #[test]

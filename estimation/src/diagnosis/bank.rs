@@ -482,7 +482,7 @@ impl DiagnosisBank {
                         (self.residuals.residuals()[DRIVE_TRAIN_BALANCE], 1);
                 }
                 let (sum, count) = self.balance_since_isolated;
-                estimate.class = FaultClass::Gain;
+                estimate.class = FaultClass::Efficiency;
                 estimate.value = self.config.constants.drive_train_efficiency
                     * (sum / f64::from(count.max(1))).exp();
                 estimate.damping_ratio = 0.0;

@@ -39,17 +39,20 @@ pub enum FaultClass {
     Drift,
     /// Changed dynamics (a pitch actuator: its variance tests fired).
     Dynamics,
+    /// A changed efficiency (the drive train: its torque balance; the size is the efficiency).
+    Efficiency,
 }
 
 impl FaultClass {
     /// Every class, in code order (the DBC value table of the alarm frames).
-    pub const ALL: [Self; 6] = [
+    pub const ALL: [Self; 7] = [
         Self::Unknown,
         Self::FixedValue,
         Self::Offset,
         Self::Gain,
         Self::Drift,
         Self::Dynamics,
+        Self::Efficiency,
     ];
 
     /// Name in logs and outputs.
@@ -62,6 +65,7 @@ impl FaultClass {
             Self::Gain => "gain",
             Self::Drift => "drift",
             Self::Dynamics => "dynamics",
+            Self::Efficiency => "efficiency",
         }
     }
 
@@ -75,6 +79,7 @@ impl FaultClass {
             Self::Gain => 3,
             Self::Drift => 4,
             Self::Dynamics => 5,
+            Self::Efficiency => 6,
         }
     }
 }
@@ -86,7 +91,8 @@ pub struct FaultEstimate {
     pub class: FaultClass,
     /// Its size: the repeated value (fixed value), the offset, the gain, the drift rate per
     /// second [unit of the signal, or 1 for a gain], the natural frequency `ω_n` of a pitch
-    /// actuator with changed dynamics [rad/s] (`super::actuator`); NaN when unknown.
+    /// actuator with changed dynamics [rad/s] (`super::actuator`), the drive train's efficiency
+    /// [1]; NaN when unknown.
     pub value: f64,
     /// The damping ratio `ζ` of a pitch actuator with changed dynamics [1]; NaN when unknown,
     /// 0 for every other class.
