@@ -6,13 +6,9 @@
 
 use super::SENSOR_COUNT;
 use super::bank::DiagnosisConfig;
-use super::drive_train::DriveTrainBalance;
+use super::drive_train::{BalanceInput, DriveTrainBalance};
 use super::plant::{PlantConstants, PlantSample};
 use super::residuals::{DRIVE_TRAIN_BALANCE, RESIDUAL_COUNT, ResidualBank};
-
-/// What the drive-train balance reads from one sample: anemometer, mean generator speed,
-/// torque, each blade's mean pitch.
-type BalanceInput = [f64; 6];
 
 /// Fewest usable drive-train blocks a calibration accepts (200 s).
 pub const MIN_CALIBRATION_BLOCKS: usize = 20;
@@ -107,20 +103,18 @@ impl Calibration {
         let scales = *self.bank.scales();
         let sensors = sample.sensors();
         if let Some(run) = self.balance_runs.last_mut() {
-            let pitch = |k: usize| 0.5 * (sample.pitch_deg[k][0] + sample.pitch_deg[k][1]);
-            run.push([
-                sample.wind_speed_m_s,
-                0.5 * (sample.generator_speed_rad_s[0] + sample.generator_speed_rad_s[1]),
-                sample.generator_torque_nm,
-                pitch(0),
-                pitch(1),
-                pitch(2),
-            ]);
+            run.push(BalanceInput::of(sample));
         }
         self.seen += 1;
         if self.seen > self.skip {
-            for ((series, value), scale) in self.residuals.iter_mut().zip(r).zip(scales) {
-                series.push((value / scale).abs());
+            // The balance holds its value between blocks: its σ comes from the blocks
+            // (`finish`), not from these samples.
+            for (i, ((series, value), scale)) in
+                self.residuals.iter_mut().zip(r).zip(scales).enumerate()
+            {
+                if i != DRIVE_TRAIN_BALANCE {
+                    series.push((value / scale).abs());
+                }
             }
             if let Some(previous) = self.previous {
                 for ((series, now), before) in self.increments.iter_mut().zip(sensors).zip(previous)
@@ -214,7 +208,7 @@ impl Calibration {
                 if k < self.skip {
                     balance.spoil();
                 }
-                if let Some(block) = balance.step(x[0], x[1], x[2], [x[3], x[4], x[5]]) {
+                if let Some(block) = balance.step(x) {
                     out.push(block.log_ratio / block.scale);
                 }
             }

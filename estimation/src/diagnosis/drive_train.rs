@@ -56,7 +56,7 @@
 //!
 //! Fixed-size state; [`DriveTrainBalance::step`] allocates nothing.
 
-use super::plant::PlantConstants;
+use super::plant::{PlantConstants, PlantSample};
 
 /// Time constant of the input low-pass on the anemometer, the generator speed and the pitch
 /// angles [s].
@@ -79,6 +79,32 @@ pub const MAX_SPEED_RIPPLE_RAD_S: f64 = 2.0;
 /// standstill has no balance to check).
 const MIN_WIND_M_S: f64 = 2.0;
 const MIN_GENERATOR_SPEED_RAD_S: f64 = 1.0;
+
+/// What the balance reads from one sample.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct BalanceInput {
+    /// Anemometer reading `v_m` [m/s].
+    pub wind_m_s: f64,
+    /// Mean of both generator-speed sensors [rad/s].
+    pub speed_rad_s: f64,
+    /// Generator-torque sensor [N·m].
+    pub torque_nm: f64,
+    /// Each blade's mean of its two pitch sensors [deg].
+    pub pitch_deg: [f64; 3],
+}
+
+impl BalanceInput {
+    /// The balance's reading of `s`.
+    #[must_use]
+    pub fn of(s: &PlantSample) -> Self {
+        Self {
+            wind_m_s: s.wind_speed_m_s,
+            speed_rad_s: 0.5 * (s.generator_speed_rad_s[0] + s.generator_speed_rad_s[1]),
+            torque_nm: s.generator_torque_nm,
+            pitch_deg: core::array::from_fn(|k| 0.5 * (s.pitch_deg[k][0] + s.pitch_deg[k][1])),
+        }
+    }
+}
 
 /// One finished block of the balance.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -189,16 +215,14 @@ impl DriveTrainBalance {
         self.blade_constant * cq * v * v
     }
 
-    /// Adds one sample: anemometer reading `wind_m_s` [m/s], mean generator speed
-    /// `speed_rad_s` [rad/s], generator torque `torque_nm` [N·m], each blade's pitch
-    /// `pitch_deg` [deg]. Returns the block that this sample ends, if it can be used.
-    pub fn step(
-        &mut self,
-        wind_m_s: f64,
-        speed_rad_s: f64,
-        torque_nm: f64,
-        pitch_deg: [f64; 3],
-    ) -> Option<BalanceBlock> {
+    /// Adds one sample's reading; returns the block that this sample ends, if it can be used.
+    pub fn step(&mut self, input: &BalanceInput) -> Option<BalanceBlock> {
+        let BalanceInput {
+            wind_m_s,
+            speed_rad_s,
+            torque_nm,
+            pitch_deg,
+        } = *input;
         let c = self.constants;
         let wind = c.wind_gain * (wind_m_s - c.wind_offset_m_s);
         if !self.started {
@@ -304,7 +328,13 @@ mod tests {
                 wg += h * dwg;
                 theta += h * (wr - wg / n_g);
             }
-            if let Some(block) = balance.step(wind, wg, torque, pitch) {
+            let input = BalanceInput {
+                wind_m_s: wind,
+                speed_rad_s: wg,
+                torque_nm: torque,
+                pitch_deg: pitch,
+            };
+            if let Some(block) = balance.step(&input) {
                 out.push(block);
             }
         }
@@ -344,7 +374,13 @@ mod tests {
                 balance.spoil();
             }
             let speed = if k > 2 * samples { 0.0 } else { 85.0 };
-            if balance.step(8.0, speed, 9000.0, [0.0; 3]).is_some() {
+            let input = BalanceInput {
+                wind_m_s: 8.0,
+                speed_rad_s: speed,
+                torque_nm: 9000.0,
+                pitch_deg: [0.0; 3],
+            };
+            if balance.step(&input).is_some() {
                 reported += 1;
             }
         }

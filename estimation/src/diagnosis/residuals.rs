@@ -7,7 +7,7 @@
 //! carry sensor noise and, for the speed cross-checks, the drive train's torsion (below the
 //! noise), nothing else. All state is fixed-size; [`ResidualBank::step`] allocates nothing.
 
-use super::drive_train::{BalanceBlock, DriveTrainBalance};
+use super::drive_train::{BalanceBlock, BalanceInput, DriveTrainBalance};
 use super::plant::{PlantConstants, PlantSample};
 
 /// Number of residuals.
@@ -303,12 +303,7 @@ impl ResidualBank {
     /// - `drive_train_balance`, the torque balance of the drive train over blocks
     ///   (`super::drive_train`), updated when a block ends.
     pub fn step(&mut self, s: &PlantSample) -> &[f64; RESIDUAL_COUNT] {
-        self.balance_block = self.drive_train.step(
-            s.wind_speed_m_s,
-            0.5 * (s.generator_speed_rad_s[0] + s.generator_speed_rad_s[1]),
-            s.generator_torque_nm,
-            core::array::from_fn(|k| 0.5 * (s.pitch_deg[k][0] + s.pitch_deg[k][1])),
-        );
+        self.balance_block = self.drive_train.step(&BalanceInput::of(s));
         if let Some(block) = self.balance_block {
             self.residuals[DRIVE_TRAIN_BALANCE] = block.log_ratio;
             self.scales[DRIVE_TRAIN_BALANCE] = block.scale;
