@@ -137,7 +137,7 @@ pub struct AlarmsConfig {
 /// `[compensation]`: limits on the corrections, one entry per fault channel in the model's
 /// order (torque actuator [N*m], rotor-speed sensor [rad/s] for the shipped model). Empty (the
 /// default): the plant file's limits of each channel.
-#[derive(Debug, Clone, Default, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct CompensationSection {
     /// Largest correction applied [channel unit].
@@ -146,6 +146,26 @@ pub struct CompensationSection {
     pub max_rate_per_s: Vec<f64>,
     /// A fault estimate beyond this is implausible: pass-through [channel unit].
     pub plausible_max: Vec<f64>,
+    /// Longest run of stale samples (a frame late or missing, the others in) the last
+    /// correction is held through instead of passing the command through [ms]; whole samples
+    /// of it count (`estimation::runtime::compensation`, "Riding through stale samples"). At
+    /// most [`MAX_STALE_HOLD_MS`]; 0: none.
+    pub stale_hold_ms: u64,
+}
+
+/// Largest `compensation.stale_hold_ms`: a hold as long as the re-engage hold-off would keep
+/// a correction nothing confirms for longer than the daemon waits before trusting a new one.
+pub const MAX_STALE_HOLD_MS: u64 = 1000;
+
+impl Default for CompensationSection {
+    fn default() -> Self {
+        Self {
+            max_correction: Vec::new(),
+            max_rate_per_s: Vec::new(),
+            plausible_max: Vec::new(),
+            stale_hold_ms: 100,
+        }
+    }
 }
 
 /// `[log]`: the MCAP log.
@@ -593,6 +613,16 @@ fn validate(raw: &FileConfig, problems: &mut Problems<'_>) {
         );
     }
     let comp = &raw.compensation;
+    if comp.stale_hold_ms > MAX_STALE_HOLD_MS {
+        problems.key(
+            "compensation.stale_hold_ms",
+            format!(
+                "{} ms is longer than {MAX_STALE_HOLD_MS} ms, the re-engage hold-off: a \
+                 correction would be held longer than a new one is checked",
+                comp.stale_hold_ms
+            ),
+        );
+    }
     for (name, values) in [
         ("alarms.sigma", &raw.alarms.sigma),
         ("compensation.max_correction", &comp.max_correction),

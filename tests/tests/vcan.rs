@@ -984,10 +984,50 @@ fn turbine_args<'a>(
     ]
 }
 
+/// One `synth turbine --lockstep` run of `scenario` against a freshly started daemon, with
+/// `extra` arguments; returns the turbine's JSON report and the recorded run.
+fn lockstep_run(
+    env: &Env,
+    d: &std::path::Path,
+    scenario: &std::path::Path,
+    name: &str,
+    extra: &[&str],
+) -> (
+    serde_json::Value,
+    Vec<fdid::analyze::recording::RecordedSample>,
+) {
+    let mut daemon = Daemon::start(env, &d.join(format!("daemon-{name}")), VM_BUS).unwrap();
+    let (out, report) = (
+        d.join(format!("{name}.mcap")),
+        d.join(format!("{name}.json")),
+    );
+    // Lockstep is about what the daemon answers, not how soon: a reply may take as long as a
+    // stall of the emulated CPU (the shipped 200 ms suits a real gateway).
+    let reply_timeout = env.scaled(Duration::from_secs(5)).as_millis().to_string();
+    let mut args = turbine_args(env, scenario, &out, &report, &reply_timeout);
+    args.extend_from_slice(extra);
+    let started = Instant::now();
+    let log = fdid_e2e::vcan::run_to_end(&env.synth, &args, d, "turbine", Duration::from_secs(900))
+        .unwrap();
+    eprintln!(
+        "synth turbine --lockstep {}: simulated in {:.1} s\n{}",
+        extra.join(" "),
+        started.elapsed().as_secs_f64(),
+        log.trim()
+    );
+    assert_eq!(daemon.terminate().unwrap(), Some(0));
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap();
+    (report, recorded(&out))
+}
+
 #[test]
-fn closed_loop_in_lockstep_the_compensated_turbine_follows_the_fault_free_run() {
+fn closed_loop_in_lockstep_the_compensated_turbine_follows_the_fault_free_run_through_lost_frames()
+{
     const DURATION_S: f64 = 100.0;
     const FAULT_START_S: f64 = 20.0;
+    /// One input frame in this many samples is lost (the issue's ride-through case).
+    const DROP_EVERY: u64 = 50;
     let env = env();
     let dir = scratch();
     let d = dir.path();
@@ -1003,44 +1043,34 @@ fn closed_loop_in_lockstep_the_compensated_turbine_follows_the_fault_free_run() 
     .unwrap();
     generate(&env, &d.join("healthy.toml"), &d.join("healthy.mcap"));
     generate(&env, &d.join("faulty.toml"), &d.join("faulty.mcap"));
-    let mut daemon = Daemon::start(&env, &d.join("daemon"), VM_BUS).unwrap();
-    let (scenario, out, report) = (
-        d.join("faulty.toml"),
-        d.join("compensated.mcap"),
-        d.join("turbine.json"),
-    );
-    // Lockstep is about what the daemon answers, not how soon: a reply may take as long as a
-    // stall of the emulated CPU (the shipped 200 ms suits a real gateway).
-    let reply_timeout = env.scaled(Duration::from_secs(5)).as_millis().to_string();
-    let started = Instant::now();
-    let log = fdid_e2e::vcan::run_to_end(
-        &env.synth,
-        &turbine_args(&env, &scenario, &out, &report, &reply_timeout),
+    let scenario = d.join("faulty.toml");
+    let (report, compensated) = lockstep_run(&env, d, &scenario, "compensated", &[]);
+    let drop_every = DROP_EVERY.to_string();
+    let (dropping_report, dropping) = lockstep_run(
+        &env,
         d,
-        "turbine",
-        Duration::from_secs(900),
-    )
-    .unwrap();
-    eprintln!(
-        "synth turbine --lockstep: {} s simulated in {:.1} s\n{}",
-        DURATION_S,
-        started.elapsed().as_secs_f64(),
-        log.trim()
+        &scenario,
+        "dropping",
+        &["--drop-frame-every", &drop_every],
     );
-    assert_eq!(daemon.terminate().unwrap(), Some(0));
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap();
     let n = (DURATION_S * 100.0) as u64;
-    assert_eq!(report["samples"].as_u64(), Some(n), "{report}");
-    assert_eq!(report["reply_timeouts"].as_u64(), Some(0), "{report}");
-    assert_eq!(report["daemon_commands_applied"].as_u64(), Some(n));
+    for report in [&report, &dropping_report] {
+        assert_eq!(report["samples"].as_u64(), Some(n), "{report}");
+        assert_eq!(report["reply_timeouts"].as_u64(), Some(0), "{report}");
+        assert_eq!(report["daemon_commands_applied"].as_u64(), Some(n));
+    }
+    assert_eq!(report["frames_dropped"].as_u64(), Some(0));
+    assert_eq!(
+        dropping_report["frames_dropped"].as_u64(),
+        Some((n - 1) / DROP_EVERY)
+    );
 
-    let (healthy, faulty, compensated) = (
+    let (healthy, faulty) = (
         recorded(&d.join("healthy.mcap")),
         recorded(&d.join("faulty.mcap")),
-        recorded(&out),
     );
     assert_eq!(compensated.len(), healthy.len());
+    assert_eq!(dropping.len(), healthy.len());
     // The deviation of the generator power from the fault-free run, from 10 s after the
     // fault's onset to its end (the same criterion as tests/tests/integration/closed_loop_engine.rs).
     let rms = |run: &[fdid::analyze::recording::RecordedSample]| {
@@ -1058,17 +1088,26 @@ fn closed_loop_in_lockstep_the_compensated_turbine_follows_the_fault_free_run() 
             });
         (sum / f64::from(count)).sqrt()
     };
-    let (without, with) = (rms(&faulty), rms(&compensated));
-    let reduction = 1.0 - with / without;
+    let without = rms(&faulty);
+    let reduction = |run| 1.0 - rms(run) / without;
+    let (clean, lossy) = (reduction(&compensated), reduction(&dropping));
     eprintln!(
         "16 m/s, 50 % torque loss, over vcan0 in lockstep: generator power RMS deviation \
-         {:.1} kW without, {:.1} kW with the daemon ({:.1} % smaller)",
+         {:.1} kW without, {:.1} kW with the daemon ({:.1} % smaller), {:.1} kW with one input \
+         frame in {DROP_EVERY} lost ({:.1} % smaller, {:.1} % of the reduction kept)",
         without / 1e3,
-        with / 1e3,
-        100.0 * reduction
+        rms(&compensated) / 1e3,
+        100.0 * clean,
+        rms(&dropping) / 1e3,
+        100.0 * lossy,
+        100.0 * lossy / clean
     );
     assert!(without > 100e3, "the fault must matter: {without} W");
-    assert!(reduction >= 0.8, "reduction {reduction}");
+    assert!(clean >= 0.8, "reduction {clean}");
+    assert!(
+        lossy >= 0.95 * clean,
+        "with lost frames {lossy} against {clean}"
+    );
 }
 
 #[test]

@@ -8,7 +8,7 @@ use estimation::Model;
 use estimation::gains_file::GainsFile;
 use estimation::runtime::alarm::{AlarmConfig, RAISE_SIGMAS, estimate_noise};
 use estimation::runtime::compensation::HealthIssue;
-use estimation::runtime::engine::{AppliedCommand, Engine, EngineConfig, EngineStep};
+use estimation::runtime::engine::{AppliedCommand, Engine, EngineConfig, EngineStep, TickInputs};
 
 use estimation::diagnosis::{DiagnosisBank, DiagnosisConfig, SENSOR_COUNT, SENSOR_NAMES};
 
@@ -211,7 +211,7 @@ fn run_engine(
     let ts = recording.sample_time_s;
     for s in &recording.samples {
         feed.load(s);
-        let step = engine.step(&feed.u, &feed.y, &feed.premises, false, ts);
+        let step = engine.step(&feed.u, &feed.y, &feed.premises, TickInputs::Fresh, ts);
         each(s, feed, step)?;
     }
     Ok(())

@@ -33,7 +33,7 @@ pub const BENCHMARK_PLANT: &str = include_str!("../../../examples/turbine-plant.
 
 /// The daemon's own output quantities, which every plant file binds to a signal: the status
 /// frame (state, pass-through reasons, counters) and the heartbeat.
-pub const DAEMON_OUTPUTS: [&str; 14] = [
+pub const DAEMON_OUTPUTS: [&str; 15] = [
     "status_state",
     "status_reason_input_stale",
     "status_reason_non_finite",
@@ -42,6 +42,7 @@ pub const DAEMON_OUTPUTS: [&str; 14] = [
     "status_reason_observer_failed",
     "status_reason_time_step",
     "status_reason_shape",
+    "status_reason_input_silent",
     "status_malformed_frames",
     "status_stale_ticks",
     "status_tx_dropped",

@@ -19,13 +19,16 @@ use estimation::diagnosis::{Components, DiagnosisBank, DiagnosisStep, FaultClass
 use estimation::gains_file::GainsFile;
 use estimation::runtime::alarm::{AlarmConfig, Severity};
 use estimation::runtime::compensation::{ChannelLimits, HealthIssue};
-use estimation::runtime::engine::{AppliedCommand, Engine, EngineConfig, EngineStep};
+use estimation::runtime::engine::{AppliedCommand, Engine, EngineConfig, EngineStep, TickInputs};
 use fdid_dbc::Dbc;
 
 use super::ticks::{TickAssembler, TickEvent};
 use crate::config::{Config, ConfigError, PlantReceives, SignalRef};
 use crate::plant::{BusQuantity, PlantError, PlantInterface, PlantOutput};
 use fdid_can::Frame;
+
+/// `missing` of a step with no input frame at all for the input timeout.
+const SILENT: u64 = u64::MAX;
 
 /// Why the daemon cannot start with a configuration.
 #[derive(Debug, thiserror::Error)]
@@ -142,6 +145,7 @@ impl Output {
             "status_reason_observer_failed" => Self::StatusReason(HealthIssue::ObserverFailed),
             "status_reason_time_step" => Self::StatusReason(HealthIssue::TimeStep),
             "status_reason_shape" => Self::StatusReason(HealthIssue::Shape),
+            "status_reason_input_silent" => Self::StatusReason(HealthIssue::InputSilent),
             "status_malformed_frames" => Self::StatusMalformedFrames,
             "status_stale_ticks" => Self::StatusStaleTicks,
             "status_tx_dropped" => Self::StatusTxDropped,
@@ -560,6 +564,10 @@ impl Setup {
             .collect::<Result<_, _>>()
             .map_err(|e| c.error("alarms.sigma", e.to_string()))?;
         let mut compensation = self.plant.compensation();
+        // Whole samples of the hold, never longer than configured.
+        compensation.stale_hold_samples =
+            u32::try_from(c.compensation.stale_hold_ms / c.engine.sample_time_ms.max(1))
+                .unwrap_or(u32::MAX);
         let limits = &c.compensation;
         if !limits.max_correction.is_empty() {
             compensation.channels = limits
@@ -895,14 +903,14 @@ impl Core {
         if let Some(t) = since
             && now_ns >= t.saturating_add(self.input_timeout_ns)
         {
-            self.step(now_ns, u64::MAX);
+            self.step(now_ns, SILENT);
             return true;
         }
         false
     }
 
     /// Runs the engine on the current input values; `missing` has a bit per input message not
-    /// received for this sample.
+    /// received for this sample ([`SILENT`]: none at all for the input timeout).
     fn step(&mut self, now_ns: u64, missing: u64) {
         for slot in &self.plan.input_slots {
             let v = self
@@ -920,6 +928,11 @@ impl Core {
         if stale {
             self.counters.stale_ticks += 1;
         }
+        let tick_inputs = match missing {
+            0 => TickInputs::Fresh,
+            SILENT => TickInputs::Silent,
+            _ => TickInputs::Stale,
+        };
         // The plant's time between two samples is the sample time, whatever the wall clock
         // says: shorter in an accelerated replay or a lockstep loop, longer after a stall. The
         // compensation's rate limit is per second of plant time.
@@ -928,7 +941,7 @@ impl Core {
             .vectors(&self.inputs, &mut self.u, &mut self.y, &mut self.premises);
         let step = self
             .engine
-            .step(&self.u, &self.y, &self.premises, stale, dt_s);
+            .step(&self.u, &self.y, &self.premises, tick_inputs, dt_s);
         // The bank sees the setpoints the plant receives; a stale step (inputs held from the
         // last sample) is not a sample of the plant and is left out.
         let diagnosis = match self.bank.as_mut() {
@@ -999,7 +1012,13 @@ impl Core {
         let flag = |b: Option<bool>| if b.unwrap_or(false) { 1.0 } else { 0.0 };
         let get = |v: &[f64], i: usize| v.get(i).copied().unwrap_or(f64::NAN);
         let count = |n: u64| (n as f64) % wrap.max(1.0);
-        let reason = |issue: HealthIssue| flag(Some(step.pass_through.contains(issue)));
+        // A stale sample is reported while the correction rides through it as well.
+        let reason = |issue: HealthIssue| {
+            flag(Some(
+                step.pass_through.contains(issue)
+                    || (issue == HealthIssue::InputStale && step.riding_through),
+            ))
+        };
         match quantity {
             Output::Plant(PlantOutput::Compensated(i)) => get(&step.u_c, i),
             Output::Plant(PlantOutput::Corrected(i)) => get(&step.y_c, i),

@@ -185,7 +185,7 @@ pub fn topics(
                     "pass_through_reasons".into(),
                     FieldKind::Integer,
                     "bit k: HealthIssue k (input_stale, non_finite, residual_exceeded, \
-                     estimate_implausible, observer_failed, time_step, shape) [1]"
+                     estimate_implausible, observer_failed, time_step, shape, input_silent) [1]"
                         .into(),
                 ),
             ],

@@ -340,18 +340,15 @@ fn output(dbc: &Dbc, frames: &[Frame], message: &str) -> BTreeMap<String, f64> {
         .collect()
 }
 
-#[test]
-fn daemon_stale_and_missing_inputs_pass_the_command_through_and_say_why() {
-    let dir = tempfile::tempdir().unwrap();
-    let cfg = config(dir.path(), "");
+/// A core that ran the first 30 s of the thesis recording (so that the engine compensates),
+/// with what feeding it more needs: the bus inputs, the DBC and the recording.
+fn settled_core(dir: &Path) -> (Vec<(String, SignalRef)>, Dbc, Core, Recording) {
+    let cfg = config(dir, "");
     let ins = crate::common::inputs(&cfg);
     let dbc = Dbc::load(&cfg.files.dbc).unwrap();
-    let mut core = core(dir.path(), "");
+    let mut core = core(dir, "");
     let recording = thesis_recording(Some(60.0));
-    let mut k = 0_usize;
-    // Settle for 30 s so that the engine compensates.
-    while k < 3000 {
-        let s = &recording.samples[k];
+    for (k, s) in recording.samples[..SETTLED].iter().enumerate() {
         for (i, f) in input_frames(&dbc, &ins, s, (k % 16) as u8)
             .iter()
             .enumerate()
@@ -359,11 +356,23 @@ fn daemon_stale_and_missing_inputs_pass_the_command_through_and_say_why() {
             core.on_frame(f, k as u64 * STEP_NS + i as u64 * 10_000);
         }
         core.take_output().for_each(drop);
-        k += 1;
     }
-    assert_eq!(core.state(), fdid::run::DaemonState::Compensating);
+    (ins, dbc, core, recording)
+}
 
-    // Sample k loses its pitch frame: the deadline cuts the tick, the step is stale.
+/// Samples [`settled_core`] runs.
+const SETTLED: usize = 3000;
+
+#[test]
+fn daemon_rides_through_a_stale_tick_passes_through_on_silence_and_says_why() {
+    let dir = tempfile::tempdir().unwrap();
+    let (ins, dbc, mut core, recording) = settled_core(dir.path());
+    let k = SETTLED;
+    assert_eq!(core.state(), fdid::run::DaemonState::Compensating);
+    let held = core.last_report().unwrap().step.applied[0];
+
+    // Sample k loses its pitch frame: the deadline cuts the tick, the step is stale, and the
+    // last correction is held through it (compensation.stale_hold_ms, 100 ms by default).
     let s = &recording.samples[k];
     let frames = input_frames(&dbc, &ins, s, (k % 16) as u8);
     let pitch_id = dbc.message("Sensors_Pitch_M2").unwrap().id;
@@ -376,27 +385,73 @@ fn daemon_stale_and_missing_inputs_pass_the_command_through_and_say_why() {
     let out: Vec<Frame> = core.take_output().collect();
     let status = output(&dbc, &out, "Fdid_Status");
     assert_eq!(status["reason_input_stale"], 1.0, "{status:?}");
-    assert_eq!(status["state"], 2.0, "pass-through: {status:?}");
+    assert_eq!(status["state"], 1.0, "still compensating: {status:?}");
+    let report = core.last_report().unwrap();
+    assert!(report.step.riding_through);
+    assert_eq!(report.step.applied[0], held, "the correction is held");
     let commands = output(&dbc, &out, "Fdid_Commands");
     let raw = input_frames(&dbc, &ins, s, 0);
     let sent = decoded(&dbc, &ins, &raw, s).commands;
     assert!(
-        (commands["generator_torque_ref_compensated"] - sent.generator_torque_ref_nm).abs()
+        (commands["generator_torque_ref_compensated"] - (sent.generator_torque_ref_nm - held))
+            .abs()
             <= 0.005 + 1e-9,
-        "the controller's command passes through: {commands:?} vs {sent:?}"
+        "the held correction is applied: {commands:?} vs {sent:?} − {held}"
     );
     assert_eq!(core.counters().stale_ticks, 1);
 
-    // Then the bus goes silent: after the input timeout, stale steps keep saying so.
+    // Then the bus goes silent: after the input timeout, pass-through at once, and the
+    // status says why.
     let silent_from = t0 + 5_000_000;
     assert!(!core.on_clock(silent_from + 49_000_000));
     assert!(core.on_clock(silent_from + 50_000_000));
     let out: Vec<Frame> = core.take_output().collect();
     let status = output(&dbc, &out, "Fdid_Status");
-    assert_eq!((status["reason_input_stale"], status["state"]), (1.0, 2.0));
+    assert_eq!(
+        (
+            status["reason_input_silent"],
+            status["reason_input_stale"],
+            status["state"]
+        ),
+        (1.0, 0.0, 2.0),
+        "{status:?}"
+    );
     assert_eq!(core.counters().stale_ticks, 2);
     // The deadline the loop sleeps to is the next timeout.
     assert_eq!(core.next_deadline(), Some(silent_from + 100_000_000));
+}
+
+#[test]
+fn daemon_passes_through_when_a_frame_stays_missing_longer_than_the_hold() {
+    let dir = tempfile::tempdir().unwrap();
+    let (ins, dbc, mut core, recording) = settled_core(dir.path());
+    let pitch_id = dbc.message("Sensors_Pitch_M2").unwrap().id;
+    let mut states = Vec::new();
+    // From here on, the second pitch frame is gone for good.
+    for k in SETTLED..SETTLED + 20 {
+        let s = &recording.samples[k];
+        let t0 = k as u64 * STEP_NS;
+        for f in input_frames(&dbc, &ins, s, (k % 16) as u8)
+            .iter()
+            .filter(|f| f.id != pitch_id)
+        {
+            core.on_frame(f, t0);
+        }
+        core.on_clock(t0 + 5_000_000);
+        core.take_output().for_each(drop);
+        states.push(core.state());
+    }
+    use fdid::run::DaemonState::{Compensating, PassThrough};
+    // The default hold is 100 ms: ten stale samples ride through, the eleventh passes through.
+    assert_eq!(&states[..10], &[Compensating; 10]);
+    assert!(states[10..].iter().all(|&s| s == PassThrough), "{states:?}");
+    assert!(
+        core.last_report()
+            .unwrap()
+            .step
+            .pass_through
+            .contains(estimation::runtime::compensation::HealthIssue::InputStale)
+    );
 }
 
 #[test]

@@ -113,6 +113,7 @@ fn the_frames_the_daemon_uses_are_there() {
                 "reason_observer_failed",
                 "reason_time_step",
                 "reason_shape",
+                "reason_input_silent",
                 "malformed_frames",
                 "stale_ticks",
                 "tx_dropped",

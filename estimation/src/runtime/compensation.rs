@@ -32,6 +32,26 @@
 //! correction computed from an estimate we no longer trust is worse than the uncorrected
 //! controller, which the turbine was designed to run with (4-20).
 //!
+//! # Riding through stale samples
+//!
+//! A sample whose only issue is [`HealthIssue::InputStale`] (a frame of the tick missing or
+//! late at the deadline, the others in) does not stop the compensation while the run of such
+//! samples is at most [`CompensationConfig::stale_hold_samples`] long: the applied correction is
+//! *held* at its last value (not moved towards `f̂`, which the stale sample cannot confirm) and
+//! applied to this sample's signals. The next fresh sample moves it on under the rate limit, so
+//! there is no bump. A longer run, any other issue, and [`HealthIssue::InputSilent`] (no frame at
+//! all) end it as above. During the re-engage hold-off such a sample passes through and neither
+//! counts towards the hold-off nor restarts it.
+//!
+//! Why the hold is safe for the bound: the correction is built to follow the fault only slowly.
+//! It is rate limited to `max_rate_per_s`, and the estimate it follows is low-pass filtered
+//! (time constant 1 s in the shipped configuration). Over a hold of `N` samples a fresh
+//! correction could have moved at most `max_rate_per_s · N · Ts` (1 kN·m for the torque channel
+//! at the default 10 samples), the same lag the rate limit already accepts in normal operation,
+//! and the filtered estimate by at most `1 − e^{−N Ts/τ}` (10 %) of its distance to the raw one.
+//! Falling back instead would remove the whole correction at once: with the thesis's 50 %
+//! torque loss, half the torque for the 1 s re-engage hold-off.
+//!
 //! A NaN (or infinite) command is passed through unchanged: the daemon never invents a
 //! setpoint, and the controller's own NaN is the honest signal to whatever reads `u_c`. Where
 //! the input slice is too short, the missing outputs are NaN for the same reason.
@@ -46,6 +66,10 @@ use crate::model::{FaultKind, Model};
 /// Default number of healthy samples passed through before the correction is re-engaged:
 /// 1 s at the 100 Hz controller rate.
 pub const DEFAULT_REENGAGE_SAMPLES: u32 = 100;
+
+/// Default longest run of stale samples the applied correction is held through (see the
+/// module documentation): 100 ms at the 100 Hz controller rate.
+pub const DEFAULT_STALE_HOLD_SAMPLES: u32 = 10;
 
 /// Relative tolerance of the matching condition (4-23)/(4-25) when `K_f` is computed from a
 /// model: `‖B K_f e_j − B_f e_j‖ ≤ tol · ‖B_f e_j‖`.
@@ -70,11 +94,14 @@ pub enum HealthIssue {
     TimeStep,
     /// A slice handed to [`Compensator::step`] has the wrong length (seen by the compensator).
     Shape,
+    /// No input frame at all for the input timeout (reported by the tick assembly): the bus or
+    /// the turbine went silent. Unlike [`HealthIssue::InputStale`] it is never ridden through.
+    InputSilent,
 }
 
 impl HealthIssue {
     /// Every issue, in bit order.
-    pub const ALL: [Self; 7] = [
+    pub const ALL: [Self; 8] = [
         Self::InputStale,
         Self::NonFinite,
         Self::ResidualExceeded,
@@ -82,6 +109,7 @@ impl HealthIssue {
         Self::ObserverFailed,
         Self::TimeStep,
         Self::Shape,
+        Self::InputSilent,
     ];
 
     /// The issue's bit in [`HealthFlags::bits`].
@@ -207,6 +235,9 @@ pub struct CompensationConfig {
     /// Healthy samples passed through after an issue (and after start) before the correction is
     /// applied again.
     pub reengage_samples: u32,
+    /// Longest run of samples whose only issue is [`HealthIssue::InputStale`] that the applied
+    /// correction is held through (see the module documentation); 0: none.
+    pub stale_hold_samples: u32,
 }
 
 impl CompensationConfig {
@@ -215,6 +246,7 @@ impl CompensationConfig {
         Self {
             channels: vec![limits; l_f],
             reengage_samples: DEFAULT_REENGAGE_SAMPLES,
+            stale_hold_samples: DEFAULT_STALE_HOLD_SAMPLES,
         }
     }
 }
@@ -297,8 +329,11 @@ pub struct CompensationStep<'a> {
     pub y_c: &'a [f64],
     /// Whether the correction is applied this sample (`false`: pass-through).
     pub active: bool,
+    /// Whether this sample is stale and the last correction is held through it (`active` is
+    /// then `true` and `reasons` is [`HealthIssue::InputStale`]).
+    pub riding_through: bool,
     /// The issues of this sample (the given health plus what the compensator saw); empty while
-    /// active and during the hold-off.
+    /// active, except when riding through, and during the hold-off.
     pub reasons: HealthFlags,
     /// Every issue since the compensation last stopped; cleared when it re-engages. Empty with
     /// `active == false` means the start-up hold-off.
@@ -323,8 +358,11 @@ pub struct Compensator {
     targets: Vec<ChannelTarget>,
     limits: Vec<ChannelLimits>,
     reengage_samples: u32,
+    stale_hold_samples: u32,
     active: bool,
     healthy_streak: u32,
+    /// Stale samples ridden through since the last fresh one.
+    stale_run: u32,
     episode: HealthFlags,
     applied: Vec<f64>,
     limiting: Vec<Limiting>,
@@ -471,8 +509,10 @@ impl Compensator {
             targets,
             limits: config.channels,
             reengage_samples: config.reengage_samples,
+            stale_hold_samples: config.stale_hold_samples,
             active: false,
             healthy_streak: 0,
+            stale_run: 0,
             episode: HealthFlags::HEALTHY,
             applied: vec![0.0; l_f],
             limiting: vec![Limiting::default(); l_f],
@@ -520,6 +560,7 @@ impl Compensator {
     pub fn reset(&mut self) {
         self.active = false;
         self.healthy_streak = 0;
+        self.stale_run = 0;
         self.episode = HealthFlags::HEALTHY;
         self.applied.fill(0.0);
         self.limiting.fill(Limiting::default());
@@ -565,18 +606,29 @@ impl Compensator {
         pass_through(&mut self.u_c, u);
         pass_through(&mut self.y_c, y);
 
+        let stale_only = reasons == HealthFlags::from_issue(HealthIssue::InputStale);
+        let holdable = stale_only && self.stale_run < self.stale_hold_samples;
+        let riding_through = holdable && self.active;
         if reasons.is_healthy() {
+            self.stale_run = 0;
             self.healthy_streak = self.healthy_streak.saturating_add(1);
             if !self.active && self.healthy_streak > self.reengage_samples {
                 self.active = true;
                 self.episode = HealthFlags::HEALTHY;
             }
+        } else if holdable {
+            // Active: the correction stays as it is, the stale sample cannot confirm a change.
+            // In the hold-off: the sample neither counts towards it nor restarts it.
+            self.stale_run += 1;
+            self.limiting.fill(Limiting::default());
         } else {
             self.disengage(reasons);
         }
 
         if self.active {
-            self.limit_towards(f_hat, dt_s);
+            if !riding_through {
+                self.limit_towards(f_hat, dt_s);
+            }
             subtract_product(&mut self.u_c, &self.k_f, &self.applied);
             subtract_product(&mut self.y_c, &self.d_f, &self.applied);
             if !(finite(&self.u_c) && finite(&self.y_c)) {
@@ -597,6 +649,7 @@ impl Compensator {
             u_c: &self.u_c,
             y_c: &self.y_c,
             active: self.active,
+            riding_through: riding_through && self.active,
             reasons,
             episode: self.episode,
             holdoff_remaining,
@@ -609,6 +662,7 @@ impl Compensator {
     fn disengage(&mut self, reasons: HealthFlags) {
         self.active = false;
         self.healthy_streak = 0;
+        self.stale_run = 0;
         self.episode = self.episode.union(reasons);
         self.applied.fill(0.0);
         self.limiting.fill(Limiting::default());

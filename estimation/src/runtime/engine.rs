@@ -26,6 +26,20 @@ use super::compensation::{
 };
 use super::observer::{ObserverError, RuntimeObserver, StepError};
 
+/// How complete a sample's inputs are, as the tick assembly saw them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TickInputs {
+    /// Every input of the sample came in time.
+    Fresh,
+    /// Some input came late or not at all; the others are this sample's
+    /// ([`HealthIssue::InputStale`], ridden through for a bounded run: see
+    /// [`super::compensation`]).
+    Stale,
+    /// No input frame at all for the input timeout ([`HealthIssue::InputSilent`]: pass-through
+    /// at once).
+    Silent,
+}
+
 /// Which command the plant receives, and therefore which one the observer must be fed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum AppliedCommand {
@@ -112,6 +126,9 @@ pub struct EngineStep {
     pub y_c: Vec<f64>,
     /// Whether the compensation is applied on this sample.
     pub compensating: bool,
+    /// Whether this sample is stale and the last correction is held through it (then
+    /// `compensating` is `true`; see [`super::compensation`]).
+    pub riding_through: bool,
     /// Why not, if it is not (empty while re-engaging after an issue).
     pub pass_through: HealthFlags,
     /// Everything that went wrong since the compensation last stopped.
@@ -139,6 +156,7 @@ impl Clone for EngineStep {
             u_c: Vec::new(),
             y_c: Vec::new(),
             compensating: false,
+            riding_through: false,
             pass_through: HealthFlags::default(),
             episode: HealthFlags::default(),
             holdoff_remaining: 0,
@@ -164,6 +182,7 @@ impl Clone for EngineStep {
             u_c,
             y_c,
             compensating,
+            riding_through,
             pass_through,
             episode,
             holdoff_remaining,
@@ -181,6 +200,7 @@ impl Clone for EngineStep {
         u_c.clone_from(&source.u_c);
         y_c.clone_from(&source.y_c);
         *compensating = source.compensating;
+        *riding_through = source.riding_through;
         *pass_through = source.pass_through;
         *episode = source.episode;
         *holdoff_remaining = source.holdoff_remaining;
@@ -256,6 +276,7 @@ impl Engine {
             u_c: vec![0.0; m],
             y_c: vec![0.0; p],
             compensating: false,
+            riding_through: false,
             pass_through: HealthFlags::HEALTHY,
             episode: HealthFlags::HEALTHY,
             holdoff_remaining: 0,
@@ -291,27 +312,34 @@ impl Engine {
     }
 
     /// One sample: the controller's command `u` (`m`), the measurement `y` (`p`), the premise
-    /// values (the model's order), whether an input of this sample is stale, and the time since
-    /// the previous sample `dt_s` [s]. See the module documentation for the order of the
-    /// stages.
+    /// values (the model's order), how complete the sample's inputs are, and the time since the
+    /// previous sample `dt_s` [s]. See the module documentation for the order of the stages.
     pub fn step(
         &mut self,
         u: &[f64],
         y: &[f64],
         premises: &[f64],
-        stale: bool,
+        inputs: TickInputs,
         dt_s: f64,
     ) -> &EngineStep {
         let mut health = self.carried;
-        if stale {
-            health.insert(HealthIssue::InputStale);
+        match inputs {
+            TickInputs::Fresh => {}
+            TickInputs::Stale => health.insert(HealthIssue::InputStale),
+            TickInputs::Silent => health.insert(HealthIssue::InputSilent),
         }
         // 1. Compensation from f̂_{k−1}.
         let c = self.compensator.step(u, y, &self.last_fault, health, dt_s);
         copy(&mut self.out.u_c, c.u_c);
         copy(&mut self.out.y_c, c.y_c);
         self.out.compensating = c.active;
-        self.out.pass_through = c.reasons;
+        self.out.riding_through = c.riding_through;
+        // The issues that made it pass through (none while riding through a stale sample).
+        self.out.pass_through = if c.active {
+            HealthFlags::HEALTHY
+        } else {
+            c.reasons
+        };
         self.out.episode = c.episode;
         self.out.holdoff_remaining = c.holdoff_remaining;
         copy(&mut self.out.applied, c.applied);

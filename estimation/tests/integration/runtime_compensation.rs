@@ -23,6 +23,7 @@ fn turbine_like(limits: ChannelLimits, reengage_samples: u32) -> Compensator {
         CompensationConfig {
             channels: vec![limits; 2],
             reengage_samples,
+            stale_hold_samples: 0,
         },
     )
     .unwrap()
@@ -65,6 +66,7 @@ fn explicit_matrices_apply_the_full_products() {
         CompensationConfig {
             channels: vec![ChannelLimits::UNLIMITED; 2],
             reengage_samples: 0,
+            stale_hold_samples: 0,
         },
     )
     .unwrap();
@@ -428,6 +430,7 @@ fn invalid_configurations_are_rejected() {
     let config = |limits| CompensationConfig {
         channels: vec![limits],
         reengage_samples: 0,
+        stale_hold_samples: 0,
     };
     assert!(matches!(
         Compensator::from_targets(
@@ -475,4 +478,58 @@ fn invalid_configurations_are_rejected() {
     )
     .unwrap_err();
     assert_eq!(err, CompensationError::NonFinite { what: "K_f" });
+}
+
+#[test]
+fn a_stale_run_within_the_bound_holds_the_correction_and_resumes_without_a_bump() {
+    let rate = 1000.0;
+    let mut comp = Compensator::from_targets(
+        2,
+        4,
+        &[
+            ChannelTarget::Actuator { input: 0 },
+            ChannelTarget::Sensor { output: 0 },
+        ],
+        CompensationConfig {
+            channels: vec![ChannelLimits::new(f64::INFINITY, rate); 2],
+            reengage_samples: 0,
+            stale_hold_samples: 3,
+        },
+    )
+    .unwrap();
+    let stale = HealthFlags::from_issue(HealthIssue::InputStale);
+    // Engaged and following a ramp of the estimate.
+    let mut f = 0.0;
+    let mut last = 0.0;
+    for _ in 0..50 {
+        f += 5.0;
+        last = comp
+            .step(&U, &Y, &[f, 0.0], HealthFlags::HEALTHY, DT_S)
+            .applied[0];
+    }
+    // Three stale samples: held where it was, even though the estimate jumps.
+    for _ in 0..3 {
+        let out = comp.step(&U, &Y, &[f + 500.0, 0.0], stale, DT_S);
+        assert!(out.active && out.riding_through);
+        assert_eq!(out.reasons, stale);
+        assert_eq!(out.applied[0], last);
+        assert_eq!(out.u_c[0], U[0] - last);
+    }
+    // Fresh again: it moves on from the held value under the rate limit.
+    let out = comp.step(&U, &Y, &[f + 500.0, 0.0], HealthFlags::HEALTHY, DT_S);
+    assert!(out.active && !out.riding_through);
+    assert!((out.applied[0] - (last + rate * DT_S)).abs() < 1e-9);
+    // The count restarts after a fresh sample: three more are held, the fourth is not.
+    for _ in 0..3 {
+        assert!(comp.step(&U, &Y, &[f, 0.0], stale, DT_S).riding_through);
+    }
+    let out = comp.step(&U, &Y, &[f, 0.0], stale, DT_S);
+    assert!(!out.active && !out.riding_through && out.u_c == U);
+    // Any other issue is never ridden through, stale or not.
+    let mut comp = engaged();
+    let both = stale.with(HealthIssue::ResidualExceeded);
+    assert!(!comp.step(&U, &Y, &[100.0, 0.1], both, DT_S).active);
+    let mut comp = engaged();
+    let silent = HealthFlags::from_issue(HealthIssue::InputSilent);
+    assert!(!comp.step(&U, &Y, &[100.0, 0.1], silent, DT_S).active);
 }

@@ -9,7 +9,7 @@ use estimation::Model;
 use estimation::gains_file::GainsFile;
 use estimation::runtime::alarm::AlarmConfig;
 use estimation::runtime::compensation::{ChannelLimits, CompensationConfig, HealthIssue};
-use estimation::runtime::engine::{AppliedCommand, Engine, EngineConfig, EngineError};
+use estimation::runtime::engine::{AppliedCommand, Engine, EngineConfig, EngineError, TickInputs};
 
 const TS: f64 = 0.01;
 
@@ -48,7 +48,7 @@ const MU: [f64; 3] = [1.6, 10.0, 6.0];
 fn settle(engine: &mut Engine, n: usize) -> bool {
     let mut on = false;
     for _ in 0..n {
-        on = engine.step(&U, &Y, &MU, false, TS).compensating;
+        on = engine.step(&U, &Y, &MU, TickInputs::Fresh, TS).compensating;
     }
     on
 }
@@ -57,7 +57,7 @@ fn settle(engine: &mut Engine, n: usize) -> bool {
 fn starts_in_hold_off_then_compensates() {
     let (model, gains) = files();
     let mut engine = Engine::new(&model, &gains, config(100)).unwrap();
-    let first = engine.step(&U, &Y, &MU, false, TS);
+    let first = engine.step(&U, &Y, &MU, TickInputs::Fresh, TS);
     assert!(!first.compensating);
     assert_eq!(first.u_c, U);
     assert!(first.pass_through.is_healthy(), "hold-off is not an issue");
@@ -66,22 +66,39 @@ fn starts_in_hold_off_then_compensates() {
 }
 
 #[test]
-fn stale_input_passes_the_command_through_and_says_why() {
+fn a_short_stale_run_holds_the_correction_a_longer_one_passes_through() {
     let (model, gains) = files();
-    let mut engine = Engine::new(&model, &gains, config(50)).unwrap();
+    let mut config = config(50);
+    config.compensation.stale_hold_samples = 10;
+    let mut engine = Engine::new(&model, &gains, config).unwrap();
     assert!(settle(&mut engine, 300));
-    for _ in 0..10 {
-        let s = engine.step(&U, &Y, &MU, true, TS);
-        assert!(!s.compensating);
-        assert_eq!(s.u_c, U, "bit-for-bit pass-through");
-        assert_eq!(s.y_c, Y);
-        assert!(s.pass_through.contains(HealthIssue::InputStale));
+    let held = engine
+        .step(&U, &Y, &MU, TickInputs::Fresh, TS)
+        .applied
+        .clone();
+    assert!(
+        held.iter().any(|&c| c != 0.0),
+        "a correction to hold: {held:?}"
+    );
+    // Up to the bound: still compensating, with the last correction, and saying why.
+    for k in 0..10 {
+        let s = engine.step(&U, &Y, &MU, TickInputs::Stale, TS);
+        assert!(s.compensating && s.riding_through, "stale sample {k}");
+        assert_eq!(s.applied, held, "the correction is held, not moved");
+        assert!((s.u_c[0] - (U[0] - held[0])).abs() < 1e-9);
+        assert!(s.pass_through.is_healthy());
         assert!(s.observer_ok, "the observer keeps estimating");
     }
+    // One more: the run is too long, pass-through bit for bit.
+    let s = engine.step(&U, &Y, &MU, TickInputs::Stale, TS);
+    assert!(!s.compensating && !s.riding_through);
+    assert_eq!(s.u_c, U, "bit-for-bit pass-through");
+    assert_eq!(s.y_c, Y);
+    assert!(s.pass_through.contains(HealthIssue::InputStale));
     // Back to healthy: 50 samples of hold-off, then compensating again.
     let mut first_on = None;
     for k in 0..100 {
-        if engine.step(&U, &Y, &MU, false, TS).compensating {
+        if engine.step(&U, &Y, &MU, TickInputs::Fresh, TS).compensating {
             first_on = Some(k);
             break;
         }
@@ -90,14 +107,60 @@ fn stale_input_passes_the_command_through_and_says_why() {
 }
 
 #[test]
+fn isolated_stale_samples_never_stop_the_compensation() {
+    let (model, gains) = files();
+    let mut config = config(50);
+    config.compensation.stale_hold_samples = 1;
+    let mut engine = Engine::new(&model, &gains, config).unwrap();
+    assert!(settle(&mut engine, 300));
+    for k in 0..1000 {
+        let inputs = if k % 2 == 0 {
+            TickInputs::Stale
+        } else {
+            TickInputs::Fresh
+        };
+        let s = engine.step(&U, &Y, &MU, inputs, TS);
+        assert!(s.compensating, "sample {k}");
+        assert_eq!(s.riding_through, inputs == TickInputs::Stale);
+    }
+}
+
+#[test]
+fn silence_passes_the_command_through_at_once() {
+    let (model, gains) = files();
+    let mut engine = Engine::new(&model, &gains, config(50)).unwrap();
+    assert!(settle(&mut engine, 300));
+    let s = engine.step(&U, &Y, &MU, TickInputs::Silent, TS);
+    assert!(!s.compensating && !s.riding_through);
+    assert_eq!(s.u_c, U, "bit-for-bit pass-through");
+    assert!(s.pass_through.contains(HealthIssue::InputSilent));
+    assert!(!s.pass_through.contains(HealthIssue::InputStale));
+}
+
+#[test]
+fn without_a_hold_one_stale_sample_passes_through() {
+    let (model, gains) = files();
+    let mut config = config(50);
+    config.compensation.stale_hold_samples = 0;
+    let mut engine = Engine::new(&model, &gains, config).unwrap();
+    assert!(settle(&mut engine, 300));
+    let s = engine.step(&U, &Y, &MU, TickInputs::Stale, TS);
+    assert!(!s.compensating);
+    assert!(s.pass_through.contains(HealthIssue::InputStale));
+}
+
+#[test]
 fn nan_measurement_is_refused_and_stops_the_compensation() {
     let (model, gains) = files();
     let mut engine = Engine::new(&model, &gains, config(10)).unwrap();
     assert!(settle(&mut engine, 300));
-    let before = engine.step(&U, &Y, &MU, false, TS).fault.clone();
+    let before = engine
+        .step(&U, &Y, &MU, TickInputs::Fresh, TS)
+        .fault
+        .clone();
     let mut y = Y;
     y[1] = f64::NAN;
-    let s = engine.step(&U, &y, &MU, false, TS);
+    let s = engine.step(&U, &y, &MU, TickInputs::Fresh, TS);
     assert!(!s.observer_ok);
     assert!(s.observer_error.is_some());
     assert!(!s.compensating);
@@ -105,7 +168,7 @@ fn nan_measurement_is_refused_and_stops_the_compensation() {
     assert_eq!(s.u_c, U);
     assert_eq!(s.fault, before, "the last accepted estimate is kept");
     // The next, finite sample is still passed through (the observer's refusal is carried).
-    let s = engine.step(&U, &Y, &MU, false, TS);
+    let s = engine.step(&U, &Y, &MU, TickInputs::Fresh, TS);
     assert!(!s.compensating);
     assert!(s.pass_through.contains(HealthIssue::NonFinite));
 }
@@ -122,7 +185,7 @@ fn a_diverging_observer_is_reported_and_never_compensates() {
     let mut engine = Engine::new(&model, &gains, config(10)).unwrap();
     let mut failed_at = None;
     for k in 0..2000 {
-        let s = engine.step(&U, &Y, &MU, false, TS);
+        let s = engine.step(&U, &Y, &MU, TickInputs::Fresh, TS);
         if !s.observer_ok {
             failed_at.get_or_insert(k);
         }
@@ -153,7 +216,7 @@ fn an_implausible_estimate_stops_the_compensation() {
     mu[0] += 3.0;
     let mut stopped = false;
     for _ in 0..2000 {
-        let s = engine.step(&U, &y, &mu, false, TS);
+        let s = engine.step(&U, &y, &mu, TickInputs::Fresh, TS);
         if s.pass_through.contains(HealthIssue::EstimateImplausible) {
             assert!(!s.compensating);
             assert_eq!(s.y_c, y);
@@ -185,7 +248,7 @@ fn a_bad_configuration_is_refused() {
 fn a_step_copied_with_clone_from_is_equal_and_keeps_its_buffers() {
     let (model, gains) = files();
     let mut engine = Engine::new(&model, &gains, config(10)).unwrap();
-    let first = engine.step(&U, &Y, &MU, false, TS);
+    let first = engine.step(&U, &Y, &MU, TickInputs::Fresh, TS);
     let mut kept = first.clone();
     assert_eq!(kept, *first);
     let buffers = |s: &estimation::runtime::engine::EngineStep| {
@@ -203,9 +266,14 @@ fn a_step_copied_with_clone_from_is_equal_and_keeps_its_buffers() {
     };
     let before = buffers(&kept);
     // Healthy, stale, healthy again: every field changes at some point.
-    for stale in [false, true, false, false] {
+    for inputs in [
+        TickInputs::Fresh,
+        TickInputs::Stale,
+        TickInputs::Fresh,
+        TickInputs::Fresh,
+    ] {
         for _ in 0..20 {
-            let step = engine.step(&U, &Y, &MU, stale, TS);
+            let step = engine.step(&U, &Y, &MU, inputs, TS);
             kept.clone_from(step);
             assert_eq!(kept, *step);
         }

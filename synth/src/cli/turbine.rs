@@ -32,6 +32,10 @@ pub struct TurbineArgs {
     /// Longest wait for the daemon's reply to a sample, in milliseconds.
     #[arg(long, value_name = "MS", default_value_t = 200)]
     pub reply_timeout_ms: u64,
+    /// Leave out the last input frame of every N-th sample (a lost frame on purpose, to test
+    /// the daemon's ride-through of stale samples).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
+    pub drop_frame_every: Option<u64>,
     /// The DBC of the frames [default: the shipped turbine.dbc].
     #[arg(long, value_name = "FILE")]
     pub dbc: Option<PathBuf>,
@@ -65,6 +69,7 @@ pub fn run(args: TurbineArgs) -> Result<()> {
     let config = LiveConfig {
         lockstep: args.lockstep,
         reply_timeout: Duration::from_millis(args.reply_timeout_ms),
+        drop_frame_every: args.drop_frame_every,
     };
     // The error names the interface; its OS error is also its source, so print it once.
     let bus = BlockingSocket::open(&args.iface)?;

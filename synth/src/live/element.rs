@@ -255,6 +255,17 @@ impl<B: BlockingTransport> LoopElement for LiveTurbine<B> {
             return;
         };
         let mut sent_all = true;
+        let dropped = self
+            .config
+            .drop_frame_every
+            .is_some_and(|n| n > 0 && tick.index > 0 && tick.index % n == 0);
+        let frames = match frames.split_last() {
+            Some((_, rest)) if dropped => {
+                self.stats.frames_dropped += 1;
+                rest
+            }
+            _ => frames,
+        };
         for frame in frames {
             if let Err(error) = self.bus.send(frame) {
                 sent_all = false;

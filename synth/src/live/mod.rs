@@ -65,6 +65,10 @@ pub struct LiveConfig {
     pub lockstep: bool,
     /// Longest wait for a reply.
     pub reply_timeout: Duration,
+    /// Every this many samples (from sample `n` on), the sample's last input frame is not sent:
+    /// a lost frame on purpose, for the daemon's ride-through (`synth turbine
+    /// --drop-frame-every`). `None`: every frame is sent.
+    pub drop_frame_every: Option<u64>,
 }
 
 impl Default for LiveConfig {
@@ -72,6 +76,7 @@ impl Default for LiveConfig {
         Self {
             lockstep: false,
             reply_timeout: Duration::from_millis(200),
+            drop_frame_every: None,
         }
     }
 }
@@ -101,6 +106,7 @@ pub(crate) struct Stats {
     pub replies: u64,
     pub latency_sum_s: f64,
     pub latency_max_s: f64,
+    pub frames_dropped: u64,
 }
 
 impl Stats {
@@ -163,6 +169,8 @@ pub struct LiveReport {
     pub malformed_replies: u64,
     /// Input values sent clamped to their signal's range.
     pub clamped_values: u64,
+    /// Input frames left out on purpose (`drop_frame_every`).
+    pub frames_dropped: u64,
     /// Whether the run was stopped by a signal before its end.
     pub interrupted: bool,
     /// The MCAP file written, if any (set by the caller).
@@ -209,6 +217,7 @@ impl LiveReport {
             late_ticks: stats.late_ticks,
             malformed_replies: decoder.malformed(),
             clamped_values: encoder.clamped(),
+            frames_dropped: stats.frames_dropped,
             interrupted: false,
             out: None,
         }
@@ -287,6 +296,13 @@ impl std::fmt::Display for LiveReport {
         }
         if self.clamped_values > 0 {
             write!(f, "; {} input values sent clamped", self.clamped_values)?;
+        }
+        if self.frames_dropped > 0 {
+            write!(
+                f,
+                "; {} input frames left out on purpose",
+                self.frames_dropped
+            )?;
         }
         match &self.out {
             Some(out) => write!(f, "; run written to {out}."),

@@ -195,6 +195,7 @@ fn lockstep(timeout_ms: u64) -> LiveConfig {
     LiveConfig {
         lockstep: true,
         reply_timeout: Duration::from_millis(timeout_ms),
+        drop_frame_every: None,
     }
 }
 
@@ -273,7 +274,7 @@ fn the_daemons_commands_are_applied_when_it_answers_and_the_raw_command_when_not
     assert_eq!(report.last_reply_sample, Some(499));
     let status = report.last_status.unwrap();
     assert_eq!(status.state, 1);
-    assert_eq!(status.reasons.len(), 7);
+    assert_eq!(status.reasons.len(), 8);
     assert_eq!(status.reasons[0], ("reason_input_stale".to_owned(), true));
     assert!(status.reasons[1..].iter().all(|(_, bit)| !bit));
     assert!(report.max_reply_latency_ms >= report.mean_reply_latency_ms);
@@ -535,6 +536,7 @@ fn in_real_time_ticks_are_paced_at_the_sample_time_and_a_wait_ends_before_the_ne
     let config = LiveConfig {
         lockstep: false,
         reply_timeout: Duration::from_millis(200),
+        drop_frame_every: None,
     };
     let started = Instant::now();
     let (_, report, _, _) = run_live(&scenario(1.0), config, |_| None);
@@ -573,4 +575,57 @@ fn the_cli_fails_at_start_naming_a_missing_interface() {
     assert!(stderr.contains("nosuchcan0"), "{stderr}");
     assert_eq!(stderr.lines().count(), 1, "{stderr}");
     assert!(!out.exists());
+}
+
+/// Keeps the identifiers of the frames sent; never answers.
+#[derive(Default)]
+struct Silent(Vec<u32>);
+
+impl BlockingTransport for Silent {
+    fn interface(&self) -> &str {
+        "silent0"
+    }
+
+    fn send(&mut self, frame: &Frame) -> Result<(), BusError> {
+        self.0.push(frame.id);
+        Ok(())
+    }
+
+    fn recv_timeout(&mut self, _timeout: Duration) -> Result<Option<Frame>, BusError> {
+        Ok(None)
+    }
+}
+
+#[test]
+fn drop_frame_every_leaves_out_the_last_input_frame_of_every_nth_sample() {
+    let config = LiveConfig {
+        drop_frame_every: Some(10),
+        ..lockstep(1)
+    };
+    let mut turbine = LiveTurbine::new(Silent::default(), dbc(), config).unwrap();
+    let mut sim = Simulation::new(&scenario(1.0)).unwrap();
+    let cancel = AtomicBool::new(false);
+    let report = live::run(
+        &mut sim,
+        &mut turbine,
+        &mut Collect::default(),
+        &cancel,
+        |_| {},
+    )
+    .unwrap();
+    // Samples 10, 20, …, 90 of the 100 lose one frame each.
+    assert_eq!(report.frames_dropped, 9);
+    let ids = &turbine.bus_mut().0;
+    assert_eq!(ids.len(), 6 * 100 - 9);
+    let per_sample: Vec<u32> = ids[..6].to_vec();
+    let last = *per_sample.last().unwrap();
+    assert_eq!(ids.iter().filter(|&&id| id == last).count(), 100 - 9);
+    for &id in &per_sample[..5] {
+        assert_eq!(ids.iter().filter(|&&i| i == id).count(), 100, "id {id:#x}");
+    }
+    assert!(
+        report
+            .to_string()
+            .contains("9 input frames left out on purpose")
+    );
 }

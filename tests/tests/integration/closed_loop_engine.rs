@@ -16,7 +16,7 @@
 use estimation::Model;
 use estimation::gains_file::GainsFile;
 use estimation::runtime::alarm::AlarmConfig;
-use estimation::runtime::engine::{AppliedCommand, Engine, EngineConfig};
+use estimation::runtime::engine::{AppliedCommand, Engine, EngineConfig, TickInputs};
 use fdid::plant::PlantInterface;
 use synth::closed_loop::{ActuatorSetpoints, LoopElement, Tick};
 use synth::controller::ControllerOutput;
@@ -65,6 +65,26 @@ fn engine() -> Engine {
 struct EngineInLoop {
     engine: Engine,
     compensating_samples: usize,
+    /// Every this many samples, the controller's command frame is lost: the sample is stale
+    /// and the engine gets the previous sample's command, as the daemon's tick assembly holds
+    /// a missing message's last values.
+    drop_every: Option<u64>,
+    last_command: [f64; 2],
+    stale_samples: usize,
+    riding_through_samples: usize,
+}
+
+impl EngineInLoop {
+    fn new(drop_every: Option<u64>) -> Self {
+        Self {
+            engine: engine(),
+            compensating_samples: 0,
+            drop_every,
+            last_command: [0.0; 2],
+            stale_samples: 0,
+            riding_through_samples: 0,
+        }
+    }
 }
 
 impl LoopElement for EngineInLoop {
@@ -90,7 +110,17 @@ impl LoopElement for EngineInLoop {
             / 6.0;
         let omega_r = m(SensorId::RotorSpeed1);
         let lambda = 57.5 * omega_r / m(SensorId::WindSpeed);
-        let u = [controller.generator_torque_ref_nm, controller.pitch_ref_deg];
+        let fresh = [controller.generator_torque_ref_nm, controller.pitch_ref_deg];
+        let dropped = self
+            .drop_every
+            .is_some_and(|n| tick.index > 0 && tick.index % n == 0);
+        let (u, inputs) = if dropped {
+            self.stale_samples += 1;
+            (self.last_command, TickInputs::Stale)
+        } else {
+            (fresh, TickInputs::Fresh)
+        };
+        self.last_command = u;
         let y = [
             omega_r,
             m(SensorId::GeneratorSpeed1),
@@ -99,9 +129,12 @@ impl LoopElement for EngineInLoop {
         ];
         let step = self
             .engine
-            .step(&u, &y, &[omega_r, beta, lambda], false, tick.sample_time_s);
+            .step(&u, &y, &[omega_r, beta, lambda], inputs, tick.sample_time_s);
         if step.compensating {
             self.compensating_samples += 1;
+        }
+        if step.riding_through {
+            self.riding_through_samples += 1;
         }
         setpoints.generator_torque_nm = step.u_c[0];
     }
@@ -196,10 +229,7 @@ fn three_runs(wind_m_s: f64, f: impl Fn(&Sample) -> f64 + Copy) -> (f64, f64, us
     let faulty = Simulation::new(&scenario(wind_m_s, true))
         .unwrap()
         .collect();
-    let mut element = EngineInLoop {
-        engine: engine(),
-        compensating_samples: 0,
-    };
+    let mut element = EngineInLoop::new(None);
     let compensated = Simulation::new(&scenario(wind_m_s, true))
         .unwrap()
         .collect_with(&mut element);
@@ -242,4 +272,41 @@ fn partial_load_torque_loss_rotor_speed_follows_the_fault_free_run() {
     );
     assert!(without > 0.05, "the fault must matter: {without} rad/s");
     assert!(reduction >= 0.8, "reduction {reduction}");
+}
+
+#[test]
+fn one_lost_command_frame_in_fifty_keeps_the_reduction() {
+    let power = |s: &Sample| s.signals.generator_power_w;
+    let healthy = Simulation::new(&scenario(16.0, false)).unwrap().collect();
+    let faulty = Simulation::new(&scenario(16.0, true)).unwrap().collect();
+    let run = |drop_every| {
+        let mut element = EngineInLoop::new(drop_every);
+        let samples = Simulation::new(&scenario(16.0, true))
+            .unwrap()
+            .collect_with(&mut element);
+        (rms_deviation(&samples, &healthy, power), element)
+    };
+    let without = rms_deviation(&faulty, &healthy, power);
+    let (clean, _) = run(None);
+    let (dropping, element) = run(Some(50));
+    let reduction = |with: f64| 1.0 - with / without;
+    let kept = reduction(dropping) / reduction(clean);
+    eprintln!(
+        "16 m/s, 50 % torque loss, one command frame in 50 lost: reduction {:.2} % against \
+         {:.2} % without losses ({:.1} % of it kept); {} stale samples, {} ridden through",
+        100.0 * reduction(dropping),
+        100.0 * reduction(clean),
+        100.0 * kept,
+        element.stale_samples,
+        element.riding_through_samples
+    );
+    assert!(element.stale_samples >= 990, "{}", element.stale_samples);
+    // Every stale sample after the start-up hold-off is ridden through.
+    assert!(
+        element.riding_through_samples + 25 >= element.stale_samples,
+        "{} of {}",
+        element.riding_through_samples,
+        element.stale_samples
+    );
+    assert!(kept >= 0.95, "kept {kept}");
 }
