@@ -151,6 +151,21 @@ pub struct CompensationSection {
     /// of it count (`estimation::runtime::compensation`, "Riding through stale samples"). At
     /// most [`MAX_STALE_HOLD_MS`]; 0: none.
     pub stale_hold_ms: u64,
+    /// When a channel's correction is applied: `while_diagnosed` (its alarm is raised or the
+    /// diagnosis bank isolated the plant file's `component` of the channel; on a healthy
+    /// turbine the commands and readings pass unchanged) or `always` (the thesis's (4-22),
+    /// (4-26) as written: the correction carries the estimate's noise).
+    pub engage: Engage,
+}
+
+/// `compensation.engage`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Engage {
+    /// While the channel's fault is diagnosed.
+    WhileDiagnosed,
+    /// On every sample the compensation is active.
+    Always,
 }
 
 /// Largest `compensation.stale_hold_ms`: a hold as long as the re-engage hold-off would keep
@@ -164,6 +179,7 @@ impl Default for CompensationSection {
             max_rate_per_s: Vec::new(),
             plausible_max: Vec::new(),
             stale_hold_ms: 100,
+            engage: Engage::WhileDiagnosed,
         }
     }
 }

@@ -522,8 +522,13 @@ fn analyze_recording_on(
         .map(|&s| AlarmConfig::from_noise(s, rate))
         .collect::<Result<_, _>>()
         .map_err(|e| AnalyzeError::Options(format!("alarm thresholds: {e}")))?;
+    // The compensated commands are those the daemon sends by default
+    // (`compensation.engage = "while_diagnosed"`), engaged here by the channels' alarms; the
+    // bank, which runs after the engine here, does not engage them.
+    let mut compensation = plant.compensation();
+    compensation.engagement = estimation::runtime::compensation::Engagement::WhileDiagnosed;
     let config = EngineConfig {
-        compensation: plant.compensation(),
+        compensation,
         alarms: alarms.clone(),
         residual_bound: Vec::new(),
         applied: AppliedCommand::Raw,

@@ -59,6 +59,8 @@ struct RawFault {
     max_correction: f64,
     max_rate_per_s: f64,
     plausible_max: f64,
+    #[serde(default)]
+    component: Option<String>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -276,6 +278,19 @@ impl Check<'_, '_> {
                 self.problems
                     .key(&key, format!("`{}` is bound twice", f.model));
             }
+            if let Some(c) = &f.component
+                && !estimation::diagnosis::COMPONENT_NAMES.contains(&c.as_str())
+            {
+                let key = format!("fault[{}].component", i + 1);
+                let span = textfile::span_of(self.problems.text(), &key).unwrap_or_default();
+                self.problems.unknown(
+                    span,
+                    key,
+                    c,
+                    "diagnosis component",
+                    &estimation::diagnosis::COMPONENT_NAMES,
+                );
+            }
             for (field, v) in [
                 ("max_correction", f.max_correction),
                 ("max_rate_per_s", f.max_rate_per_s),
@@ -302,6 +317,11 @@ impl Check<'_, '_> {
                         max_rate_per_s: f.max_rate_per_s,
                         plausible_max: f.plausible_max,
                     },
+                    component: f.component.as_deref().and_then(|c| {
+                        estimation::diagnosis::COMPONENT_NAMES
+                            .iter()
+                            .position(|&n| n == c)
+                    }),
                 },
                 None => {
                     self.problems.key(
@@ -317,6 +337,7 @@ impl Check<'_, '_> {
                         estimate: String::new(),
                         alarm: String::new(),
                         limits: ChannelLimits::UNLIMITED,
+                        component: None,
                     }
                 }
             })

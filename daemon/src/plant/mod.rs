@@ -123,6 +123,10 @@ pub struct FaultChannel {
     pub alarm: String,
     /// Default compensation limits (the configuration's `[compensation]` overrides them).
     pub limits: ChannelLimits,
+    /// The diagnosis bank's component whose isolation engages this channel's correction as
+    /// its raised alarm does (`component` in the file, an index of
+    /// `estimation::diagnosis::COMPONENT_NAMES`; `compensation.engage = "while_diagnosed"`).
+    pub component: Option<usize>,
 }
 
 /// What an output quantity of the plant carries (the daemon's own are [`DAEMON_OUTPUTS`]).

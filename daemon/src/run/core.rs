@@ -18,12 +18,12 @@ use estimation::Model;
 use estimation::diagnosis::{Components, DiagnosisBank, DiagnosisStep, FaultClass};
 use estimation::gains_file::GainsFile;
 use estimation::runtime::alarm::{AlarmConfig, Severity};
-use estimation::runtime::compensation::{ChannelLimits, HealthIssue};
+use estimation::runtime::compensation::{ChannelLimits, Engagement, HealthIssue};
 use estimation::runtime::engine::{AppliedCommand, Engine, EngineConfig, EngineStep, TickInputs};
 use fdid_dbc::Dbc;
 
 use super::ticks::{TickAssembler, TickEvent};
-use crate::config::{Config, ConfigError, PlantReceives, SignalRef};
+use crate::config::{Config, ConfigError, Engage, PlantReceives, SignalRef};
 use crate::plant::{BusQuantity, PlantError, PlantInterface, PlantOutput};
 use fdid_can::Frame;
 
@@ -568,6 +568,10 @@ impl Setup {
         compensation.stale_hold_samples =
             u32::try_from(c.compensation.stale_hold_ms / c.engine.sample_time_ms.max(1))
                 .unwrap_or(u32::MAX);
+        compensation.engagement = match c.compensation.engage {
+            Engage::WhileDiagnosed => Engagement::WhileDiagnosed,
+            Engage::Always => Engagement::Always,
+        };
         let limits = &c.compensation;
         if !limits.max_correction.is_empty() {
             compensation.channels = limits
@@ -992,6 +996,13 @@ impl Core {
         if let Some(r) = self.last_report.take() {
             if let Some(d) = &r.diagnosis {
                 self.encode_diagnosis(&d.step);
+                // The bank's isolation engages the channels bound to its components, from the
+                // next sample on.
+                for (j, channel) in self.plant.faults.iter().enumerate() {
+                    if let Some(c) = channel.component {
+                        self.engine.set_diagnosed(j, d.step.is_faulty(c));
+                    }
+                }
             }
             self.encode_outputs(&r.step);
             self.last_report = Some(r);

@@ -137,6 +137,16 @@ fn config_bad_values_name_the_key() {
             "engine.plant_receives",
             "unknown value `both`",
         ),
+        (
+            "[compensation]\nstale_hold_ms = 1500\n",
+            "compensation.stale_hold_ms",
+            "longer than 1000 ms",
+        ),
+        (
+            "[compensation]\nengage = \"sometimes\"\n",
+            "compensation.engage",
+            "unknown value `sometimes`",
+        ),
     ] {
         let err = error(dir.path(), &format!("{b}\n{extra}"));
         assert_mentions(&err, &["fdid.toml", key, problem]);
@@ -290,6 +300,32 @@ fn config_named_files_that_are_wrong_are_named() {
             "unknown model input `beta_rf`",
             "did you mean `beta_ref`",
             "the model's input `beta_ref` is not bound",
+        ],
+    );
+}
+
+#[test]
+fn config_plant_fault_component_must_be_a_diagnosis_component() {
+    let dir = tempfile::tempdir().unwrap();
+    let plant = dir.path().join("plant.toml");
+    std::fs::write(
+        &plant,
+        fdid::plant::BENCHMARK_PLANT
+            .replace("component = \"converter\"", "component = \"convertor\""),
+    )
+    .unwrap();
+    let text = base(dir.path()).replacen(
+        "[files]\n",
+        &format!("[files]\nplant = \"{}\"\n", plant.display()),
+        1,
+    );
+    assert_mentions(
+        &error(dir.path(), &text),
+        &[
+            "plant.toml:",
+            "fault[1].component",
+            "unknown diagnosis component `convertor`",
+            "did you mean `converter`",
         ],
     );
 }

@@ -227,6 +227,21 @@ impl ChannelLimits {
     }
 }
 
+/// When a fault channel's correction is applied.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Engagement {
+    /// Always: `c` follows `f̂` whenever the compensation is active (the thesis's (4-22),
+    /// (4-26) as written).
+    #[default]
+    Always,
+    /// Only while the channel's fault is diagnosed: its alarm is raised or the diagnosis bank
+    /// isolated its component (the engine decides, [`Compensator::set_engaged`]); otherwise the
+    /// target of `c` is zero. On the healthy plant the commands and readings then pass
+    /// unchanged, bit for bit, instead of carrying the estimate's noise; the rate limit ramps a
+    /// correction in and out without a step.
+    WhileDiagnosed,
+}
+
 /// Configuration of a [`Compensator`] (the daemon fills it from its TOML file).
 #[derive(Debug, Clone, PartialEq)]
 pub struct CompensationConfig {
@@ -238,6 +253,8 @@ pub struct CompensationConfig {
     /// Longest run of samples whose only issue is [`HealthIssue::InputStale`] that the applied
     /// correction is held through (see the module documentation); 0: none.
     pub stale_hold_samples: u32,
+    /// When a channel's correction is applied (read by the engine).
+    pub engagement: Engagement,
 }
 
 impl CompensationConfig {
@@ -247,6 +264,7 @@ impl CompensationConfig {
             channels: vec![limits; l_f],
             reengage_samples: DEFAULT_REENGAGE_SAMPLES,
             stale_hold_samples: DEFAULT_STALE_HOLD_SAMPLES,
+            engagement: Engagement::Always,
         }
     }
 }
@@ -366,6 +384,8 @@ pub struct Compensator {
     episode: HealthFlags,
     applied: Vec<f64>,
     limiting: Vec<Limiting>,
+    /// Per channel, whether its correction follows `f̂` (else it goes to zero).
+    engaged: Vec<bool>,
     u_c: Vec<f64>,
     y_c: Vec<f64>,
 }
@@ -516,6 +536,7 @@ impl Compensator {
             episode: HealthFlags::HEALTHY,
             applied: vec![0.0; l_f],
             limiting: vec![Limiting::default(); l_f],
+            engaged: vec![true; l_f],
             u_c: vec![0.0; m],
             y_c: vec![0.0; p],
         })
@@ -554,6 +575,15 @@ impl Compensator {
     /// The limits of each fault channel.
     pub fn limits(&self) -> &[ChannelLimits] {
         &self.limits
+    }
+
+    /// Whether channel `channel`'s correction follows its estimate (`true`, the default) or
+    /// goes to zero under the rate limit (`false`); plausibility is checked either way. An
+    /// unknown channel is ignored.
+    pub fn set_engaged(&mut self, channel: usize, engaged: bool) {
+        if let Some(e) = self.engaged.get_mut(channel) {
+            *e = engaged;
+        }
     }
 
     /// Back to the start-up state: pass-through, zero correction, hold-off from the beginning.
@@ -668,15 +698,18 @@ impl Compensator {
         self.limiting.fill(Limiting::default());
     }
 
-    /// Moves each applied correction towards the clamped estimate under the rate limit.
+    /// Moves each applied correction towards the clamped estimate (zero for a channel not
+    /// engaged) under the rate limit.
     fn limit_towards(&mut self, f_hat: &[f64], dt_s: f64) {
-        for (((applied, limiting), limits), &f) in self
+        for ((((applied, limiting), limits), &f), &engaged) in self
             .applied
             .iter_mut()
             .zip(self.limiting.iter_mut())
             .zip(&self.limits)
             .zip(f_hat)
+            .zip(&self.engaged)
         {
+            let f = if engaged { f } else { 0.0 };
             let target = f.clamp(-limits.max_correction, limits.max_correction);
             let max_change = limits.max_rate_per_s * dt_s;
             let change = target - *applied;

@@ -13,7 +13,10 @@
 //!    the loop), the controller's `u_k` otherwise ([`AppliedCommand::Raw`], e.g. the offline
 //!    analysis of a recording, whose plant never saw our commands). Its failures and a residual
 //!    above its bound become health issues of the next sample.
-//! 3. **Alarms** ([`super::alarm`]) on `f̂_k`.
+//! 3. **Alarms** ([`super::alarm`]) on `f̂_k`. With
+//!    [`Engagement::WhileDiagnosed`](super::compensation::Engagement) a channel's correction is
+//!    engaged from the next sample on while its alarm is raised or the caller's diagnosis
+//!    ([`Engine::set_diagnosed`]) holds its fault present, and ramps back to zero otherwise.
 //!
 //! [`Engine::step`] allocates nothing and cannot panic.
 
@@ -22,7 +25,8 @@ use crate::model::Model;
 
 use super::alarm::{AlarmBank, AlarmBankError, AlarmConfig, AlarmState};
 use super::compensation::{
-    CompensationConfig, CompensationError, Compensator, HealthFlags, HealthIssue, Limiting,
+    CompensationConfig, CompensationError, Compensator, Engagement, HealthFlags, HealthIssue,
+    Limiting,
 };
 use super::observer::{ObserverError, RuntimeObserver, StepError};
 
@@ -224,6 +228,10 @@ pub struct Engine {
     /// `a = e^{−Ts/τ}` of the fault filter, `None` without one.
     filter_pole: Option<f64>,
     alarm_startup_samples: u64,
+    engagement: Engagement,
+    /// Per fault channel, whether the caller's diagnosis holds its fault present
+    /// ([`Engine::set_diagnosed`]).
+    diagnosed: Vec<bool>,
     /// Whether the filter has been initialised with a first estimate.
     filter_started: bool,
     next_sample: u64,
@@ -242,7 +250,13 @@ impl Engine {
         config: EngineConfig,
     ) -> Result<Self, EngineError> {
         let observer = RuntimeObserver::new(model, gains)?;
-        let compensator = Compensator::from_model(model, config.compensation)?;
+        let engagement = config.compensation.engagement;
+        let mut compensator = Compensator::from_model(model, config.compensation)?;
+        if engagement == Engagement::WhileDiagnosed {
+            for j in 0..compensator.l_f() {
+                compensator.set_engaged(j, false);
+            }
+        }
         let l_f = observer.l_f();
         if config.alarms.len() != l_f {
             return Err(EngineError::Size {
@@ -294,6 +308,8 @@ impl Engine {
             last_fault: vec![0.0; l_f],
             filter_pole,
             alarm_startup_samples: config.alarm_startup_samples,
+            engagement,
+            diagnosed: vec![false; l_f],
             filter_started: false,
             next_sample: 0,
             out,
@@ -304,6 +320,27 @@ impl Engine {
     #[must_use]
     pub fn observer(&self) -> &RuntimeObserver {
         &self.observer
+    }
+
+    /// With [`Engagement::WhileDiagnosed`]: whether an outside diagnosis (the daemon's bank)
+    /// holds fault channel `channel`'s fault present, which engages its correction from the
+    /// next sample on as its raised alarm does. An unknown channel is ignored.
+    pub fn set_diagnosed(&mut self, channel: usize, diagnosed: bool) {
+        if let Some(d) = self.diagnosed.get_mut(channel) {
+            *d = diagnosed;
+        }
+        self.update_engagement();
+    }
+
+    /// Engages each channel's correction per [`Engagement`].
+    fn update_engagement(&mut self) {
+        if self.engagement == Engagement::WhileDiagnosed {
+            for (j, (alarm, &diagnosed)) in
+                self.alarms.states().iter().zip(&self.diagnosed).enumerate()
+            {
+                self.compensator.set_engaged(j, alarm.active || diagnosed);
+            }
+        }
     }
 
     /// Acknowledges the latched alarm of fault channel `channel`.
@@ -400,6 +437,7 @@ impl Engine {
             for (dst, src) in self.out.alarms.iter_mut().zip(states) {
                 *dst = *src;
             }
+            self.update_engagement();
         }
         self.out.sample = self.next_sample;
         self.next_sample = self.next_sample.wrapping_add(1);

@@ -5,7 +5,7 @@
 use estimation::Model;
 use estimation::runtime::compensation::{
     ChannelLimits, ChannelTarget, CompensationConfig, CompensationError, Compensator,
-    DEFAULT_REENGAGE_SAMPLES, HealthFlags, HealthIssue,
+    DEFAULT_REENGAGE_SAMPLES, Engagement, HealthFlags, HealthIssue,
 };
 use nalgebra::DMatrix;
 
@@ -24,6 +24,7 @@ fn turbine_like(limits: ChannelLimits, reengage_samples: u32) -> Compensator {
             channels: vec![limits; 2],
             reengage_samples,
             stale_hold_samples: 0,
+            engagement: Engagement::Always,
         },
     )
     .unwrap()
@@ -67,6 +68,7 @@ fn explicit_matrices_apply_the_full_products() {
             channels: vec![ChannelLimits::UNLIMITED; 2],
             reengage_samples: 0,
             stale_hold_samples: 0,
+            engagement: Engagement::Always,
         },
     )
     .unwrap();
@@ -431,6 +433,7 @@ fn invalid_configurations_are_rejected() {
         channels: vec![limits],
         reengage_samples: 0,
         stale_hold_samples: 0,
+        engagement: Engagement::Always,
     };
     assert!(matches!(
         Compensator::from_targets(
@@ -494,6 +497,7 @@ fn a_stale_run_within_the_bound_holds_the_correction_and_resumes_without_a_bump(
             channels: vec![ChannelLimits::new(f64::INFINITY, rate); 2],
             reengage_samples: 0,
             stale_hold_samples: 3,
+            engagement: Engagement::Always,
         },
     )
     .unwrap();

@@ -280,3 +280,54 @@ fn a_step_copied_with_clone_from_is_equal_and_keeps_its_buffers() {
     }
     assert_eq!(buffers(&kept), before, "clone_from reallocated a buffer");
 }
+
+#[test]
+fn while_diagnosed_the_healthy_plant_gets_the_commands_unchanged_and_a_diagnosis_ramps_in() {
+    use estimation::runtime::compensation::Engagement;
+    let (model, gains) = files();
+    let mut config = config(10);
+    config.compensation.engagement = Engagement::WhileDiagnosed;
+    config.compensation.channels[0].max_rate_per_s = 1000.0;
+    // Alarms far above this operating point's estimates: only set_diagnosed engages.
+    config.alarms = vec![
+        AlarmConfig::from_noise(1e9, 100.0).unwrap(),
+        AlarmConfig::from_noise(1e9, 100.0).unwrap(),
+    ];
+    let mut engine = Engine::new(&model, &gains, config).unwrap();
+    for k in 0..300 {
+        let s = engine.step(&U, &Y, &MU, TickInputs::Fresh, TS);
+        // The fault estimate is not zero at this operating point, but nothing is diagnosed.
+        if s.compensating {
+            assert_eq!(s.u_c, U, "sample {k}: bit for bit");
+            assert_eq!(s.y_c, Y, "sample {k}");
+        }
+    }
+    let f = engine.step(&U, &Y, &MU, TickInputs::Fresh, TS).fault[0];
+    assert!(f.abs() > 1.0, "an estimate to apply: {f}");
+    // Diagnosed: the correction ramps towards f̂ under the rate limit (10 N·m per sample).
+    engine.set_diagnosed(0, true);
+    let mut last = 0.0_f64;
+    for _ in 0..20 {
+        let s = engine.step(&U, &Y, &MU, TickInputs::Fresh, TS);
+        let c = s.applied[0];
+        assert!((c - last).abs() <= 10.0 + 1e-9, "{last} → {c}");
+        assert!(c != 0.0);
+        assert!((s.u_c[0] - (U[0] - c)).abs() < 1e-9);
+        last = c;
+    }
+    // Cleared: back to zero under the rate limit, then bit for bit again.
+    engine.set_diagnosed(0, false);
+    let mut steps = 0;
+    loop {
+        let c = engine.step(&U, &Y, &MU, TickInputs::Fresh, TS).applied[0];
+        assert!((c - last).abs() <= 10.0 + 1e-9 && c.abs() <= last.abs());
+        last = c;
+        if c == 0.0 {
+            break;
+        }
+        steps += 1;
+        assert!(steps < 10_000);
+    }
+    let s = engine.step(&U, &Y, &MU, TickInputs::Fresh, TS);
+    assert_eq!(s.u_c, U, "bit for bit once the correction is back at zero");
+}
