@@ -365,3 +365,102 @@ fn calibration_finds_the_anemometer_bias_and_the_balance_noise() {
         "{sigma} vs {shipped_sigma}"
     );
 }
+
+/// The corrected readings over the benchmark's sensor faults 1–5 (seed 3): each isolated sensor
+/// reads a healthy substitute close to the truth, every other sensor its own reading, and
+/// releasing a substitute steps by the noise only.
+#[test]
+fn benchmark_sensor_faults_are_substituted_by_healthy_references() {
+    use estimation::diagnosis::{DiagnosisBank, PlantSample, SENSOR_NAMES, SensorSource};
+    let mut scenario = synth::scenario::builtin::resolve("benchmark").unwrap();
+    scenario.seed = 3;
+    scenario.duration_s = 2800.0;
+    scenario.faults.retain(|f| f.window.start_s < 2800.0);
+    let mut sim = Simulation::new(&scenario).unwrap();
+    let mut bank = DiagnosisBank::new(shipped()).unwrap();
+    // Benchmark sensor noise σ (DESIGN.md §3), in SENSOR_NAMES order.
+    let sigma = [
+        0.707, 0.159, 0.159, 0.224, 0.224, 9.49, 31.6, 0.447, 0.447, 0.447, 0.447, 0.447, 0.447,
+    ];
+    let mut substituted = [0_usize; 13];
+    let mut error_sq = [0.0_f64; 13];
+    let mut previous: Option<estimation::diagnosis::CorrectedSensors> = None;
+    let mut releases = 0;
+    while let Some(s) = sim.next_sample() {
+        let c = &s.commands;
+        let sample = PlantSample::from_sensors(
+            &s.measured,
+            c.generator_torque_setpoint_nm,
+            c.pitch_setpoint_deg,
+        );
+        bank.step(&sample);
+        let corrected = bank.corrected(&sample);
+        let in_window = s.faults.iter().any(|f| f.active);
+        for i in 0..13 {
+            let source = corrected.sources[i];
+            if source == SensorSource::Reading {
+                assert_eq!(corrected.values[i].to_bits(), s.measured[i].to_bits());
+            } else {
+                assert!(
+                    source.is_substitute(),
+                    "t = {} s: {} {source:?}",
+                    s.time_s,
+                    SENSOR_NAMES[i]
+                );
+                substituted[i] += 1;
+                let e = corrected.values[i] - s.signals.sensors[i];
+                error_sq[i] += e * e;
+            }
+            if let Some(p) = &previous
+                && p.sources[i].is_substitute()
+                && source == SensorSource::Reading
+            {
+                releases += 1;
+                let step = (corrected.values[i] - p.values[i]).abs();
+                assert!(
+                    step < 6.0 * std::f64::consts::SQRT_2 * sigma[i],
+                    "t = {} s: {} released with a step of {step}",
+                    s.time_s,
+                    SENSOR_NAMES[i]
+                );
+            }
+        }
+        if !in_window && s.time_s > 10.0 {
+            // Outside the windows (and their clearing), nothing but the clearing of an alarm.
+            let recent = scenario
+                .faults
+                .iter()
+                .any(|f| (f.window.end_s..f.window.end_s + 45.0).contains(&s.time_s));
+            assert!(
+                recent || !corrected.any_substitute(),
+                "t = {} s: substituted outside a fault: {:?}",
+                s.time_s,
+                corrected.sources
+            );
+        }
+        previous = Some(corrected);
+    }
+    let expected = [
+        "pitch1_m1",
+        "pitch2_m2",
+        "pitch3_m1",
+        "rotor_speed_m1",
+        "rotor_speed_m2",
+        "generator_speed_m2",
+    ];
+    for (i, name) in SENSOR_NAMES.iter().enumerate() {
+        let rms = (error_sq[i] / substituted[i].max(1) as f64).sqrt();
+        eprintln!(
+            "{name:<20} substituted {:>6} samples, RMS error against the truth {rms:.4} (σ {})",
+            substituted[i], sigma[i]
+        );
+        if expected.contains(name) {
+            // Most of its 100 s window (10 000 samples).
+            assert!(substituted[i] > 8000, "{name}: {}", substituted[i]);
+            assert!(rms < 2.0 * sigma[i], "{name}: RMS {rms}");
+        } else {
+            assert_eq!(substituted[i], 0, "{name}");
+        }
+    }
+    assert!(releases >= expected.len(), "{releases} releases");
+}

@@ -13,6 +13,7 @@ use super::plant::{PlantConstants, PlantSample};
 use super::residuals::{
     CONVERTER_MODEL, DRIVE_TRAIN_BALANCE, RESIDUAL_COUNT, ResidualBank, pitch_base,
 };
+use super::substitute::{CorrectedSensors, SensorSource};
 
 /// Number of variance tests: the three model residuals of each blade.
 const VARIANCE_TESTS: usize = 9;
@@ -548,9 +549,49 @@ impl DiagnosisBank {
         }
     }
 
+    /// The corrected readings of `sample` after the bank's last step (see
+    /// [`super::substitute`]). Allocates nothing.
+    #[must_use]
+    pub fn corrected(&self, sample: &PlantSample) -> CorrectedSensors {
+        let mut out = CorrectedSensors::readings(sample);
+        let step = self.last();
+        for (sensor, &component) in SENSOR_COMPONENT.iter().enumerate() {
+            if !step.is_faulty(component) {
+                continue;
+            }
+            let (value, source) = self
+                .reference(component, sample)
+                .filter(|(value, _)| value.is_finite())
+                .unwrap_or((out.values[sensor], SensorSource::Unavailable));
+            out.values[sensor] = value;
+            out.sources[sensor] = source;
+        }
+        out
+    }
+
     /// Error of component `c` against a reference that the current diagnosis holds healthy,
     /// and that reference: `(e, x)`.
     fn component_error(&self, c: usize, s: &PlantSample) -> Option<(f64, f64)> {
+        for blade in 0..3 {
+            if c == pitch_actuator(blade) {
+                let e = self.residuals.residuals()[pitch_base(blade) + 3];
+                return Some((e, s.pitch_setpoint_deg[blade]));
+            }
+        }
+        if c == CONVERTER {
+            let healthy = self.step.faulty & (1 << TORQUE_SENSOR) == 0;
+            let e = self.residuals.residuals()[CONVERTER_MODEL];
+            return healthy.then_some((e, s.generator_torque_nm - e));
+        }
+        let sensor = SENSOR_COMPONENT.iter().position(|&sc| sc == c)?;
+        let (x, _) = self.reference(c, s)?;
+        Some((s.sensors()[sensor] - x, x))
+    }
+
+    /// What sensor component `c` should read, from sensors the current diagnosis holds healthy
+    /// (the table of [`super::substitute`]), and where it comes from; `None` for a component
+    /// that is not a sensor or without a healthy reference.
+    fn reference(&self, c: usize, s: &PlantSample) -> Option<(f64, SensorSource)> {
         let healthy = |component: usize| self.step.faulty & (1 << component) == 0;
         let n_g = self.config.constants.gear_ratio;
         let eta = self.config.constants.generator_efficiency;
@@ -569,47 +610,35 @@ impl DiagnosisBank {
             for j in 0..2 {
                 if c == pitch_sensor(blade, j) {
                     let other = 1 - j;
-                    let x = s.pitch_deg[blade][other];
                     return healthy(pitch_sensor(blade, other))
-                        .then(|| (s.pitch_deg[blade][j] - x, x));
+                        .then(|| (s.pitch_deg[blade][other], SensorSource::Twin));
                 }
-            }
-            if c == pitch_actuator(blade) {
-                let e = self.residuals.residuals()[pitch_base(blade) + 3];
-                return Some((e, s.pitch_setpoint_deg[blade]));
             }
         }
         for i in 0..2 {
             if c == rotor_speed(i) {
-                let x = generator_speed_ok
-                    .map(|g| g / n_g)
-                    .or_else(|| rotors_ok[1 - i].then(|| s.rotor_speed_rad_s[1 - i]))?;
-                return Some((s.rotor_speed_rad_s[i] - x, x));
+                return generator_speed_ok
+                    .map(|g| (g / n_g, SensorSource::Model))
+                    .or_else(|| {
+                        rotors_ok[1 - i].then(|| (s.rotor_speed_rad_s[1 - i], SensorSource::Twin))
+                    });
             }
             if c == generator_speed(i) {
-                let x = if generators_ok[1 - i] {
-                    s.generator_speed_rad_s[1 - i]
+                return if generators_ok[1 - i] {
+                    Some((s.generator_speed_rad_s[1 - i], SensorSource::Twin))
                 } else {
-                    n_g * mean_of(s.rotor_speed_rad_s, rotors_ok)?
+                    mean_of(s.rotor_speed_rad_s, rotors_ok).map(|r| (n_g * r, SensorSource::Model))
                 };
-                return Some((s.generator_speed_rad_s[i] - x, x));
             }
         }
         let omega = generator_speed_ok.filter(|w| w.abs() > 1.0);
         match c {
             TORQUE_SENSOR if healthy(POWER_SENSOR) => {
-                let x = s.generator_power_w / (eta * omega?);
-                Some((s.generator_torque_nm - x, x))
+                Some((s.generator_power_w / (eta * omega?), SensorSource::Model))
             }
             POWER_SENSOR if healthy(TORQUE_SENSOR) => {
-                let x = eta * omega? * s.generator_torque_nm;
-                Some((s.generator_power_w - x, x))
+                Some((eta * omega? * s.generator_torque_nm, SensorSource::Model))
             }
-            CONVERTER if healthy(TORQUE_SENSOR) => {
-                let e = self.residuals.residuals()[CONVERTER_MODEL];
-                Some((e, s.generator_torque_nm - e))
-            }
-            WIND_SENSOR => None,
             _ => None,
         }
     }

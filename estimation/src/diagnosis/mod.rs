@@ -7,7 +7,8 @@
 //! train's torque balance of [`drive_train`]) → whitening by
 //! the calibrated fault-free σ → [`detect`] (CUSUM of a mean shift and of a variance increase,
 //! frozen readings) → [`isolate`] (minimum-cardinality explanation of the conflicts) →
-//! [`DiagnosisStep`]. [`DiagnosisBank::step`] allocates nothing.
+//! [`DiagnosisStep`] → [`substitute`] (the corrected readings: a healthy twin or analytical
+//! redundancy for each sensor isolated as faulty). [`DiagnosisBank::step`] allocates nothing.
 //!
 //! The thesis's T-S fuzzy UIO ([`crate::runtime`]) stays the estimator of the states and of the
 //! torque-actuator effectiveness and rotor-speed sensor fault; the bank is beside it.
@@ -21,6 +22,7 @@ pub mod estimate;
 pub mod isolate;
 pub mod plant;
 pub mod residuals;
+pub mod substitute;
 pub mod synthetic;
 
 pub use bank::{
@@ -31,6 +33,7 @@ pub use estimate::{FaultClass, FaultEstimate};
 pub use isolate::{COMPONENT_COUNT, COMPONENT_NAMES, Components};
 pub use plant::{PlantConstants, PlantSample};
 pub use residuals::{RESIDUAL_COUNT, RESIDUAL_NAMES};
+pub use substitute::{CorrectedSensors, SensorSource};
 
 /// Number of benchmark sensors.
 pub const SENSOR_COUNT: usize = 13;

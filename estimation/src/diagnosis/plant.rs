@@ -22,6 +22,11 @@ pub struct PlantSample {
     pub torque_setpoint_nm: f64,
     /// Pitch setpoint sent to each blade's actuator at this tick [deg].
     pub pitch_setpoint_deg: [f64; 3],
+    /// Per blade, the mean of the two readings its actuator's position loop closes on [deg]:
+    /// the loop receives `β_s + β − pitch_feedback` (DESIGN.md §3). `½(β_m1 + β_m2)` of the
+    /// readings above ([`Self::from_sensors`]), unless the loop reads a gateway's substitutes
+    /// for faulty sensors ([`super::substitute`]).
+    pub pitch_feedback_deg: [f64; 3],
 }
 
 impl PlantSample {
@@ -40,11 +45,13 @@ impl PlantSample {
             .chain(&self.generator_speed_rad_s)
             .chain(self.pitch_deg.iter().flatten())
             .chain(&self.pitch_setpoint_deg)
+            .chain(&self.pitch_feedback_deg)
             .all(|v| v.is_finite())
     }
 
     /// The sample of the thirteen sensor readings `sensors` in the order of
-    /// [`super::SENSOR_NAMES`] (the inverse of [`Self::sensors`]) and the setpoints.
+    /// [`super::SENSOR_NAMES`] (the inverse of [`Self::sensors`]) and the setpoints, the pitch
+    /// loops closed on the mean of each blade's two readings.
     #[must_use]
     pub fn from_sensors(
         sensors: &[f64; 13],
@@ -61,6 +68,7 @@ impl PlantSample {
             pitch_deg: [[p11, p12], [p21, p22], [p31, p32]],
             torque_setpoint_nm,
             pitch_setpoint_deg,
+            pitch_feedback_deg: [0.5 * (p11 + p12), 0.5 * (p21 + p22), 0.5 * (p31 + p32)],
         }
     }
 

@@ -76,7 +76,8 @@ pub const PITCH_ABSORPTION_S: f64 = 1.0;
 /// Exact discretisation of the pitch actuator seen from the gateway (7-1-3 with DESIGN.md §3's
 /// input): over one sample the actuator receives the held `u_k = β_s,k + β_k − ½(β_m1 + β_m2)_k`,
 /// so the deviation `δ = β − β_k` obeys `δ̈ = ω_n² (w_k − δ) − 2ζω_n δ̇` from `δ = 0`,
-/// `δ̇ = β̇_k`, with the known `w_k = β_s,k − ½(β_m1 + β_m2)_k`. Then
+/// `δ̇ = β̇_k`, with the known `w_k = β_s,k − ½(β_m1 + β_m2)_k` (the mean of the readings the
+/// loop closes on, [`PlantSample::pitch_feedback_deg`]). Then
 /// `β_{k+1} = β_k + Φ₁₂ β̇_k + Γ₁ w_k` and `β̇_{k+1} = Φ₂₂ β̇_k + Γ₂ w_k`, with `Φ = e^{A T}` and
 /// `Γ = ∫₀ᵀ e^{A s} ds B`, `A = [[0, 1], [−ω_n², −2ζω_n]]`, `B = [0, ω_n²]ᵀ`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -312,8 +313,7 @@ impl ResidualBank {
             self.start(s);
             self.residuals = [0.0; RESIDUAL_COUNT];
             self.pitch_input_previous = core::array::from_fn(|blade| {
-                let [m1, m2] = s.pitch_deg[blade];
-                s.pitch_setpoint_deg[blade] - 0.5 * (m1 + m2)
+                s.pitch_setpoint_deg[blade] - s.pitch_feedback_deg[blade]
             });
             self.torque_setpoint_previous_nm = s.torque_setpoint_nm;
             return &self.residuals;
@@ -328,7 +328,8 @@ impl ResidualBank {
             for (j, measured) in [m1, m2, mean].into_iter().enumerate() {
                 self.residuals[base + 1 + j] = self.pitch[blade][j].step(&model, w, measured);
             }
-            self.pitch_input_previous[blade] = s.pitch_setpoint_deg[blade] - mean;
+            self.pitch_input_previous[blade] =
+                s.pitch_setpoint_deg[blade] - s.pitch_feedback_deg[blade];
         }
 
         let n_g = self.constants.gear_ratio;
@@ -422,6 +423,7 @@ mod tests {
                 pitch_deg: [[beta; 2]; 3],
                 torque_setpoint_nm: torque_setpoint,
                 pitch_setpoint_deg: [setpoint; 3],
+                pitch_feedback_deg: [beta; 3],
             };
             let r = *bank.step(&sample);
             // The drive-train balance needs a physical drive train (its own tests).

@@ -37,6 +37,7 @@ pub fn readings(k: u64, faults: bool) -> PlantSample {
         }),
         torque_setpoint_nm: torque,
         pitch_setpoint_deg: [beta; 3],
+        pitch_feedback_deg: [0.0; 3],
     };
     let phase = k % 4096;
     if faults && (1000..2000).contains(&phase) {
@@ -45,6 +46,7 @@ pub fn readings(k: u64, faults: bool) -> PlantSample {
     if faults && (2500..3500).contains(&phase) {
         s.generator_speed_rad_s[1] *= 0.9;
     }
+    s.pitch_feedback_deg = core::array::from_fn(|b| 0.5 * (s.pitch_deg[b][0] + s.pitch_deg[b][1]));
     s
 }
 

@@ -1,0 +1,120 @@
+//! Corrected readings of the thirteen benchmark sensors from the bank's conclusion: the reading
+//! itself while its sensor is held healthy, a substitute while it is isolated as faulty
+//! (`estimation/DIAGNOSIS.md` §10).
+//!
+//! The substitute of a faulty sensor is the reference the bank's fault-size fit compares it
+//! with ([`DiagnosisBank::corrected`](super::DiagnosisBank::corrected)), from sensors the same conclusion holds healthy:
+//!
+//! | sensor | substitute, in order of preference | source |
+//! |---|---|---|
+//! | `β_k,mj` | its twin `β_k,m(3−j)` | twin |
+//! | `ω_r,mi` | `ω_g / N_g` from the healthy generator-speed sensors (the drive train's torsion rate is far below the sensor noise, §2.2), else its twin | model, twin |
+//! | `ω_g,mj` | its twin, else `N_g ω_r` from the healthy rotor-speed sensors | twin, model |
+//! | `τ_g,m` | `P_g,m / (η_gc ω_g)` (7-1-6) | model |
+//! | `P_g,m` | `η_gc ω_g τ_g,m` (7-1-6) | model |
+//! | `v_hub,m` | none: nothing else measures the wind | unavailable |
+//!
+//! Without a healthy reference (both twins isolated, or the anemometer) the reading is passed on
+//! unchanged with the source [`SensorSource::Unavailable`], so that whoever reads it knows it is
+//! not to be trusted; the daemon never invents a value.
+//!
+//! The switch-over needs no blending: a substitute and the reading of a healthy sensor are two
+//! measurements of the same quantity and differ by their noise only, so releasing a substitute
+//! (the sensor healthy again) steps by the noise, not by more. Taking a substitute steps by the
+//! fault, which is the correction. Both are tested (`daemon/tests/integration/diagnosis.rs`).
+
+use super::SENSOR_COUNT;
+use super::plant::PlantSample;
+
+/// Where a corrected reading comes from (its code on the bus in parentheses).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[repr(u8)]
+pub enum SensorSource {
+    /// The sensor's own reading: it is held healthy (0).
+    #[default]
+    Reading = 0,
+    /// The twin sensor of the duplicated pair (1).
+    Twin = 1,
+    /// Analytical redundancy from other healthy sensors: the gear ratio or the power balance
+    /// (2).
+    Model = 2,
+    /// The sensor is isolated as faulty and nothing healthy measures the same quantity: the
+    /// reading, passed on unchanged (3).
+    Unavailable = 3,
+}
+
+impl SensorSource {
+    /// The code on the bus.
+    #[must_use]
+    pub const fn code(self) -> u8 {
+        self as u8
+    }
+
+    /// Whether the value is a substitute, not the sensor's own reading.
+    #[must_use]
+    pub const fn is_substitute(self) -> bool {
+        matches!(self, Self::Twin | Self::Model)
+    }
+}
+
+/// The corrected readings of one sample, in the order of [`super::SENSOR_NAMES`].
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct CorrectedSensors {
+    /// The corrected value of each sensor, in its unit (m/s, rad/s, N·m, W, deg).
+    pub values: [f64; SENSOR_COUNT],
+    /// Where each value comes from.
+    pub sources: [SensorSource; SENSOR_COUNT],
+}
+
+impl CorrectedSensors {
+    /// The readings of `sample` unchanged, every source [`SensorSource::Reading`].
+    #[must_use]
+    pub fn readings(sample: &PlantSample) -> Self {
+        Self {
+            values: sample.sensors(),
+            sources: [SensorSource::Reading; SENSOR_COUNT],
+        }
+    }
+
+    /// Whether any value is a substitute.
+    #[must_use]
+    pub fn any_substitute(&self) -> bool {
+        self.sources.iter().any(|s| s.is_substitute())
+    }
+
+    /// Per blade, the mean of the two corrected pitch readings [deg] (what a position loop
+    /// that reads them closes on).
+    #[must_use]
+    pub fn pitch_means_deg(&self) -> [f64; 3] {
+        core::array::from_fn(|blade| {
+            let i = PITCH_FIRST + 2 * blade;
+            0.5 * (self.values[i] + self.values[i + 1])
+        })
+    }
+}
+
+/// Index of `pitch1_m1` in [`super::SENSOR_NAMES`].
+const PITCH_FIRST: usize = 7;
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+    use super::*;
+    use crate::diagnosis::synthetic::{calibrated_bank, readings};
+
+    #[test]
+    fn a_sensor_without_a_healthy_reference_is_passed_on_and_marked_unavailable() {
+        let sample = readings(0, false);
+        let bank = calibrated_bank().unwrap();
+        let c = bank.corrected(&sample);
+        assert!(!c.any_substitute());
+        assert_eq!(c.values, sample.sensors());
+        assert_eq!(
+            c.pitch_means_deg()[1],
+            0.5 * (sample.pitch_deg[1][0] + sample.pitch_deg[1][1])
+        );
+        assert!(!SensorSource::Unavailable.is_substitute());
+        assert_eq!(SensorSource::Unavailable.code(), 3);
+    }
+}
