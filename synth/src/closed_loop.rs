@@ -7,8 +7,9 @@
 //!
 //! ```text
 //! plant at t_k ─► sensors (faults, noise) ─► measured ─► correct_sensors ─► corrected
-//!                                               │                              │ ω_g,m1, P_g,m
-//!                                               │                              ▼
+//!                                               │                              │ ω_g,m1, P_g,m,
+//!                                               │                              │ β_k,m1/m2 (pitch
+//!                                               │                              ▼ loops, below)
 //!                                               │                     baseline controller
 //!                                               ▼                              │ τ_g,r, β_r
 //!                                           compensate ◄───────────────────────┘
@@ -20,9 +21,10 @@
 //! 1. [`LoopElement::correct_sensors`], after the sensors: it sees the 13 measured values (sensor
 //!    faults, noise, bias and disturbances included: what the bus carries) and may overwrite the
 //!    ones it corrects. The baseline controller reads its two inputs, `ω_g,m1` and `P_g,m`, from
-//!    the corrected values. The pitch actuators' local position loops keep using their own,
-//!    uncorrected sensors (the `β_k − ½(β_k,m1 + β_k,m2)` term of the actuator input), so a
-//!    pitch-sensor fault is compensated through the pitch setpoints, not through this call.
+//!    the corrected values, and so do the pitch actuators' local position loops (the
+//!    `β_k − ½(β_k,m1 + β_k,m2)` term of the actuator input), as a controller and actuators
+//!    wired to a gateway would: a pitch-sensor fault is compensated by substituting the
+//!    faulty reading.
 //! 2. [`LoopElement::compensate`], after the controller: it sees the controller's output and the
 //!    measured values, and may overwrite the setpoints sent to the actuators (before actuator
 //!    faults): the generator-torque setpoint and one pitch setpoint per blade.

@@ -270,9 +270,10 @@ impl Simulation {
         for (blade, (input, setpoint)) in
             pitch_input.iter_mut().zip(setpoints.pitch_deg).enumerate()
         {
-            // The actuator's local position loop uses its own (uncorrected) sensors.
-            let m1 = measured[SensorId::Pitch1Sensor1.index() + 2 * blade];
-            let m2 = measured[SensorId::Pitch1Sensor2.index() + 2 * blade];
+            // The actuator's local position loop closes on the readings the loop element
+            // corrected (the measured ones without an element).
+            let m1 = corrected[SensorId::Pitch1Sensor1.index() + 2 * blade];
+            let m2 = corrected[SensorId::Pitch1Sensor2.index() + 2 * blade];
             let reference = setpoint + pitch[blade] - 0.5 * (m1 + m2);
             *input = self.faults.actuator(
                 ActuatorId::Pitch(blade + 1),

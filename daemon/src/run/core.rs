@@ -15,7 +15,9 @@
 use std::path::PathBuf;
 
 use estimation::Model;
-use estimation::diagnosis::{Components, DiagnosisBank, DiagnosisStep, FaultClass};
+use estimation::diagnosis::{
+    Components, CorrectedSensors, DiagnosisBank, DiagnosisStep, FaultClass,
+};
 use estimation::gains_file::GainsFile;
 use estimation::runtime::alarm::{AlarmConfig, Severity};
 use estimation::runtime::compensation::{ChannelLimits, Engagement, HealthIssue};
@@ -185,6 +187,12 @@ enum DiagnosisField {
     /// `quantity` of the estimate frame: 0 the fault's size, 1 the damping ratio of changed
     /// dynamics.
     EstimateQuantity,
+    /// `<sensor>_corrected` of the corrected readings (`estimation::diagnosis::substitute`).
+    CorrectedValue(usize),
+    /// `<sensor>_substituted`: the corrected reading is a substitute.
+    Substituted(usize),
+    /// `<sensor>_source`: the code of its source.
+    Source(usize),
 }
 
 /// Where a diagnosis output goes.
@@ -379,6 +387,10 @@ impl Setup {
             .iter()
             .find(|o| o.quantity.is_heartbeat())
             .map(|o| o.message);
+        let status_message = output_slots
+            .iter()
+            .find(|o| o.quantity == Output::StatusState)
+            .map(|o| o.message);
         let diagnosis_slots = if c.diagnosis.is_some() {
             self.diagnosis_slots(&inputs, &mut outputs)?
         } else {
@@ -391,6 +403,7 @@ impl Setup {
             output_slots,
             diagnosis_slots,
             heartbeat_message,
+            status_message,
         })
     }
 
@@ -413,9 +426,10 @@ impl Setup {
     }
 
     /// The diagnosis bank's output signals, found in the DBC by name: per component
-    /// `<component>_active`, `_latched`, `_severity`, `_class`; `unexplained`; and the estimate
-    /// frame's `component`, `class`, `value`, `quantity`. Each must be in exactly one message, which
-    /// becomes an output message.
+    /// `<component>_active`, `_latched`, `_severity`, `_class`; `unexplained`; the estimate
+    /// frame's `component`, `class`, `value`, `quantity`; and per sensor its corrected reading
+    /// `<sensor>_corrected`, `_substituted`, `_source`. Each must be in exactly one message,
+    /// which becomes an output message.
     fn diagnosis_slots(
         &self,
         inputs: &[InputMessage],
@@ -435,6 +449,17 @@ impl Setup {
         wanted.push(("class".into(), DiagnosisField::EstimateClass));
         wanted.push(("value".into(), DiagnosisField::EstimateValue));
         wanted.push(("quantity".into(), DiagnosisField::EstimateQuantity));
+        for (i, name) in estimation::diagnosis::SENSOR_NAMES.iter().enumerate() {
+            wanted.push((
+                format!("{name}_corrected"),
+                DiagnosisField::CorrectedValue(i),
+            ));
+            wanted.push((
+                format!("{name}_substituted"),
+                DiagnosisField::Substituted(i),
+            ));
+            wanted.push((format!("{name}_source"), DiagnosisField::Source(i)));
+        }
         let mut slots = Vec::with_capacity(wanted.len());
         for (signal_name, field) in wanted {
             let found: Vec<(usize, usize)> = self
@@ -643,6 +668,8 @@ struct Plan {
     diagnosis_slots: Vec<DiagnosisSlot>,
     /// The output message carrying the heartbeat (sent on its own period, not per step).
     heartbeat_message: Option<usize>,
+    /// The output message carrying the status (sent last in a step).
+    status_message: Option<usize>,
 }
 
 /// What one step did, for the log and the tests.
@@ -669,6 +696,8 @@ pub struct StepReport {
 pub struct DiagnosisSnapshot {
     /// Its conclusion.
     pub step: DiagnosisStep,
+    /// The corrected readings of the step's inputs (`estimation::diagnosis::substitute`).
+    pub corrected: CorrectedSensors,
     /// The residuals (`estimation::diagnosis::RESIDUAL_NAMES`) in their units.
     pub residuals: [f64; estimation::diagnosis::RESIDUAL_COUNT],
     /// The same over their fault-free σ.
@@ -676,9 +705,10 @@ pub struct DiagnosisSnapshot {
 }
 
 impl DiagnosisSnapshot {
-    fn of(bank: &DiagnosisBank) -> Self {
+    fn of(bank: &DiagnosisBank, corrected: CorrectedSensors) -> Self {
         Self {
             step: *bank.last(),
+            corrected,
             residuals: *bank.residuals(),
             whitened: *bank.whitened(),
         }
@@ -714,6 +744,8 @@ pub struct Core {
     plant_receives: PlantReceives,
     /// Components isolated at least once since start.
     diagnosis_latched: Components,
+    /// The corrected readings of the last step (with `[diagnosis]`).
+    corrected: Option<CorrectedSensors>,
     /// The component whose estimate the next estimate frame carries.
     estimate_cursor: usize,
 }
@@ -755,6 +787,7 @@ impl Core {
             bank,
             plant_receives: c.engine.plant_receives,
             diagnosis_latched: 0,
+            corrected: None,
             estimate_cursor: 0,
         })
     }
@@ -948,21 +981,42 @@ impl Core {
             .step(&self.u, &self.y, &self.premises, tick_inputs, dt_s);
         // The bank sees the setpoints the plant receives; a stale step (inputs held from the
         // last sample) is not a sample of the plant and is left out.
+        let compensating_plant = self.plant_receives == PlantReceives::Compensated;
         let diagnosis = match self.bank.as_mut() {
-            Some(bank) if !stale => {
-                let applied = if self.plant_receives == PlantReceives::Compensated
-                    && step.u_c.len() == self.u.len()
-                {
+            Some(bank) => {
+                let applied = if compensating_plant && step.u_c.len() == self.u.len() {
                     &step.u_c
                 } else {
                     &self.u
                 };
-                if let Some(sample) = self.plant.bank_sample(&self.inputs, applied) {
-                    bank.step(&sample);
+                let sample = self.plant.bank_sample(&self.inputs, applied).map(|mut s| {
+                    if compensating_plant && let Some(previous) = &self.corrected {
+                        // A pitch loop wired to the gateway closes on the substitutes it got
+                        // with the last reply, and on its own readings otherwise.
+                        s.pitch_feedback_deg = loop_feedback(&s, previous);
+                    }
+                    s
+                });
+                match sample {
+                    Some(sample) => {
+                        if !stale {
+                            bank.step(&sample);
+                        }
+                        // Inputs too old for the compensation are too old to substitute
+                        // from: the plant's own readings are then better than held ones.
+                        let too_old = step.pass_through.contains(HealthIssue::InputStale)
+                            || step.pass_through.contains(HealthIssue::InputSilent);
+                        let corrected = if too_old {
+                            CorrectedSensors::readings(&sample)
+                        } else {
+                            bank.corrected(&sample)
+                        };
+                        self.corrected = Some(corrected);
+                        Some(DiagnosisSnapshot::of(bank, corrected))
+                    }
+                    None => Some(DiagnosisSnapshot::of(bank, CorrectedSensors::default())),
                 }
-                Some(DiagnosisSnapshot::of(bank))
             }
-            Some(bank) => Some(DiagnosisSnapshot::of(bank)),
             None => None,
         };
         self.state = if step.compensating {
@@ -995,12 +1049,22 @@ impl Core {
         }
         if let Some(r) = self.last_report.take() {
             if let Some(d) = &r.diagnosis {
-                self.encode_diagnosis(&d.step);
+                self.encode_diagnosis(&d.step, &d.corrected);
                 // The bank's isolation engages the channels bound to its components, from the
                 // next sample on.
                 for (j, channel) in self.plant.faults.iter().enumerate() {
                     if let Some(c) = channel.component {
-                        self.engine.set_diagnosed(j, d.step.is_faulty(c));
+                        let faulty = d.step.is_faulty(c);
+                        self.engine.set_diagnosed(j, faulty);
+                        // An offset the bank fitted over the episode is a better correction
+                        // than the observer's filtered estimate (the converter's, fault 8).
+                        let offset = d
+                            .step
+                            .estimates
+                            .get(c)
+                            .filter(|e| faulty && e.class == FaultClass::Offset)
+                            .map(|e| e.value);
+                        self.engine.set_known_fault(j, offset);
                     }
                 }
             }
@@ -1048,7 +1112,7 @@ impl Core {
     }
 
     /// Sets the diagnosis signals of the output messages (sent by [`Core::encode_outputs`]).
-    fn encode_diagnosis(&mut self, d: &DiagnosisStep) {
+    fn encode_diagnosis(&mut self, d: &DiagnosisStep, corrected: &CorrectedSensors) {
         use estimation::diagnosis::COMPONENT_COUNT;
         self.diagnosis_latched |= d.faulty;
         // The estimate frame carries the isolated components' quantities in turn (255: none):
@@ -1096,6 +1160,15 @@ impl Core {
                     .filter(|v| v.is_finite())
                     .unwrap_or(0.0),
                 DiagnosisField::EstimateQuantity => f64::from(u8::from(damping)),
+                DiagnosisField::CorrectedValue(i) => {
+                    corrected.values.get(i).copied().unwrap_or(f64::NAN)
+                }
+                DiagnosisField::Substituted(i) => f64::from(u8::from(
+                    corrected.sources.get(i).is_some_and(|s| s.is_substitute()),
+                )),
+                DiagnosisField::Source(i) => {
+                    f64::from(corrected.sources.get(i).map_or(0, |s| s.code()))
+                }
             };
             if let Some(x) = self
                 .plan
@@ -1126,10 +1199,15 @@ impl Core {
                 *x = v;
             }
         }
+        // The status goes last: it ends the reply to the sample (a turbine in lockstep waits
+        // for it).
         for i in 0..self.plan.outputs.len() {
-            if Some(i) != self.plan.heartbeat_message {
+            if Some(i) != self.plan.heartbeat_message && Some(i) != self.plan.status_message {
                 self.send_output(i);
             }
+        }
+        if let Some(i) = self.plan.status_message {
+            self.send_output(i);
         }
     }
 
@@ -1189,6 +1267,25 @@ impl Core {
             self.send_output(m);
         }
     }
+}
+
+/// Per blade, what a pitch loop wired to the gateway closes on: the mean of its two readings,
+/// each replaced by the gateway's last corrected value while that was a substitute (the reply
+/// to the previous sample: the loop has this sample's readings but not yet the reply to them).
+fn loop_feedback(
+    sample: &estimation::diagnosis::PlantSample,
+    previous: &CorrectedSensors,
+) -> [f64; 3] {
+    let readings = sample.sensors();
+    let used = |i: usize| match previous.sources.get(i) {
+        Some(s) if s.is_substitute() => previous.values.get(i).copied().unwrap_or(f64::NAN),
+        _ => readings.get(i).copied().unwrap_or(f64::NAN),
+    };
+    // Indices of pitchk_m1 in estimation::diagnosis::SENSOR_NAMES (pitchk_m2 follows).
+    core::array::from_fn(|blade| {
+        let i = 7 + 2 * blade;
+        0.5 * (used(i) + used(i + 1))
+    })
 }
 
 #[cfg(test)]

@@ -24,8 +24,9 @@ use crate::service::Service;
 use fdid_can::{BusError, Frame};
 
 /// The numeric topics of the daemon's log, in the order of [`LoggedEvents::new`]'s ids; with
-/// `diagnosis`, the bank's five topics last (`/diagnosis/state`, `/diagnosis/classes`,
-/// `/diagnosis/estimates`, `/diagnosis/residuals`, `/diagnosis/whitened`).
+/// `diagnosis`, the bank's six topics last (`/diagnosis/state`, `/diagnosis/classes`,
+/// `/diagnosis/estimates`, `/diagnosis/residuals`, `/diagnosis/whitened`,
+/// `/diagnosis/corrected`).
 #[must_use]
 pub fn topics(
     input_names: &[String],
@@ -118,6 +119,28 @@ pub fn topics(
             format!("{}_damping_ratio", COMPONENT_NAMES[c]),
             FieldKind::Number,
             "damping ratio while faulty with changed dynamics [1]".to_owned(),
+        )
+    }));
+    let units = ["m/s", "rad/s", "rad/s", "rad/s", "rad/s", "N*m", "W"];
+    let mut corrected: Vec<(String, FieldKind, String)> = estimation::diagnosis::SENSOR_NAMES
+        .iter()
+        .enumerate()
+        .map(|(i, n)| {
+            let unit = units.get(i).copied().unwrap_or("deg");
+            (
+                (*n).to_owned(),
+                FieldKind::Number,
+                format!("corrected reading [{unit}]"),
+            )
+        })
+        .collect();
+    corrected.extend(estimation::diagnosis::SENSOR_NAMES.iter().map(|n| {
+        (
+            format!("{n}_source"),
+            FieldKind::Integer,
+            "0 its reading, 1 the twin sensor, 2 a model (analytical redundancy), 3 unavailable \
+             (faulty, nothing healthy measures it: the reading) [1]"
+                .to_owned(),
         )
     }));
     let residuals = |description: &str| {
@@ -248,6 +271,12 @@ pub fn topics(
             "Diagnosis bank: residuals over their fault-free σ",
             residuals("residual over its fault-free σ [1]"),
         ));
+        specs.push(spec(
+            "/diagnosis/corrected",
+            "fdid.CorrectedReadings",
+            "Corrected reading of each sensor and its source",
+            corrected,
+        ));
     }
     specs
 }
@@ -359,6 +388,10 @@ impl LoggedEvents {
         self.numbers(10, t, k);
         self.values.extend_from_slice(&d.whitened);
         self.numbers(11, t, k);
+        self.values.extend_from_slice(&d.corrected.values);
+        self.values
+            .extend(d.corrected.sources.iter().map(|s| f64::from(s.code())));
+        self.numbers(12, t, k);
         let (raised, cleared) = (
             step.faulty & !self.last_faulty,
             self.last_faulty & !step.faulty,
@@ -540,7 +573,7 @@ mod tests {
         let inputs: Vec<String> = (0..15).map(|i| format!("input_{i}")).collect();
         for diagnosis in [false, true] {
             let specs = topics(&inputs, &states, &faults, diagnosis);
-            assert_eq!(specs.len(), if diagnosis { 12 } else { 7 });
+            assert_eq!(specs.len(), if diagnosis { 13 } else { 7 });
             for spec in &specs {
                 assert!(
                     spec.fields.len() <= crate::mcap_log::MAX_FIELDS,

@@ -5,12 +5,14 @@
 //! fails, and a clean end on the shutdown signal.
 
 pub mod core;
+pub mod in_process;
 pub mod logged;
 pub mod ticks;
 
 use std::time::{Duration, Instant};
 
 pub use self::core::{Core, Counters, DaemonState, Setup, SetupError, StepReport};
+pub use self::in_process::InProcessBus;
 use fdid_can::{BusError, Connect, Frame, Transport};
 
 /// Counters of the I/O around the core.

@@ -271,10 +271,47 @@ fn daemon_diagnosis_on_the_bus_equals_the_analysis_on_the_benchmark_recording() 
             core.on_frame(f, k as u64 * STEP_NS + i as u64 * 10_000);
         }
         let out: Vec<Frame> = core.take_output().collect();
-        assert_eq!(out.len(), 9, "sample {k}: five frames and the bank's four");
+        assert_eq!(
+            out.len(),
+            15,
+            "sample {k}: five frames, the bank's four and the corrected readings' six"
+        );
         let mut values = BTreeMap::new();
         for m in alarm_messages {
             values.extend(output(&dbc, &out, m));
+        }
+        // A sensor is substituted exactly while it is isolated; its corrected value is then
+        // not its reading (a fault is there), and is its reading otherwise.
+        let sources = output(&dbc, &out, "Fdid_Corrected_Sources");
+        let readings = input_frames(&dbc, &ins, s, 0);
+        let message_of = |signal: &str| {
+            dbc.messages()
+                .iter()
+                .find(|m| m.signal_index(signal).is_some())
+                .unwrap()
+                .name
+                .clone()
+        };
+        for (i, name) in estimation::diagnosis::SENSOR_NAMES.iter().enumerate() {
+            let component = estimation::diagnosis::isolate::SENSOR_COMPONENT[i];
+            let isolated = values[&format!("{}_active", names[component])] == 1.0;
+            let substituted = sources[&format!("{name}_substituted")] == 1.0;
+            let source = sources[&format!("{name}_source")];
+            assert_eq!(
+                substituted,
+                isolated && source != 3.0,
+                "sample {k}: {name} substituted {substituted}, isolated {isolated}, source {source}"
+            );
+            if !isolated {
+                assert_eq!(source, 0.0, "sample {k}: {name}");
+                let signal = format!("{name}_corrected");
+                let corrected = output(&dbc, &out, &message_of(&signal))[&signal];
+                let reading = output(&dbc, &readings, &message_of(name))[*name];
+                assert!(
+                    (corrected - reading).abs() <= 1e-9 * reading.abs().max(1.0),
+                    "sample {k}: {name} corrected {corrected} vs its reading {reading}"
+                );
+            }
         }
         let mut faulty: estimation::diagnosis::Components = 0;
         let mut classes = [0_u8; estimation::diagnosis::COMPONENT_COUNT];

@@ -161,12 +161,26 @@ const SIGMA_BETA: f64 = 0.447;
 /// fault estimates take the σ of the matching sensor) and the physical range it must cover
 /// (the benchmark's range with margins; fault estimates signed).
 fn requirements(signal: &str) -> Option<(f64, f64, f64)> {
-    // The diagnosis bank's per-component flags and codes are integers.
-    let diagnosis_flag = ["_active", "_latched", "_severity", "_class"]
-        .iter()
-        .any(|end| signal.ends_with(end) && !signal.starts_with("torque_actuator"));
+    // The diagnosis bank's per-component flags and codes and the corrected readings' sources
+    // are integers.
+    let diagnosis_flag = [
+        "_active",
+        "_latched",
+        "_severity",
+        "_class",
+        "_substituted",
+        "_source",
+    ]
+    .iter()
+    .any(|end| signal.ends_with(end) && !signal.starts_with("torque_actuator"));
     if diagnosis_flag {
         return None;
+    }
+    // A corrected reading (Fdid_Corrected_*) carries its sensor's quantity.
+    if let Some(sensor) = signal.strip_suffix("_corrected")
+        && sensor != "rotor_speed"
+    {
+        return requirements(sensor);
     }
     Some(match signal {
         "wind_speed" => (SIGMA_V, 0.0, 60.0),
@@ -270,7 +284,7 @@ fn quantisation_error_is_a_fortieth_of_the_noise_or_less() {
             checked += 1;
         }
     }
-    // 13 sensors, 2 commands, 2 compensated commands, 1 corrected value, 2 fault estimates,
-    // the diagnosis bank's fault size.
-    assert_eq!(checked, 21);
+    // 13 sensors, 2 commands, 2 compensated commands, 1 corrected value (the thesis's), 2
+    // fault estimates, the diagnosis bank's fault size, 13 corrected readings.
+    assert_eq!(checked, 34);
 }

@@ -98,23 +98,21 @@ const PITCH_FIRST: usize = 7;
 
 #[cfg(test)]
 mod tests {
-    #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
-
     use super::*;
-    use crate::diagnosis::synthetic::{calibrated_bank, readings};
 
     #[test]
-    fn a_sensor_without_a_healthy_reference_is_passed_on_and_marked_unavailable() {
-        let sample = readings(0, false);
-        let bank = calibrated_bank().unwrap();
-        let c = bank.corrected(&sample);
+    fn readings_pass_unchanged_and_give_each_blades_loop_mean() {
+        let sensors = [
+            12.0, 1.6, 1.61, 152.0, 152.2, 30e3, 4.7e6, 1.0, 3.0, 5.0, 7.0, 9.0, 11.0,
+        ];
+        let sample = PlantSample::from_sensors(&sensors, 30e3, [2.0; 3]);
+        let c = CorrectedSensors::readings(&sample);
         assert!(!c.any_substitute());
-        assert_eq!(c.values, sample.sensors());
-        assert_eq!(
-            c.pitch_means_deg()[1],
-            0.5 * (sample.pitch_deg[1][0] + sample.pitch_deg[1][1])
-        );
+        assert_eq!(c.values, sensors);
+        assert_eq!(c.pitch_means_deg(), [2.0, 6.0, 10.0]);
+        assert_eq!(c.pitch_means_deg(), sample.pitch_feedback_deg);
         assert!(!SensorSource::Unavailable.is_substitute());
+        assert!(SensorSource::Twin.is_substitute() && SensorSource::Model.is_substitute());
         assert_eq!(SensorSource::Unavailable.code(), 3);
     }
 }

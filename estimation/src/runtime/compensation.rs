@@ -386,6 +386,8 @@ pub struct Compensator {
     limiting: Vec<Limiting>,
     /// Per channel, whether its correction follows `f̂` (else it goes to zero).
     engaged: Vec<bool>,
+    /// Per channel, a fault size known better than `f̂` that the correction follows instead.
+    known: Vec<Option<f64>>,
     u_c: Vec<f64>,
     y_c: Vec<f64>,
 }
@@ -537,6 +539,7 @@ impl Compensator {
             applied: vec![0.0; l_f],
             limiting: vec![Limiting::default(); l_f],
             engaged: vec![true; l_f],
+            known: vec![None; l_f],
             u_c: vec![0.0; m],
             y_c: vec![0.0; p],
         })
@@ -583,6 +586,17 @@ impl Compensator {
     pub fn set_engaged(&mut self, channel: usize, engaged: bool) {
         if let Some(e) = self.engaged.get_mut(channel) {
             *e = engaged;
+        }
+    }
+
+    /// A size of channel `channel`'s fault known better than its estimate `f̂` (e.g. the
+    /// diagnosis bank's fitted converter offset, a mean over the whole episode instead of a
+    /// 1 s filter): while engaged the correction follows it instead of `f̂`. `None`: follow
+    /// `f̂`. Plausibility is still checked on `f̂`. An unknown channel, or a non-finite size, is
+    /// ignored.
+    pub fn set_known_fault(&mut self, channel: usize, size: Option<f64>) {
+        if let Some(k) = self.known.get_mut(channel) {
+            *k = size.filter(|v| v.is_finite());
         }
     }
 
@@ -701,15 +715,16 @@ impl Compensator {
     /// Moves each applied correction towards the clamped estimate (zero for a channel not
     /// engaged) under the rate limit.
     fn limit_towards(&mut self, f_hat: &[f64], dt_s: f64) {
-        for ((((applied, limiting), limits), &f), &engaged) in self
+        for (((((applied, limiting), limits), &f), &engaged), &known) in self
             .applied
             .iter_mut()
             .zip(self.limiting.iter_mut())
             .zip(&self.limits)
             .zip(f_hat)
             .zip(&self.engaged)
+            .zip(&self.known)
         {
-            let f = if engaged { f } else { 0.0 };
+            let f = if engaged { known.unwrap_or(f) } else { 0.0 };
             let target = f.clamp(-limits.max_correction, limits.max_correction);
             let max_change = limits.max_rate_per_s * dt_s;
             let change = target - *applied;

@@ -332,6 +332,13 @@ impl Engine {
         self.update_engagement();
     }
 
+    /// The size of channel `channel`'s fault as an outside diagnosis knows it, better than the
+    /// observer's `f̂` (the bank's fitted converter offset): the correction follows it instead
+    /// while engaged ([`Compensator::set_known_fault`]). `None`: follow `f̂`.
+    pub fn set_known_fault(&mut self, channel: usize, size: Option<f64>) {
+        self.compensator.set_known_fault(channel, size);
+    }
+
     /// Engages each channel's correction per [`Engagement`].
     fn update_engagement(&mut self) {
         if self.engagement == Engagement::WhileDiagnosed {

@@ -36,6 +36,10 @@ pub struct TurbineArgs {
     /// the daemon's ride-through of stale samples).
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
     pub drop_frame_every: Option<u64>,
+    /// The daemon only monitors: its replies are awaited (in lockstep) but neither its
+    /// commands nor its substitutes drive the turbine.
+    #[arg(long)]
+    pub monitor: bool,
     /// The DBC of the frames [default: the shipped turbine.dbc].
     #[arg(long, value_name = "FILE")]
     pub dbc: Option<PathBuf>,
@@ -70,6 +74,7 @@ pub fn run(args: TurbineArgs) -> Result<()> {
         lockstep: args.lockstep,
         reply_timeout: Duration::from_millis(args.reply_timeout_ms),
         drop_frame_every: args.drop_frame_every,
+        apply_replies: !args.monitor,
     };
     // The error names the interface; its OS error is also its source, so print it once.
     let bus = BlockingSocket::open(&args.iface)?;

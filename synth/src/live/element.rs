@@ -132,7 +132,7 @@ impl<B: BlockingTransport> LiveTurbine<B> {
         loop {
             match self.bus.recv_timeout(Duration::ZERO) {
                 Ok(Some(frame)) => {
-                    let (part, _) = self.decoder.absorb(&self.dbc, &frame);
+                    let part = self.decoder.absorb(&self.dbc, &frame);
                     if matches!(part, ReplyPart::Commands { .. }) {
                         self.answered_again();
                     }
@@ -165,11 +165,11 @@ impl<B: BlockingTransport> LiveTurbine<B> {
         }
     }
 
-    /// Waits for this sample's reply (commands, corrected, status, received after `sent`) until
-    /// `deadline`; returns the commands, if they came, and how the wait ended.
+    /// Waits for this sample's reply (commands, corrected readings, and the status, which the
+    /// daemon sends last, received after `sent`) until `deadline`; returns the commands, if
+    /// they came, and how the wait ended. A complete reply's substitutes are kept for the next
+    /// sample's correction.
     fn wait_reply(&mut self, sent: Instant, deadline: Instant) -> (Option<(f64, f64)>, WaitEnd) {
-        let complete = self.decoder.complete_mask();
-        let mut mask = 0;
         let mut commands = None;
         loop {
             let left = deadline.saturating_duration_since(Instant::now());
@@ -181,26 +181,18 @@ impl<B: BlockingTransport> LiveTurbine<B> {
                     return (commands, WaitEnd::BusError);
                 }
             };
-            let (part, bit) = self.decoder.absorb(&self.dbc, &frame);
-            match part {
+            match self.decoder.absorb(&self.dbc, &frame) {
                 ReplyPart::Commands {
                     torque_nm,
                     pitch_deg,
                 } => commands = Some((torque_nm, pitch_deg)),
-                ReplyPart::Corrected => {
-                    for (f, c) in self.fresh.iter_mut().zip(self.decoder.corrected()) {
-                        if c.is_some() {
-                            *f = *c;
-                        }
-                    }
+                ReplyPart::Status if commands.is_some() => {
+                    self.fresh = self.decoder.corrected();
+                    let latency = Instant::now().saturating_duration_since(sent);
+                    self.stats.add_latency(latency);
+                    return (commands, WaitEnd::Complete);
                 }
-                ReplyPart::Status | ReplyPart::Other => {}
-            }
-            mask |= bit;
-            if mask == complete {
-                let latency = Instant::now().saturating_duration_since(sent);
-                self.stats.add_latency(latency);
-                return (commands, WaitEnd::Complete);
+                ReplyPart::Status | ReplyPart::Corrected | ReplyPart::Other => {}
             }
         }
     }
@@ -215,15 +207,22 @@ enum WaitEnd {
 }
 
 impl<B: BlockingTransport> LoopElement for LiveTurbine<B> {
-    /// Overwrites each sensor the daemon corrects with the value of its reply to the previous
-    /// sample (a one-sample delay: the reply to sample `k` comes after the controller of `k`
-    /// has run). Without such a reply the measured value stays.
+    /// Overwrites each sensor the daemon substitutes (flagged as a substitute for a faulty
+    /// sensor) with the value of its reply to the previous sample (a one-sample delay: the
+    /// reply to sample `k` comes after the controller of `k` has run). Every other sensor, and
+    /// every sensor without such a reply, keeps its own reading.
     fn correct_sensors(
         &mut self,
         _tick: Tick,
         _measured: &[f64; SENSOR_COUNT],
         corrected: &mut [f64; SENSOR_COUNT],
     ) {
+        if !self.config.apply_replies {
+            return;
+        }
+        if self.fresh.iter().any(Option::is_some) {
+            self.stats.substituted_samples += 1;
+        }
         for (c, f) in corrected.iter_mut().zip(&self.fresh) {
             if let Some(v) = f {
                 *c = *v;
@@ -243,6 +242,7 @@ impl<B: BlockingTransport> LoopElement for LiveTurbine<B> {
         self.fresh = [None; SENSOR_COUNT];
         self.stats.samples += 1;
         self.drain();
+        self.decoder.start_reply();
         let Ok(frames) = self.encoder.encode(
             tick.index,
             measured,
@@ -300,7 +300,9 @@ impl<B: BlockingTransport> LoopElement for LiveTurbine<B> {
             }
         }
         match commands {
-            Some((torque_nm, pitch_deg)) if torque_nm.is_finite() && pitch_deg.is_finite() => {
+            Some((torque_nm, pitch_deg))
+                if self.config.apply_replies && torque_nm.is_finite() && pitch_deg.is_finite() =>
+            {
                 setpoints.generator_torque_nm = torque_nm;
                 setpoints.pitch_deg = [pitch_deg; 3];
                 self.stats.daemon_commands_applied += 1;

@@ -88,16 +88,17 @@ pub enum ReplyPart {
         /// Collective pitch setpoint [deg].
         pitch_deg: f64,
     },
-    /// A message with corrected sensor values (now in
+    /// A message with corrected sensor values or their substitution flags (now in
     /// [`ReplyDecoder::corrected`]).
     Corrected,
-    /// The status (now in [`ReplyDecoder::status_values`]).
+    /// The status (now in [`ReplyDecoder::status_values`]): the daemon sends it last, so it
+    /// ends the reply to a sample.
     Status,
     /// A frame not part of a reply, or one that does not decode (wrong length, bad checksum).
     Other,
 }
 
-/// One corrected value: its message, signal and the sensor it corrects.
+/// A signal of a corrected reading: its message, signal and sensor.
 #[derive(Debug, Clone, Copy)]
 struct CorrectedSlot {
     message: usize,
@@ -105,12 +106,14 @@ struct CorrectedSlot {
     sensor: usize,
 }
 
-/// Decodes the daemon's replies: the compensated commands, the corrected sensors and the
+/// Decodes the daemon's replies: the compensated commands, the corrected readings and the
 /// status.
 ///
-/// A corrected value is a signal `<name>_corrected` in a message the `Fdid` node transmits; it
-/// corrects the sensor `<name>`, or `<name>_m1` when there is no sensor `<name>`
-/// (`rotor_speed_corrected` → `rotor_speed_m1`).
+/// A corrected reading is a signal `<sensor>_corrected` in a message the `Fdid` node transmits
+/// (`Fdid_Corrected_*` of the shipped DBC), with its flag `<sensor>_substituted`
+/// (`Fdid_Corrected_Sources`). A turbine wired to the gateway uses a corrected reading only
+/// while its flag says it is a substitute for a faulty sensor, and its own reading otherwise
+/// (a sensor without a flag in the DBC: whenever its value came).
 #[derive(Debug)]
 pub struct ReplyDecoder {
     /// DBC index, torque signal, pitch signal.
@@ -118,8 +121,11 @@ pub struct ReplyDecoder {
     /// DBC index of the status message.
     status: usize,
     corrected_messages: Vec<usize>,
-    corrected_slots: Vec<CorrectedSlot>,
-    corrected: [Option<f64>; SENSOR_COUNT],
+    value_slots: Vec<CorrectedSlot>,
+    flag_slots: Vec<CorrectedSlot>,
+    has_flag: [bool; SENSOR_COUNT],
+    values: [Option<f64>; SENSOR_COUNT],
+    flags: [bool; SENSOR_COUNT],
     status_values: Vec<f64>,
     status_received: bool,
     scratch: Vec<f64>,
@@ -129,7 +135,8 @@ pub struct ReplyDecoder {
 impl ReplyDecoder {
     /// Plans the reply messages of `dbc`: the `Fdid` message with
     /// `generator_torque_ref_compensated` and `pitch_ref_compensated`, the `Fdid` message with
-    /// `state` (the status) and every `Fdid` message with `*_corrected` signals.
+    /// `state` (the status) and every `Fdid` message with `<sensor>_corrected` or
+    /// `<sensor>_substituted` signals.
     ///
     /// # Errors
     /// [`LiveError::Dbc`] when the commands or the status message is missing.
@@ -137,7 +144,8 @@ impl ReplyDecoder {
         let mut commands = None;
         let mut status = None;
         let mut corrected_messages = Vec::new();
-        let mut corrected_slots = Vec::new();
+        let mut value_slots = Vec::new();
+        let mut flag_slots = Vec::new();
         let mut widest = 0;
         for (i, m) in dbc.messages().iter().enumerate() {
             if m.transmitter() != Some("Fdid") {
@@ -154,25 +162,24 @@ impl ReplyDecoder {
                 status = Some(i);
             }
             for (j, s) in m.signals().iter().enumerate() {
-                let Some(base) = s.name.strip_suffix("_corrected") else {
+                let (slots, base) = match (
+                    s.name.strip_suffix("_corrected"),
+                    s.name.strip_suffix("_substituted"),
+                ) {
+                    (Some(base), _) => (&mut value_slots, base),
+                    (_, Some(base)) => (&mut flag_slots, base),
+                    _ => continue,
+                };
+                let Some(id) = SensorId::ALL.iter().find(|id| id.name() == base) else {
                     continue;
                 };
-                let sensor = SensorId::ALL.iter().find(|id| {
-                    id.name() == base
-                        || id
-                            .name()
-                            .strip_prefix(base)
-                            .is_some_and(|rest| rest == "_m1")
+                slots.push(CorrectedSlot {
+                    message: i,
+                    signal: j,
+                    sensor: id.index(),
                 });
-                if let Some(id) = sensor {
-                    corrected_slots.push(CorrectedSlot {
-                        message: i,
-                        signal: j,
-                        sensor: id.index(),
-                    });
-                    if !corrected_messages.contains(&i) {
-                        corrected_messages.push(i);
-                    }
+                if !corrected_messages.contains(&i) {
+                    corrected_messages.push(i);
                 }
             }
         }
@@ -185,12 +192,21 @@ impl ReplyDecoder {
         let status = status
             .ok_or_else(|| LiveError::Dbc("no Fdid message with a state signal".to_owned()))?;
         let status_len = dbc.messages().get(status).map_or(0, |m| m.signals().len());
+        let mut has_flag = [false; SENSOR_COUNT];
+        for slot in &flag_slots {
+            if let Some(h) = has_flag.get_mut(slot.sensor) {
+                *h = true;
+            }
+        }
         Ok(Self {
             commands,
             status,
             corrected_messages,
-            corrected_slots,
-            corrected: [None; SENSOR_COUNT],
+            value_slots,
+            flag_slots,
+            has_flag,
+            values: [None; SENSOR_COUNT],
+            flags: [false; SENSOR_COUNT],
             status_values: vec![0.0; status_len],
             status_received: false,
             scratch: vec![0.0; widest],
@@ -199,7 +215,7 @@ impl ReplyDecoder {
     }
 
     /// The standard identifiers of the reply messages (for the receive filter): commands,
-    /// corrected, status.
+    /// status, corrected readings.
     #[must_use]
     pub fn ids(&self, dbc: &Dbc) -> Vec<u32> {
         let mut ids = Vec::new();
@@ -215,86 +231,71 @@ impl ReplyDecoder {
         ids
     }
 
-    /// Number of distinct messages a complete reply has (commands, status, corrected).
-    #[must_use]
-    pub fn reply_messages(&self) -> usize {
-        2 + self.corrected_messages.len()
+    /// Forgets the corrected readings and flags of the last reply (before waiting for the next).
+    pub fn start_reply(&mut self) {
+        self.values = [None; SENSOR_COUNT];
+        self.flags = [false; SENSOR_COUNT];
     }
 
-    /// Bit of a reply message in a "received" mask (see [`reply_messages`](Self::reply_messages)),
-    /// `None` for other messages.
-    fn reply_bit(&self, message: usize) -> Option<u32> {
-        if message == self.commands.0 {
-            return Some(1);
-        }
-        if message == self.status {
-            return Some(2);
-        }
-        let k = self.corrected_messages.iter().position(|&m| m == message)?;
-        u32::try_from(k + 2)
-            .ok()
-            .filter(|&s| s < 32)
-            .map(|s| 1 << s)
-    }
-
-    /// The mask of a complete reply.
-    #[must_use]
-    pub fn complete_mask(&self) -> u32 {
-        let n = self.reply_messages().min(32);
-        if n == 32 { u32::MAX } else { (1 << n) - 1 }
-    }
-
-    /// Decodes `frame`; returns what it was and its bit in the reply mask (0 for other frames).
-    /// Corrected values and the status are kept (see [`corrected`](Self::corrected) and
+    /// Decodes `frame`; returns what it was. Corrected readings, their flags and the status
+    /// are kept (see [`corrected`](Self::corrected) and
     /// [`status_values`](Self::status_values)).
-    pub fn absorb(&mut self, dbc: &Dbc, frame: &Frame) -> (ReplyPart, u32) {
+    pub fn absorb(&mut self, dbc: &Dbc, frame: &Frame) -> ReplyPart {
         let Some(m) = dbc.message_by_id(frame.id, frame.extended) else {
-            return (ReplyPart::Other, 0);
+            return ReplyPart::Other;
         };
         let Some(index) = dbc.messages().iter().position(|x| std::ptr::eq(x, m)) else {
-            return (ReplyPart::Other, 0);
+            return ReplyPart::Other;
         };
-        let Some(bit) = self.reply_bit(index) else {
-            return (ReplyPart::Other, 0);
-        };
+        let reply = index == self.commands.0
+            || index == self.status
+            || self.corrected_messages.contains(&index);
+        if !reply {
+            return ReplyPart::Other;
+        }
         let Some(values) = self.scratch.get_mut(..m.signals().len()) else {
-            return (ReplyPart::Other, 0);
+            return ReplyPart::Other;
         };
         if m.decode(frame.payload(), values).is_err() {
             self.malformed += 1;
-            return (ReplyPart::Other, 0);
+            return ReplyPart::Other;
         }
         if index == self.commands.0 {
             let (_, t, p) = self.commands;
             let get = |i: usize| values.get(i).copied().unwrap_or(f64::NAN);
-            return (
-                ReplyPart::Commands {
-                    torque_nm: get(t),
-                    pitch_deg: get(p),
-                },
-                bit,
-            );
+            return ReplyPart::Commands {
+                torque_nm: get(t),
+                pitch_deg: get(p),
+            };
         }
         if index == self.status {
             self.status_values.copy_from_slice(values);
             self.status_received = true;
-            return (ReplyPart::Status, bit);
+            return ReplyPart::Status;
         }
-        for slot in self.corrected_slots.iter().filter(|s| s.message == index) {
-            if let (Some(v), Some(c)) =
-                (values.get(slot.signal), self.corrected.get_mut(slot.sensor))
+        for slot in self.value_slots.iter().filter(|s| s.message == index) {
+            if let (Some(v), Some(c)) = (values.get(slot.signal), self.values.get_mut(slot.sensor))
             {
                 *c = Some(*v);
             }
         }
-        (ReplyPart::Corrected, bit)
+        for slot in self.flag_slots.iter().filter(|s| s.message == index) {
+            if let (Some(v), Some(f)) = (values.get(slot.signal), self.flags.get_mut(slot.sensor)) {
+                *f = *v != 0.0;
+            }
+        }
+        ReplyPart::Corrected
     }
 
-    /// The latest corrected value of each sensor, indexed by [`SensorId`] (`None`: not
-    /// corrected, or none received yet).
+    /// The corrected reading to use for each sensor, indexed by [`SensorId`]: the value of the
+    /// reply so far while its flag says it is a substitute (or whenever it came, for a sensor
+    /// without a flag); `None`: use the sensor's own reading.
     #[must_use]
-    pub fn corrected(&self) -> &[Option<f64>; SENSOR_COUNT] {
-        &self.corrected
+    pub fn corrected(&self) -> [Option<f64>; SENSOR_COUNT] {
+        core::array::from_fn(|i| {
+            let flagged = !self.has_flag[i] || self.flags[i];
+            self.values[i].filter(|_| flagged)
+        })
     }
 
     /// The last status frame's values, in the status message's signal order; `None` before
@@ -329,27 +330,53 @@ mod tests {
     }
 
     #[test]
-    fn the_shipped_dbc_gives_six_input_frames_and_a_three_message_reply() {
+    fn the_shipped_dbc_gives_six_input_frames_and_a_reply_with_every_corrected_reading() {
         let dbc = dbc();
         let encoder = InputEncoder::new(&dbc).unwrap();
         assert_eq!(encoder.frames_per_sample(), 6);
         let decoder = ReplyDecoder::new(&dbc).unwrap();
-        assert_eq!(decoder.ids(&dbc), [0x200, 0x210, 0x201]);
-        assert_eq!(decoder.reply_messages(), 3);
-        assert_eq!(decoder.complete_mask(), 0b111);
+        assert_eq!(
+            decoder.ids(&dbc),
+            [0x200, 0x210, 0x208, 0x209, 0x20a, 0x20b, 0x20c, 0x20d]
+        );
+        assert_eq!(decoder.has_flag, [true; SENSOR_COUNT]);
+    }
+
+    /// The frame of `message` with `values` by signal name (others 0).
+    fn frame(dbc: &Dbc, message: &str, values: &[(&str, f64)]) -> Frame {
+        let m = dbc.message(message).unwrap();
+        let mut v = vec![0.0; m.signals().len()];
+        for (name, x) in values {
+            v[m.signal_index(name).unwrap()] = *x;
+        }
+        let mut data = [0_u8; 8];
+        let dlc = m.encode(&v, 7, &mut data).unwrap();
+        Frame::classic(m.id, m.extended, &data[..dlc])
     }
 
     #[test]
-    fn rotor_speed_corrected_corrects_rotor_speed_m1() {
+    fn a_corrected_reading_is_used_only_while_flagged_as_a_substitute() {
         let dbc = dbc();
         let mut decoder = ReplyDecoder::new(&dbc).unwrap();
-        let m = dbc.message("Fdid_Corrected").unwrap();
-        let mut values = vec![0.0; m.signals().len()];
-        values[m.signal_index("rotor_speed_corrected").unwrap()] = 1.2345;
-        let mut data = [0_u8; 8];
-        let dlc = m.encode(&values, 7, &mut data).unwrap();
-        let (part, bit) = decoder.absorb(&dbc, &Frame::classic(m.id, m.extended, &data[..dlc]));
-        assert_eq!((part, bit), (ReplyPart::Corrected, 0b100));
+        let values = frame(
+            &dbc,
+            "Fdid_Corrected_Speed_M1",
+            &[
+                ("rotor_speed_m1_corrected", 1.2345),
+                ("generator_speed_m1_corrected", 150.0),
+            ],
+        );
+        assert_eq!(decoder.absorb(&dbc, &values), ReplyPart::Corrected);
+        assert_eq!(decoder.corrected(), [None; SENSOR_COUNT], "no flag yet");
+        let flags = frame(
+            &dbc,
+            "Fdid_Corrected_Sources",
+            &[
+                ("rotor_speed_m1_substituted", 1.0),
+                ("rotor_speed_m1_source", 2.0),
+            ],
+        );
+        assert_eq!(decoder.absorb(&dbc, &flags), ReplyPart::Corrected);
         for sensor in SensorId::ALL {
             let c = decoder.corrected()[sensor.index()];
             if sensor == SensorId::RotorSpeed1 {
@@ -358,10 +385,19 @@ mod tests {
                 assert_eq!(c, None, "{}", sensor.name());
             }
         }
+        // The thesis's corrected rotor speed (Fdid_Corrected) is for supervision, not a
+        // substitute: it is not part of the reply.
+        let thesis = frame(&dbc, "Fdid_Corrected", &[("rotor_speed_corrected", 1.0)]);
+        assert_eq!(decoder.absorb(&dbc, &thesis), ReplyPart::Other);
+        decoder.start_reply();
+        assert_eq!(decoder.corrected(), [None; SENSOR_COUNT]);
         // A bad checksum is counted and ignored.
+        let mut bad = values;
+        let mut data = [0_u8; 8];
+        data[..8].copy_from_slice(bad.payload());
         data[7] ^= 0xff;
-        let (part, _) = decoder.absorb(&dbc, &Frame::classic(m.id, m.extended, &data[..dlc]));
-        assert_eq!(part, ReplyPart::Other);
+        bad = Frame::classic(bad.id, bad.extended, &data);
+        assert_eq!(decoder.absorb(&dbc, &bad), ReplyPart::Other);
         assert_eq!(decoder.malformed(), 1);
         assert_eq!(decoder.status_values(), None);
     }

@@ -69,6 +69,10 @@ pub struct LiveConfig {
     /// a lost frame on purpose, for the daemon's ride-through (`synth turbine
     /// --drop-frame-every`). `None`: every frame is sent.
     pub drop_frame_every: Option<u64>,
+    /// Whether the daemon's replies drive the turbine (its commands to the actuators, its
+    /// substitutes to the controller and pitch loops); `false`: the turbine runs on its own
+    /// readings and commands, the daemon only monitors (`synth turbine --monitor`).
+    pub apply_replies: bool,
 }
 
 impl Default for LiveConfig {
@@ -77,6 +81,7 @@ impl Default for LiveConfig {
             lockstep: false,
             reply_timeout: Duration::from_millis(200),
             drop_frame_every: None,
+            apply_replies: true,
         }
     }
 }
@@ -107,6 +112,7 @@ pub(crate) struct Stats {
     pub latency_sum_s: f64,
     pub latency_max_s: f64,
     pub frames_dropped: u64,
+    pub substituted_samples: u64,
 }
 
 impl Stats {
@@ -171,6 +177,8 @@ pub struct LiveReport {
     pub clamped_values: u64,
     /// Input frames left out on purpose (`drop_frame_every`).
     pub frames_dropped: u64,
+    /// Samples whose controller or pitch loops read at least one of the daemon's substitutes.
+    pub substituted_samples: u64,
     /// Whether the run was stopped by a signal before its end.
     pub interrupted: bool,
     /// The MCAP file written, if any (set by the caller).
@@ -218,6 +226,7 @@ impl LiveReport {
             malformed_replies: decoder.malformed(),
             clamped_values: encoder.clamped(),
             frames_dropped: stats.frames_dropped,
+            substituted_samples: stats.substituted_samples,
             interrupted: false,
             out: None,
         }
@@ -296,6 +305,13 @@ impl std::fmt::Display for LiveReport {
         }
         if self.clamped_values > 0 {
             write!(f, "; {} input values sent clamped", self.clamped_values)?;
+        }
+        if self.substituted_samples > 0 {
+            write!(
+                f,
+                "; substitutes for faulty sensors read in {} samples",
+                self.substituted_samples
+            )?;
         }
         if self.frames_dropped > 0 {
             write!(

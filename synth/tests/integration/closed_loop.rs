@@ -328,11 +328,14 @@ fn closed_loop_torque_compensation_restores_power_in_partial_load() {
     torque_compensation_at(9.0);
 }
 
-/// Inside the window, feeds the controller the redundant generator-speed sensor 2 instead of the
-/// faulty sensor 1 (a stand-in for an estimator that isolated the fault): bus data only.
-struct SpeedSensorCorrection;
+/// Inside the window, reads the twin `twin` instead of the faulty sensor `faulty` (a stand-in
+/// for an estimator that isolated the fault): bus data only.
+struct TwinInWindow {
+    faulty: SensorId,
+    twin: SensorId,
+}
 
-impl LoopElement for SpeedSensorCorrection {
+impl LoopElement for TwinInWindow {
     fn correct_sensors(
         &mut self,
         tick: Tick,
@@ -340,8 +343,7 @@ impl LoopElement for SpeedSensorCorrection {
         corrected: &mut [f64; SENSOR_COUNT],
     ) {
         if in_window(tick.time_s) {
-            corrected[SensorId::GeneratorSpeed1.index()] =
-                measured[SensorId::GeneratorSpeed2.index()];
+            corrected[self.faulty.index()] = measured[self.twin.index()];
         }
     }
 }
@@ -351,7 +353,13 @@ fn closed_loop_sensor_correction_changes_what_the_controller_does() {
     let healthy = run(&scenario(16.0, ""));
     let faulty_scenario = scenario(16.0, &speed_sensor_gain());
     let uncorrected = run(&faulty_scenario);
-    let corrected = run_with(&faulty_scenario, &mut SpeedSensorCorrection);
+    let corrected = run_with(
+        &faulty_scenario,
+        &mut TwinInWindow {
+            faulty: SensorId::GeneratorSpeed1,
+            twin: SensorId::GeneratorSpeed2,
+        },
+    );
 
     let m1 = SensorId::GeneratorSpeed1.index();
     let m2 = SensorId::GeneratorSpeed2.index();
@@ -411,4 +419,44 @@ fn closed_loop_sensor_correction_changes_what_the_controller_does() {
         (mean_ratio - 0.9).abs() < 0.005,
         "sensor 1 reads {mean_ratio} × the true speed in the corrected run"
     );
+}
+
+/// A stuck pitch sensor (blade 1, sensor 1 at 5° in the window).
+fn stuck_pitch_sensor() -> String {
+    format!(
+        r#"
+[[faults]]
+name = "pitch-sensor-stuck"
+kind = "sensor_fixed"
+target = "pitch1_m1"
+start = "{START_S} s"
+end = "{END_S} s"
+value = "5 deg"
+"#
+    )
+}
+
+#[test]
+fn closed_loop_the_pitch_loops_close_on_the_corrected_readings() {
+    let healthy = run(&scenario(16.0, ""));
+    let faulty_scenario = scenario(16.0, &stuck_pitch_sensor());
+    let uncorrected = run(&faulty_scenario);
+    let corrected = run_with(
+        &faulty_scenario,
+        &mut TwinInWindow {
+            faulty: SensorId::Pitch1Sensor1,
+            twin: SensorId::Pitch1Sensor2,
+        },
+    );
+    let blade1 = |s: &Sample| s.truth.pitch_deg[0];
+    let without = rms_in_window(&uncorrected, &healthy, blade1);
+    let with = rms_in_window(&corrected, &healthy, blade1);
+    println!(
+        "blade-1 pitch sensor 1 stuck at 5° at 16 m/s: RMS deviation of the real blade-1 pitch \
+         from the fault-free run {without:.3}° without, {with:.3}° with the twin in the loop"
+    );
+    // The stuck sensor drags the real blade by half its error; with the twin the blade follows
+    // its setpoint up to one sensor's noise through the actuator.
+    assert!(without > 1.0, "{without}°");
+    assert!(with < 0.1 * without, "{with}° against {without}°");
 }

@@ -45,12 +45,15 @@ struct Reply {
     torque_nm: f64,
     pitch_deg: f64,
     rotor_speed_corrected: f64,
+    /// A substitute for `generator_speed_m1` (flagged in `Fdid_Corrected_Sources`).
+    generator_speed_substitute: Option<f64>,
     state: u8,
 }
 
 /// A bus with a fake daemon behind it: once the 6 input frames of a sample have arrived it asks
 /// `answer` and queues the 5 output frames (commands, corrected, estimates, alarms, status,
-/// with its own rolling counter). An empty queue waits out the timeout, as a socket would.
+/// with its own rolling counter; with a substitute, its two frames before the status). An
+/// empty queue waits out the timeout, as a socket would.
 struct FakeBus<F: FnMut(&Input) -> Option<Reply>> {
     dbc: Dbc,
     answer: F,
@@ -158,6 +161,19 @@ impl<F: FnMut(&Input) -> Option<Reply>> BlockingTransport for FakeBus<F> {
                 );
                 self.push("Fdid_FaultEstimates", &[]);
                 self.push("Fdid_Alarms", &[]);
+                if let Some(g) = r.generator_speed_substitute {
+                    self.push(
+                        "Fdid_Corrected_Speed_M1",
+                        &[("generator_speed_m1_corrected", g)],
+                    );
+                    self.push(
+                        "Fdid_Corrected_Sources",
+                        &[
+                            ("generator_speed_m1_substituted", 1.0),
+                            ("generator_speed_m1_source", 1.0),
+                        ],
+                    );
+                }
                 self.push(
                     "Fdid_Status",
                     &[("state", f64::from(r.state)), ("reason_input_stale", 1.0)],
@@ -196,6 +212,7 @@ fn lockstep(timeout_ms: u64) -> LiveConfig {
         lockstep: true,
         reply_timeout: Duration::from_millis(timeout_ms),
         drop_frame_every: None,
+        apply_replies: true,
     }
 }
 
@@ -227,6 +244,7 @@ fn pass_through(input: &Input) -> Option<Reply> {
         torque_nm: v(input, "generator_torque_ref"),
         pitch_deg: v(input, "pitch_ref"),
         rotor_speed_corrected: v(input, "rotor_speed_m1"),
+        generator_speed_substitute: None,
         state: 2,
     })
 }
@@ -239,6 +257,7 @@ fn the_daemons_commands_are_applied_when_it_answers_and_the_raw_command_when_not
             torque_nm: v(input, "generator_torque_ref") + 1000.0,
             pitch_deg: v(input, "pitch_ref") + 0.5,
             rotor_speed_corrected: v(input, "rotor_speed_m1"),
+            generator_speed_substitute: None,
             state: 1,
         })
     });
@@ -344,12 +363,16 @@ impl<B: BlockingTransport> LoopElement for SeeCorrected<'_, B> {
 }
 
 #[test]
-fn corrected_sensors_reach_the_controllers_input_with_one_sample_delay() {
-    let offset = 0.1;
+fn substitutes_reach_the_controllers_input_with_one_sample_delay() {
+    let offset = 3.0;
     let silent_from = 150;
+    // The thesis's corrected rotor speed (Fdid_Corrected) changes nothing: only flagged
+    // substitutes are used.
     let answer = move |input: &Input| {
         (input.index < silent_from).then(|| Reply {
-            rotor_speed_corrected: v(input, "rotor_speed_m1") + offset,
+            rotor_speed_corrected: v(input, "rotor_speed_m1") + 0.1,
+            generator_speed_substitute: (input.index % 2 == 0)
+                .then(|| v(input, "generator_speed_m1") + offset),
             ..pass_through(input).unwrap()
         })
     };
@@ -364,32 +387,32 @@ fn corrected_sensors_reach_the_controllers_input_with_one_sample_delay() {
         samples.push(s.clone());
     }
     let corrected = element.corrected;
-    let rotor = SensorId::RotorSpeed1.index();
-    // Twice quantised (the input frame and the reply), 0.0001 rad/s steps.
-    let tolerance = 0.0001 + 1e-12;
+    let generator = SensorId::GeneratorSpeed1.index();
+    // Twice quantised (the input frame and the reply), 0.01 rad/s steps.
+    let tolerance = 0.01 + 1e-9;
+    let mut substituted = 0;
     for (k, (s, c)) in samples.iter().zip(&corrected).enumerate() {
-        let answered_before = k >= 1 && k - 1 < silent_from as usize;
-        if answered_before {
-            let expected = samples[k - 1].measured[rotor] + offset;
+        let substitute_before = k >= 1 && k - 1 < silent_from as usize && (k - 1) % 2 == 0;
+        if substitute_before {
+            substituted += 1;
+            let expected = samples[k - 1].measured[generator] + offset;
             assert!(
-                (c[rotor] - expected).abs() <= tolerance,
+                (c[generator] - expected).abs() <= tolerance,
                 "sample {k}: {} vs {expected}",
-                c[rotor]
+                c[generator]
             );
         } else {
-            assert_eq!(c[rotor], s.measured[rotor], "sample {k}");
+            assert_eq!(c[generator], s.measured[generator], "sample {k}");
         }
         for (i, (ci, mi)) in c.iter().zip(&s.measured).enumerate() {
-            if i != rotor {
+            if i != generator {
                 assert_eq!(ci, mi, "sample {k}, sensor {i}");
             }
         }
-        // The baseline controller reads generator speed and power: unchanged.
-        assert_eq!(
-            s.commands.input_generator_speed_rad_s,
-            s.measured[SensorId::GeneratorSpeed1.index()]
-        );
+        // The baseline controller reads the corrected generator speed.
+        assert_eq!(s.commands.input_generator_speed_rad_s, c[generator]);
     }
+    assert_eq!(substituted, 75);
 }
 
 #[test]
@@ -537,6 +560,7 @@ fn in_real_time_ticks_are_paced_at_the_sample_time_and_a_wait_ends_before_the_ne
         lockstep: false,
         reply_timeout: Duration::from_millis(200),
         drop_frame_every: None,
+        apply_replies: true,
     };
     let started = Instant::now();
     let (_, report, _, _) = run_live(&scenario(1.0), config, |_| None);

@@ -2,6 +2,7 @@
 //! test binary (one link instead of 5; issue 12). Run one module with
 //! `cargo test -p fdid-e2e --test integration <module>::`.
 
+mod closed_loop_daemon;
 mod closed_loop_engine;
 mod dbc_cantools;
 mod drivetrain_stochastic;
