@@ -1110,6 +1110,192 @@ fn closed_loop_in_lockstep_the_compensated_turbine_follows_the_fault_free_run_th
     );
 }
 
+/// A 120 s full-load scenario (16 m/s, turbulence, noise, the thesis 7.3 disturbances) with a
+/// stuck pitch sensor (blade 1, sensor 1 at 5°, 20–60 s) and then a generator-speed sensor the
+/// controller reads with a gain of 0.9 (70–110 s); without them, `faults` false.
+fn sensor_fault_scenario(faults: bool) -> String {
+    let faults = if faults {
+        "\n[[faults]]\nname = \"pitch1-m1-stuck\"\nkind = \"sensor_fixed\"\ntarget = \"pitch1_m1\"\n\
+         start = \"20 s\"\nend = \"60 s\"\nvalue = \"5 deg\"\n\n[[faults]]\n\
+         name = \"generator-speed-m1-gain\"\nkind = \"sensor_gain\"\n\
+         target = \"generator_speed_m1\"\nstart = \"70 s\"\nend = \"110 s\"\ngain = 0.9\n"
+    } else {
+        ""
+    };
+    format!(
+        "name = \"sensor-faults-vcan\"\nduration = \"120 s\"\nseed = 5\n\n[wind]\n\
+         kind = \"constant\"\nspeed = \"16 m/s\"\n\n[wind.turbulence]\nintensity = \"12 %\"\n\
+         length_scale = \"600 m\"\n\n[noise]\nenabled = true\n\n[disturbances]\n\
+         preset = \"thesis-7.3\"\n{faults}"
+    )
+}
+
+/// What [`sensor_fault_reductions`] compares, per sample: time [s], the reading of blade 1's
+/// healthy pitch sensor 2 [deg] and of the healthy rotor-speed sensor 1 [rad/s]. Each sensor's
+/// noise is the same draw in every run of a seed, so the deviation between two runs of these
+/// readings is the deviation of the real blade-1 pitch and rotor speed.
+type Track = Vec<[f64; 3]>;
+
+fn track_of_samples(run: &[synth::record::Sample]) -> Track {
+    use synth::sensors::SensorId;
+    run.iter()
+        .map(|s| {
+            [
+                s.time_s,
+                s.measured[SensorId::Pitch1Sensor2.index()],
+                s.measured[SensorId::RotorSpeed1.index()],
+            ]
+        })
+        .collect()
+}
+
+fn track_of_recording(run: &[fdid::analyze::recording::RecordedSample]) -> Track {
+    run.iter()
+        .enumerate()
+        .map(|(k, s)| {
+            [
+                k as f64 * 0.01,
+                s.sensors.pitch1_m2,
+                s.sensors.rotor_speed_m1,
+            ]
+        })
+        .collect()
+}
+
+/// Per fault of [`sensor_fault_scenario`], from 5 s after its onset to its end: how much smaller
+/// the RMS deviation from the fault-free run is in `compensated` than in `faulty`, of the
+/// blade-1 pitch (the stuck pitch sensor) and of the rotor speed (the speed sensor).
+fn sensor_fault_reductions(healthy: &Track, faulty: &Track, compensated: &Track) -> [f64; 2] {
+    let rms = |run: &Track, from: f64, to: f64, i: usize| {
+        let (sum, n) = run
+            .iter()
+            .zip(healthy)
+            .filter(|(a, _)| (from..to).contains(&a[0]))
+            .fold((0.0, 0_u32), |(s, n), (a, b)| {
+                (s + (a[i] - b[i]).powi(2), n + 1)
+            });
+        (sum / f64::from(n.max(1))).sqrt()
+    };
+    [(25.0, 60.0, 1), (75.0, 110.0, 2)]
+        .map(|(from, to, i)| 1.0 - rms(compensated, from, to, i) / rms(faulty, from, to, i))
+}
+
+/// The same scenario with the daemon's core in process ([`fdid::run::InProcessBus`], the
+/// daemon's configuration `extra`): the figure the bus must reproduce.
+fn in_process_compensated(
+    scenario: &synth::scenario::Scenario,
+    extra: &str,
+) -> Vec<synth::record::Sample> {
+    let dir = scratch();
+    let text = fdid_e2e::vcan::config_text(dir.path(), "in-process", extra);
+    let path = dir.path().join("fdid.toml");
+    std::fs::write(&path, &text).unwrap();
+    let config = fdid::config::Config::parse(&text, &path).unwrap_or_else(|e| panic!("{e}"));
+    let core = fdid::run::Core::new(fdid::run::Setup::load(config).unwrap()).unwrap();
+    let dbc =
+        fdid_dbc::Dbc::load(&fdid_e2e::daemon_config::workspace_root().join("dbc/turbine.dbc"))
+            .unwrap();
+    let live = synth::live::LiveConfig {
+        lockstep: true,
+        reply_timeout: Duration::from_millis(20),
+        ..synth::live::LiveConfig::default()
+    };
+    let mut turbine =
+        synth::live::LiveTurbine::new(fdid::run::InProcessBus::new(core), dbc, live).unwrap();
+    let mut sim = synth::sim::Simulation::new(scenario).unwrap();
+    struct Keep(Vec<synth::record::Sample>);
+    impl synth::output::RunWriter for Keep {
+        fn write_sample(
+            &mut self,
+            s: &synth::record::Sample,
+        ) -> Result<(), synth::output::OutputError> {
+            self.0.push(s.clone());
+            Ok(())
+        }
+    }
+    let mut keep = Keep(Vec::new());
+    let cancel = AtomicBool::new(false);
+    let report = synth::live::run(&mut sim, &mut turbine, &mut keep, &cancel, |_| {}).unwrap();
+    assert_eq!(report.reply_timeouts, 0, "{report}");
+    keep.0
+}
+
+#[test]
+fn closed_loop_in_lockstep_sensor_faults_are_corrected_on_the_bus_as_in_process() {
+    let dir = scratch();
+    let d = dir.path();
+    let text = sensor_fault_scenario(true);
+    std::fs::write(d.join("faulty.toml"), &text).unwrap();
+    std::fs::write(d.join("healthy.toml"), sensor_fault_scenario(false)).unwrap();
+    let scenario = synth::scenario::parse_scenario(&text, "sensor faults", None)
+        .unwrap_or_else(|e| panic!("{e}"));
+    let healthy = track_of_samples(
+        &synth::sim::Simulation::new(
+            &synth::scenario::parse_scenario(&sensor_fault_scenario(false), "healthy", None)
+                .unwrap(),
+        )
+        .unwrap()
+        .collect(),
+    );
+    let faulty = track_of_samples(&synth::sim::Simulation::new(&scenario).unwrap().collect());
+    let extra = format!(
+        "{VM_BUS}{}",
+        fdid_e2e::daemon_config::shipped_diagnosis_section()
+    );
+    let in_process = track_of_samples(&in_process_compensated(&scenario, &extra));
+    let [pitch_local, speed_local] = sensor_fault_reductions(&healthy, &faulty, &in_process);
+    eprintln!(
+        "in process: blade-1 pitch deviation {:.2} % smaller, rotor speed {:.2} %",
+        100.0 * pitch_local,
+        100.0 * speed_local
+    );
+    let env = env();
+
+    let mut daemon = Daemon::start(&env, &d.join("daemon"), &extra).unwrap();
+    let (out, report) = (d.join("compensated.mcap"), d.join("turbine.json"));
+    let reply_timeout = env.scaled(Duration::from_secs(5)).as_millis().to_string();
+    let scenario_file = d.join("faulty.toml");
+    let args = turbine_args(&env, &scenario_file, &out, &report, &reply_timeout);
+    let started = Instant::now();
+    let log = fdid_e2e::vcan::run_to_end(&env.synth, &args, d, "turbine", Duration::from_secs(900))
+        .unwrap();
+    eprintln!(
+        "synth turbine --lockstep with sensor faults: 120 s simulated in {:.1} s\n{}",
+        started.elapsed().as_secs_f64(),
+        log.trim()
+    );
+    assert_eq!(daemon.terminate().unwrap(), Some(0));
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap();
+    assert_eq!(report["reply_timeouts"].as_u64(), Some(0), "{report}");
+    assert!(
+        report["substituted_samples"].as_u64().unwrap() > 5000,
+        "{report}"
+    );
+    let bus = track_of_recording(&recorded(&out));
+    let [pitch_bus, speed_bus] = sensor_fault_reductions(&healthy, &faulty, &bus);
+    eprintln!(
+        "16 m/s, pitch sensor stuck then speed sensor gain 0.9: blade-1 pitch deviation {:.2} % \
+         smaller on vcan0, {:.2} % in process; rotor speed {:.2} % on vcan0, {:.2} % in process",
+        100.0 * pitch_bus,
+        100.0 * pitch_local,
+        100.0 * speed_bus,
+        100.0 * speed_local
+    );
+    assert!(
+        pitch_local >= 0.9 && speed_local >= 0.9,
+        "{pitch_local} {speed_local}"
+    );
+    assert!(
+        (pitch_bus - pitch_local).abs() <= 0.01,
+        "{pitch_bus} vs {pitch_local}"
+    );
+    assert!(
+        (speed_bus - speed_local).abs() <= 0.01,
+        "{speed_bus} vs {speed_local}"
+    );
+}
+
 #[test]
 fn closed_loop_daemon_stopped_mid_run_the_turbine_falls_back_to_the_raw_command() {
     const DURATION_S: f64 = 60.0;

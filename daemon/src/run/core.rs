@@ -107,6 +107,11 @@ struct OutputMessage {
     dbc_index: usize,
     values: Vec<f64>,
     counter: u8,
+    /// It carries corrected readings (`<sensor>_corrected`): sent only while one of them is a
+    /// substitute (the sources frame says which; otherwise every reading is as measured).
+    corrected_values: bool,
+    /// Whether it is sent this step (see `corrected_values`).
+    due: bool,
 }
 
 /// An output quantity, resolved from its name at start: the plant's (compensated commands,
@@ -421,6 +426,8 @@ impl Setup {
             dbc_index,
             values: vec![0.0; n],
             counter: 0,
+            corrected_values: false,
+            due: true,
         });
         outputs.len() - 1
     }
@@ -491,6 +498,10 @@ impl Setup {
                     .into());
             }
             let message = self.output_message(outputs, dbc_index);
+            if let (DiagnosisField::CorrectedValue(_), Some(m)) = (field, outputs.get_mut(message))
+            {
+                m.corrected_values = true;
+            }
             slots.push(DiagnosisSlot {
                 field,
                 message,
@@ -1135,6 +1146,9 @@ impl Core {
         let next = next_entry.map(|entry| entry / 2);
         let damping = next_entry.is_some_and(|entry| entry % 2 == 1);
         let bit = |set: Components, c: usize| if set & (1 << c) != 0 { 1.0 } else { 0.0 };
+        for m in &mut self.plan.outputs {
+            m.due = !m.corrected_values;
+        }
         for k in 0..self.plan.diagnosis_slots.len() {
             let Some(&slot) = self.plan.diagnosis_slots.get(k) else {
                 continue;
@@ -1161,6 +1175,11 @@ impl Core {
                     .unwrap_or(0.0),
                 DiagnosisField::EstimateQuantity => f64::from(u8::from(damping)),
                 DiagnosisField::CorrectedValue(i) => {
+                    if corrected.sources.get(i).is_some_and(|s| s.is_substitute())
+                        && let Some(m) = self.plan.outputs.get_mut(slot.message)
+                    {
+                        m.due = true;
+                    }
                     corrected.values.get(i).copied().unwrap_or(f64::NAN)
                 }
                 DiagnosisField::Substituted(i) => f64::from(u8::from(
@@ -1202,7 +1221,9 @@ impl Core {
         // The status goes last: it ends the reply to the sample (a turbine in lockstep waits
         // for it).
         for i in 0..self.plan.outputs.len() {
-            if Some(i) != self.plan.heartbeat_message && Some(i) != self.plan.status_message {
+            let due = self.plan.outputs.get(i).is_some_and(|m| m.due);
+            if due && Some(i) != self.plan.heartbeat_message && Some(i) != self.plan.status_message
+            {
                 self.send_output(i);
             }
         }

@@ -271,11 +271,24 @@ fn daemon_diagnosis_on_the_bus_equals_the_analysis_on_the_benchmark_recording() 
             core.on_frame(f, k as u64 * STEP_NS + i as u64 * 10_000);
         }
         let out: Vec<Frame> = core.take_output().collect();
-        assert_eq!(
-            out.len(),
-            15,
-            "sample {k}: five frames, the bank's four and the corrected readings' six"
-        );
+        // Five frames, the bank's four, the corrected readings' sources, and each frame of
+        // corrected readings while one of its readings is a substitute.
+        let value_frames = [
+            "Fdid_Corrected_Speed_M1",
+            "Fdid_Corrected_Speed_M2",
+            "Fdid_Corrected_Generator",
+            "Fdid_Corrected_Pitch_M1",
+            "Fdid_Corrected_Pitch_M2",
+        ];
+        let sent_values: Vec<&str> = value_frames
+            .iter()
+            .copied()
+            .filter(|m| {
+                let id = dbc.message(m).unwrap().id;
+                out.iter().any(|f| f.id == id)
+            })
+            .collect();
+        assert_eq!(out.len(), 10 + sent_values.len(), "sample {k}");
         let mut values = BTreeMap::new();
         for m in alarm_messages {
             values.extend(output(&dbc, &out, m));
@@ -302,10 +315,21 @@ fn daemon_diagnosis_on_the_bus_equals_the_analysis_on_the_benchmark_recording() 
                 isolated && source != 3.0,
                 "sample {k}: {name} substituted {substituted}, isolated {isolated}, source {source}"
             );
+            let signal = format!("{name}_corrected");
+            let frame = message_of(&signal);
+            assert_eq!(
+                sent_values.contains(&frame.as_str()),
+                estimation::diagnosis::SENSOR_NAMES.iter().any(|other| {
+                    message_of(&format!("{other}_corrected")) == frame
+                        && sources[&format!("{other}_substituted")] == 1.0
+                }),
+                "sample {k}: {frame} sent exactly while one of its readings is a substitute"
+            );
             if !isolated {
                 assert_eq!(source, 0.0, "sample {k}: {name}");
-                let signal = format!("{name}_corrected");
-                let corrected = output(&dbc, &out, &message_of(&signal))[&signal];
+            }
+            if !isolated && sent_values.contains(&frame.as_str()) {
+                let corrected = output(&dbc, &out, &frame)[&signal];
                 let reading = output(&dbc, &readings, &message_of(name))[*name];
                 assert!(
                     (corrected - reading).abs() <= 1e-9 * reading.abs().max(1.0),
