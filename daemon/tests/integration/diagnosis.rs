@@ -458,6 +458,11 @@ fn benchmark_sensor_faults_are_substituted_by_healthy_references() {
             // Most of its 100 s window (10 000 samples).
             assert!(substituted[i] > 8000, "{name}: {}", substituted[i]);
             assert!(rms < 2.0 * sigma[i], "{name}: RMS {rms}");
+            if name.starts_with("pitch") {
+                // The twin's observer, not its reading: its noise low-passed over the 1 s
+                // absorption, about 0.07 σ (`ResidualBank::pitch_sensor_estimate_deg`).
+                assert!(rms < 0.2 * sigma[i], "{name}: RMS {rms}");
+            }
         } else {
             assert_eq!(substituted[i], 0, "{name}");
         }

@@ -560,13 +560,36 @@ impl DiagnosisBank {
                 continue;
             }
             let (value, source) = self
-                .reference(component, sample)
+                .pitch_substitute(component)
+                .or_else(|| self.reference(component, sample))
                 .filter(|(value, _)| value.is_finite())
                 .unwrap_or((out.values[sensor], SensorSource::Unavailable));
             out.values[sensor] = value;
             out.sources[sensor] = source;
         }
         out
+    }
+
+    /// The substitute of pitch sensor component `c` while its twin and the blade's actuator are
+    /// held healthy: the twin's dedicated observer (the actuator model driven by the loop's
+    /// known input, corrected with the twin only; [`ResidualBank::pitch_sensor_estimate_deg`]).
+    /// A position loop closing on it and the twin's reading moves the blade by `½(ε − n)` more
+    /// than the healthy mean, `n` the faulty sensor's lost noise and `ε` the observer's error
+    /// (a tenth of the noise), against `½(n_twin − n)` with the twin's reading twice: √2 less,
+    /// which is the least any substitute can leave, as `n` is independent of every reading
+    /// (FAULT_TOLERANCE.md §1). With the actuator in doubt its model is too, and the twin's
+    /// reading is the substitute ([`Self::reference`]).
+    fn pitch_substitute(&self, c: usize) -> Option<(f64, SensorSource)> {
+        let healthy = |component: usize| self.step.faulty & (1 << component) == 0;
+        let (blade, sensor) = (0..3)
+            .flat_map(|blade| [(blade, 0), (blade, 1)])
+            .find(|&(blade, sensor)| pitch_sensor(blade, sensor) == c)?;
+        let twin = 1 - sensor;
+        if !healthy(pitch_sensor(blade, twin)) || !healthy(pitch_actuator(blade)) {
+            return None;
+        }
+        let estimate = self.residuals.pitch_sensor_estimate_deg(blade, twin)?;
+        Some((estimate, SensorSource::Twin))
     }
 
     /// Error of component `c` against a reference that the current diagnosis holds healthy,

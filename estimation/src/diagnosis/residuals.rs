@@ -254,6 +254,18 @@ impl ResidualBank {
         Some([o.position_deg, o.rate_deg_s])
     }
 
+    /// Pitch of blade `blade` (0-based) estimated by the observer corrected with sensor
+    /// `sensor` (0-based) only [deg]: the actuator model driven by the known loop input, its
+    /// position pulled towards that sensor over [`PITCH_ABSORPTION_S`]. Its error against the
+    /// real blade is that sensor's noise low-passed by the correction, about
+    /// `σ √(L / (2 − L))` with `L = T / PITCH_ABSORPTION_S` (0.032° for σ 0.447°, T 10 ms),
+    /// while the actuator behaves as modelled. `None` before the first sample.
+    #[must_use]
+    pub fn pitch_sensor_estimate_deg(&self, blade: usize, sensor: usize) -> Option<f64> {
+        let o = self.pitch.get(blade)?.get(sensor.min(1))?;
+        self.started.then_some(o.position_deg)
+    }
+
     /// The drive-train block that the last step finished, if it can be used: the
     /// `drive_train_balance` residual is new only then (it holds its value in between).
     #[must_use]

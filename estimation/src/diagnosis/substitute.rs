@@ -7,7 +7,7 @@
 //!
 //! | sensor | substitute, in order of preference | source |
 //! |---|---|---|
-//! | `β_k,mj` | its twin `β_k,m(3−j)` | twin |
+//! | `β_k,mj` | its twin `β_k,m(3−j)` through the blade's actuator model (the twin's dedicated observer, while the actuator is held healthy), else the twin's reading | twin |
 //! | `ω_r,mi` | `ω_g / N_g` from the healthy generator-speed sensors (the drive train's torsion rate is far below the sensor noise, §2.2), else its twin | model, twin |
 //! | `ω_g,mj` | its twin, else `N_g ω_r` from the healthy rotor-speed sensors | twin, model |
 //! | `τ_g,m` | `P_g,m / (η_gc ω_g)` (7-1-6) | model |
@@ -33,7 +33,8 @@ pub enum SensorSource {
     /// The sensor's own reading: it is held healthy (0).
     #[default]
     Reading = 0,
-    /// The twin sensor of the duplicated pair (1).
+    /// The twin sensor of the duplicated pair (1): its reading, or for a pitch sensor the
+    /// blade's actuator model corrected with the twin alone.
     Twin = 1,
     /// Analytical redundancy from other healthy sensors: the gear ratio or the power balance
     /// (2).
