@@ -10,6 +10,7 @@
 
 pub mod analyze;
 pub mod config;
+pub mod demo;
 pub mod logging;
 pub mod mcap_log;
 pub mod plant;

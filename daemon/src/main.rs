@@ -28,6 +28,31 @@ struct Cli {
 #[derive(Subcommand)]
 #[allow(clippy::large_enum_variant)] // parsed once at start; boxing would only obscure clap's fields
 enum Command {
+    /// See the daemon at work, no CAN interface needed: the virtual turbine (plant, sensors,
+    /// faults, baseline controller) and the daemon in one process, exchanging their frames as
+    /// on a bus; the alarms as they rise and clear, then the score. Writes the setup, the
+    /// daemon's MCAP log and the turbine's recording under --out. Ctrl-C ends it cleanly.
+    Demo {
+        /// A built-in scenario (benchmark, thesis, fault-free, drivetrain-stochastic) or a
+        /// scenario TOML file.
+        #[arg(long, default_value = "benchmark", value_name = "NAME|FILE")]
+        scenario: String,
+        /// Seed of every random stream (overrides the scenario's).
+        #[arg(long, value_name = "N")]
+        seed: Option<u64>,
+        /// Simulated duration [s] (overrides the scenario's; later faults are dropped).
+        #[arg(long, value_name = "SECONDS")]
+        duration: Option<f64>,
+        /// Folder for the setup, the logs and the recording.
+        #[arg(long, value_name = "DIR", default_value = "fdid-demo")]
+        out: PathBuf,
+        /// Turbine seconds per wall-clock second (default: as fast as it runs).
+        #[arg(long, value_name = "FACTOR", conflicts_with = "realtime")]
+        speed: Option<f64>,
+        /// At the turbine's own pace (the same as --speed 1).
+        #[arg(long)]
+        realtime: bool,
+    },
     /// Run the daemon on the CAN bus: read the turbine's frames, estimate, compensate, raise
     /// alarms, send the results, log everything to MCAP. Ends cleanly on SIGTERM or SIGINT.
     Run {
@@ -99,6 +124,20 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Demo {
+            scenario,
+            seed,
+            duration,
+            out,
+            speed,
+            realtime,
+        } => run_demo(
+            &scenario,
+            seed,
+            duration,
+            out,
+            if realtime { Some(1.0) } else { speed },
+        ),
         Command::Run { config } => run_daemon(&config),
         Command::Check { config } => check(&config),
         Command::Analyze {
@@ -137,6 +176,201 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+fn run_demo(
+    scenario: &str,
+    seed: Option<u64>,
+    duration: Option<f64>,
+    out: PathBuf,
+    speed: Option<f64>,
+) -> anyhow::Result<()> {
+    use std::io::{IsTerminal as _, Write as _};
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicBool, Ordering};
+
+    use fdid::demo::{DemoNotice, DemoOptions};
+
+    // The daemon's log lines (its alarms among them) stay in its MCAP log; the terminal gets
+    // the timeline below, and RUST_LOG=info shows the lines too.
+    fdid::logging::init(tracing::level_filters::LevelFilter::OFF)?;
+    let mut scenario = synth::scenario::builtin::resolve(scenario)
+        .with_context(|| format!("scenario {scenario}"))?;
+    if let Some(seed) = seed {
+        scenario.seed = seed;
+    }
+    if let Some(duration) = duration {
+        anyhow::ensure!(
+            duration.is_finite() && duration > 0.0,
+            "--duration must be a positive number of seconds, got {duration}"
+        );
+        scenario.truncate(duration);
+    }
+    let cancel = Arc::new(AtomicBool::new(false));
+    {
+        let cancel = Arc::clone(&cancel);
+        ctrlc::set_handler(move || cancel.store(true, Ordering::Relaxed))
+            .context("installing the Ctrl-C handler")?;
+    }
+    let pace = speed.map_or("as fast as it runs".to_owned(), |s| {
+        format!("at {s}× real time")
+    });
+    println!(
+        "fdid demo: scenario {} ({} s, seed {}), the virtual turbine and the daemon in one \
+         process (the frames, DBC, tick assembly, engine, diagnosis bank and MCAP log of \
+         `fdid run`), {pace}; Ctrl-C ends it",
+        scenario.name, scenario.duration_s, scenario.seed
+    );
+    if scenario.faults.is_empty() {
+        println!("faults injected: none");
+    } else {
+        println!("faults injected:");
+        let width = scenario
+            .faults
+            .iter()
+            .map(|f| f.name.len())
+            .max()
+            .unwrap_or(0);
+        for f in &scenario.faults {
+            let label = synth::output::FaultLabel::of(&f.kind);
+            println!(
+                "  {:<width$}  {:>7.1}–{:<7.1} s  {} on {}",
+                f.name, f.window.start_s, f.window.end_s, label.kind, label.target
+            );
+        }
+    }
+    println!("alarms (diagnosis: component isolated as faulty; observer: fault channel):");
+    let terminal = std::io::stdout().is_terminal();
+    let mut progress_shown = false;
+    let mut next_tenth = 1;
+    let options = DemoOptions {
+        scenario,
+        out_dir: out,
+        speed,
+    };
+    let outcome = fdid::demo::run(&options, &cancel, |n| match n {
+        DemoNotice::Progress {
+            simulated_s,
+            total_s,
+            wall_s,
+        } => {
+            let share = if *total_s > 0.0 {
+                simulated_s / total_s
+            } else {
+                1.0
+            };
+            let line = format!(
+                "  … t = {simulated_s:7.1} s of {total_s:.0} s ({:3.0} %), {:.1}× real time",
+                100.0 * share,
+                simulated_s / wall_s.max(1e-9)
+            );
+            if terminal {
+                print!("\r{line}\x1b[K");
+                let _ = std::io::stdout().flush();
+                progress_shown = true;
+            } else if share * 10.0 >= f64::from(next_tenth) {
+                println!("{line}");
+                while share * 10.0 >= f64::from(next_tenth) {
+                    next_tenth += 1;
+                }
+            }
+        }
+        DemoNotice::Alarm(change) => {
+            if progress_shown {
+                print!("\r\x1b[K");
+                progress_shown = false;
+            }
+            println!(
+                "  t = {:7.2} s  {}  {}{}",
+                change.time_s,
+                if change.raised { "RAISED " } else { "cleared" },
+                change.name,
+                if change.detail.is_empty() {
+                    String::new()
+                } else {
+                    format!(" ({})", change.detail)
+                }
+            );
+        }
+    })
+    .context("fdid demo")?;
+    if progress_shown {
+        println!();
+    }
+    let live = &outcome.live;
+    let c = &outcome.counters;
+    if live.interrupted {
+        println!(
+            "interrupted at t = {:.1} s: the log and the recording are finished up to there",
+            live.samples as f64 * options.scenario.sample_time_s
+        );
+    }
+    println!(
+        "ran {} samples in {:.1} s: {} steps, {} stale, {} frames received by the daemon ({} \
+         malformed); the turbine applied the daemon's commands to {} samples and read a \
+         substitute in {}; {} reply timeouts",
+        live.samples,
+        outcome.wall_s,
+        c.steps,
+        c.stale_ticks,
+        c.frames_in,
+        c.malformed,
+        live.daemon_commands_applied,
+        live.substituted_samples,
+        live.reply_timeouts
+    );
+    println!(
+        "daemon log: {} ({} records{})",
+        outcome
+            .log
+            .files
+            .iter()
+            .map(|p| p.display().to_string())
+            .collect::<Vec<_>>()
+            .join(", "),
+        outcome.log.written,
+        if outcome.log.is_complete() {
+            String::new()
+        } else {
+            format!(", {} dropped", outcome.log.dropped)
+        }
+    );
+    println!("turbine recording: {}", outcome.recording.display());
+    println!(
+        "setup: {} (the same daemon on a bus: fdid run --config {})",
+        outcome.config.display(),
+        outcome.config.display()
+    );
+    // The score: the analysis of the turbine's recording (with the truth) by the same engine
+    // and bank, as `fdid analyze` would give it.
+    let setup_dir = outcome
+        .config
+        .parent()
+        .map_or_else(|| PathBuf::from("."), Path::to_path_buf);
+    let analyze_options = AnalyzeOptions {
+        input: outcome.recording.clone(),
+        model: setup_dir.join("turbine-ts-model.toml"),
+        gains: setup_dir.join("turbine-gains.toml"),
+        plant: None,
+        out: None,
+        config: Some(outcome.config.clone()),
+        calibration: Vec::new(),
+        alarm_sigma: None,
+        diagnosis: None,
+        settling_s: 10.0,
+        fault_filter_s: Some(1.0),
+    };
+    println!(
+        "score (fdid analyze --input {} --config {}):",
+        outcome.recording.display(),
+        outcome.config.display()
+    );
+    let started = std::time::Instant::now();
+    let report = analyze(&analyze_options)
+        .with_context(|| format!("scoring {}", outcome.recording.display()))?;
+    print_report(&analyze_options, &report, started.elapsed().as_secs_f64());
+    print_diagnosis(&report);
+    Ok(())
 }
 
 /// Loads and checks everything `fdid run` would use.
@@ -209,14 +443,7 @@ fn run_daemon(path: &Path) -> anyhow::Result<()> {
     metadata.insert("model".to_owned(), c.files.model.display().to_string());
     metadata.insert("gains".to_owned(), c.files.gains.display().to_string());
     let (log, sender) = McapLog::start(
-        LogConfig {
-            dir: c.log.dir.clone(),
-            file_prefix: "fdid".to_owned(),
-            max_file_bytes: c.log.max_file_mib * 1024 * 1024,
-            max_file_age: Duration::from_secs(c.log.max_file_minutes * 60),
-            flush_interval: Duration::from_secs_f64(c.log.flush_interval_s),
-            queue_capacity: c.log.queue_capacity,
-        },
+        LogConfig::of(&c.log, "fdid"),
         &c.bus.interface,
         &topics,
         metadata,

@@ -87,6 +87,22 @@ pub struct LogConfig {
     pub queue_capacity: usize,
 }
 
+impl LogConfig {
+    /// The log a daemon configuration's `[log]` section asks for, its files named
+    /// `<prefix>-….mcap`.
+    #[must_use]
+    pub fn of(section: &crate::config::LogSection, file_prefix: &str) -> Self {
+        Self {
+            dir: section.dir.clone(),
+            file_prefix: file_prefix.to_owned(),
+            max_file_bytes: section.max_file_mib * 1024 * 1024,
+            max_file_age: Duration::from_secs(section.max_file_minutes * 60),
+            flush_interval: Duration::from_secs_f64(section.flush_interval_s),
+            queue_capacity: section.queue_capacity,
+        }
+    }
+}
+
 impl Default for LogConfig {
     /// `/var/log/fdid`, prefix `fdid`, 256 MiB, 1 h, 2 s, 4096 records.
     fn default() -> Self {
@@ -325,18 +341,35 @@ enum Msg {
 pub struct LogSender {
     tx: SyncSender<Msg>,
     dropped: Arc<AtomicU64>,
+    /// Wait for room in the queue instead of dropping ([`LogSender::waiting`]).
+    wait: bool,
 }
 
 impl LogSender {
-    /// Queues `record`; never blocks: when the queue is full (or the writer has ended) the record
-    /// is dropped and counted.
+    /// Queues `record`; never blocks (unless made [`LogSender::waiting`]): when the queue is
+    /// full (or the writer has ended) the record is dropped and counted.
     pub fn send(&self, record: LogRecord) {
+        if self.wait {
+            if self.tx.send(Msg::Record(record)).is_err() {
+                self.dropped.fetch_add(1, Ordering::Relaxed);
+            }
+            return;
+        }
         match self.tx.try_send(Msg::Record(record)) {
             Ok(()) => {}
             Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) => {
                 self.dropped.fetch_add(1, Ordering::Relaxed);
             }
         }
+    }
+
+    /// This sender, made to wait for room in a full queue instead of dropping the record: for
+    /// a daemon on a virtual clock (`fdid demo`), where waiting slows the simulation, not a
+    /// turbine. Only a writer that has ended still drops (counted).
+    #[must_use]
+    pub fn waiting(mut self) -> Self {
+        self.wait = true;
+        self
     }
 
     /// Records dropped so far (by every clone).
@@ -398,7 +431,14 @@ impl McapLog {
             pause,
             first_file,
         };
-        Ok((log, LogSender { tx, dropped }))
+        Ok((
+            log,
+            LogSender {
+                tx,
+                dropped,
+                wait: false,
+            },
+        ))
     }
 
     /// The id of the `index`-th topic given to [`start`](Self::start).

@@ -9,6 +9,7 @@ mod analyze;
 mod config;
 mod daemon_core;
 mod daemon_io;
+mod demo;
 mod diagnosis;
 mod mcap_log;
 mod no_lapack;

@@ -40,15 +40,7 @@ impl ScenarioArgs {
             if !(duration.is_finite() && duration > 0.0) {
                 bail!("--duration must be a positive number of seconds, got {duration}");
             }
-            scenario.duration_s = duration;
-            scenario.faults.retain(|f| f.window.start_s < duration);
-            for fault in &mut scenario.faults {
-                fault.window.end_s = fault.window.end_s.min(duration);
-                fault.window.ramp_s = fault
-                    .window
-                    .ramp_s
-                    .min(0.5 * (fault.window.end_s - fault.window.start_s));
-            }
+            scenario.truncate(duration);
         }
         Ok(())
     }

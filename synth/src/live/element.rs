@@ -95,6 +95,12 @@ impl<B: BlockingTransport> LiveTurbine<B> {
         &mut self.bus
     }
 
+    /// The bus, the turbine ended.
+    #[must_use]
+    pub fn into_bus(self) -> B {
+        self.bus
+    }
+
     /// The DBC.
     #[must_use]
     pub fn dbc(&self) -> &Dbc {

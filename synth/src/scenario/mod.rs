@@ -156,6 +156,22 @@ pub struct StochasticSpec {
     pub diffusion: [f64; 3],
 }
 
+impl Scenario {
+    /// Shortens the run to `duration_s` (a positive number of seconds, checked by the caller):
+    /// faults that would start after it are dropped, and windows and their ramps cut to it.
+    pub fn truncate(&mut self, duration_s: f64) {
+        self.duration_s = duration_s;
+        self.faults.retain(|f| f.window.start_s < duration_s);
+        for fault in &mut self.faults {
+            fault.window.end_s = fault.window.end_s.min(duration_s);
+            fault.window.ramp_s = fault
+                .window
+                .ramp_s
+                .min(0.5 * (fault.window.end_s - fault.window.start_s));
+        }
+    }
+}
+
 /// One declared fault.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FaultSpec {
