@@ -381,7 +381,29 @@ impl DiagnosisBank {
             self.isolate(sample);
         }
         self.estimate(sample, before);
+        self.dead_reckoning(before);
         &self.step
+    }
+
+    /// Per blade: while both pitch sensors are isolated and the actuator is not, its pitch is
+    /// dead-reckoned from the estimate of the sensor isolated last (the mean's if both at
+    /// once; `before` is the faulty set of the previous step), for the corrected readings.
+    fn dead_reckoning(&mut self, before: Components) {
+        let now = self.step.faulty;
+        for blade in 0..3 {
+            let sensors = [pitch_sensor(blade, 0), pitch_sensor(blade, 1)];
+            let both = sensors.iter().all(|&c| now & (1 << c) != 0);
+            if both && now & (1 << pitch_actuator(blade)) == 0 {
+                let from = sensors
+                    .iter()
+                    .position(|&c| before & (1 << c) == 0)
+                    .filter(|_| sensors.iter().any(|&c| before & (1 << c) != 0))
+                    .unwrap_or(2);
+                self.residuals.start_pitch_dead_reckoning(blade, from);
+            } else {
+                self.residuals.stop_pitch_dead_reckoning(blade);
+            }
+        }
     }
 
     /// Runs the balance's test on the block that this sample finished, if any, and says
@@ -577,16 +599,23 @@ impl DiagnosisBank {
     /// than the healthy mean, `n` the faulty sensor's lost noise and `ε` the observer's error
     /// (a tenth of the noise), against `½(n_twin − n)` with the twin's reading twice: √2 less,
     /// which is the least any substitute can leave, as `n` is independent of every reading
-    /// (FAULT_TOLERANCE.md §1). With the actuator in doubt its model is too, and the twin's
-    /// reading is the substitute ([`Self::reference`]).
+    /// (FAULT_TOLERANCE.md §1). With the twin in doubt too, the actuator model alone from the
+    /// last trusted estimate (dead reckoning, source `model`). With the actuator in doubt its
+    /// model is too, and the twin's reading is the substitute ([`Self::reference`]).
     fn pitch_substitute(&self, c: usize) -> Option<(f64, SensorSource)> {
         let healthy = |component: usize| self.step.faulty & (1 << component) == 0;
         let (blade, sensor) = (0..3)
             .flat_map(|blade| [(blade, 0), (blade, 1)])
             .find(|&(blade, sensor)| pitch_sensor(blade, sensor) == c)?;
         let twin = 1 - sensor;
-        if !healthy(pitch_sensor(blade, twin)) || !healthy(pitch_actuator(blade)) {
+        if !healthy(pitch_actuator(blade)) {
             return None;
+        }
+        if !healthy(pitch_sensor(blade, twin)) {
+            return self
+                .residuals
+                .pitch_dead_reckoning_deg(blade)
+                .map(|estimate| (estimate, SensorSource::Model));
         }
         let estimate = self.residuals.pitch_sensor_estimate_deg(blade, twin)?;
         Some((estimate, SensorSource::Twin))

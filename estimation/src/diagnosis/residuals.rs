@@ -157,6 +157,12 @@ fn mul3(a: &[[f64; 3]; 3], b: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
     core::array::from_fn(|i| core::array::from_fn(|j| (0..3).map(|k| a[i][k] * b[k][j]).sum()))
 }
 
+/// Samples of position corrections that dead reckoning takes back
+/// ([`ResidualBank::start_pitch_dead_reckoning`]): 0.5 s, longer than the bank takes to isolate
+/// a pitch-sensor fault of the benchmark's size (2–9 samples, `DIAGNOSIS.md` §8). Taking back
+/// healthy corrections too costs their noise, `σ L √N` (0.03° for σ 0.447°, `L` 0.01).
+const PITCH_LOOKBACK: usize = 50;
+
 /// One observer of a blade's pitch: position and rate [deg], [deg/s].
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 struct PitchObserver {
@@ -166,15 +172,19 @@ struct PitchObserver {
 
 impl PitchObserver {
     /// Predicts over one sample with input `w`, then corrects with `measured`; returns the
-    /// innovation `measured − predicted`.
+    /// innovation `measured − predicted`. The correction is `model.correction` times it.
     fn step(&mut self, model: &PitchModel, w_previous: f64, measured: f64) -> f64 {
-        let predicted = self.position_deg
-            + model.position_from_velocity * self.rate_deg_s
-            + model.position_gain * w_previous;
-        self.rate_deg_s = model.velocity_decay * self.rate_deg_s + model.velocity_gain * w_previous;
-        let innovation = measured - predicted;
-        self.position_deg = predicted + model.correction * innovation;
+        self.predict(model, w_previous);
+        let innovation = measured - self.position_deg;
+        self.position_deg += model.correction * innovation;
         innovation
+    }
+
+    /// Predicts over one sample with input `w`, without a correction.
+    fn predict(&mut self, model: &PitchModel, w_previous: f64) {
+        self.position_deg +=
+            model.position_from_velocity * self.rate_deg_s + model.position_gain * w_previous;
+        self.rate_deg_s = model.velocity_decay * self.rate_deg_s + model.velocity_gain * w_previous;
     }
 }
 
@@ -187,6 +197,13 @@ pub struct ResidualBank {
     pitch: [[PitchObserver; 3]; 3],
     /// Per blade: `w` of the previous sample.
     pitch_input_previous: [f64; 3],
+    /// Per blade, while both its sensors are in doubt: the actuator model alone, from the last
+    /// trusted estimate ([`ResidualBank::start_pitch_dead_reckoning`]).
+    pitch_dead_reckoning: [Option<PitchObserver>; 3],
+    /// Per blade and observer, the position corrections of the last [`PITCH_LOOKBACK`]
+    /// samples [deg] (a ring, written at `pitch_lookback_next`).
+    pitch_corrections: [[[f64; PITCH_LOOKBACK]; 3]; 3],
+    pitch_lookback_next: usize,
     /// Converter model output `τ̂_g` at this sample [N·m].
     torque_model_nm: f64,
     torque_setpoint_previous_nm: f64,
@@ -209,6 +226,9 @@ impl ResidualBank {
             pitch_model: PitchModel::new(&constants),
             pitch: [[PitchObserver::default(); 3]; 3],
             pitch_input_previous: [0.0; 3],
+            pitch_dead_reckoning: [None; 3],
+            pitch_corrections: [[[0.0; PITCH_LOOKBACK]; 3]; 3],
+            pitch_lookback_next: 0,
             torque_model_nm: 0.0,
             torque_setpoint_previous_nm: 0.0,
             converter_decay: (-constants.converter_bandwidth_rad_s * constants.sample_time_s).exp(),
@@ -264,6 +284,50 @@ impl ResidualBank {
     pub fn pitch_sensor_estimate_deg(&self, blade: usize, sensor: usize) -> Option<f64> {
         let o = self.pitch.get(blade)?.get(sensor.min(1))?;
         self.started.then_some(o.position_deg)
+    }
+
+    /// Starts dead reckoning of blade `blade`'s pitch (0-based), unless it runs already: from
+    /// now on the actuator model alone, driven by the loop's known input, from the state of
+    /// the observer corrected with sensor `from` (0, 1; 2: the mean of both) with its
+    /// corrections of the last [`PITCH_LOOKBACK`] samples taken back: the sensor may have been
+    /// faulty for a few samples before it was isolated, and the corrections are the only way
+    /// its readings enter the estimate (a position correction carries forward unchanged; the
+    /// rate is never corrected). For a blade whose two sensors are both in doubt. The
+    /// model's position error has no restoring force (the loop's input drives the blade and
+    /// the model alike, so an error neither grows nor decays): the estimate keeps the error it
+    /// started with, plus whatever the model's mismatch integrates.
+    pub fn start_pitch_dead_reckoning(&mut self, blade: usize, from: usize) {
+        let from = from.min(2);
+        let (Some(slot), Some(observers), Some(corrections)) = (
+            self.pitch_dead_reckoning.get_mut(blade),
+            self.pitch.get(blade),
+            self.pitch_corrections.get(blade),
+        ) else {
+            return;
+        };
+        if slot.is_none()
+            && let Some(mut start) = observers.get(from).copied()
+        {
+            start.position_deg -= corrections[from].iter().sum::<f64>();
+            *slot = Some(start);
+        }
+    }
+
+    /// Ends the dead reckoning of blade `blade`'s pitch (0-based).
+    pub fn stop_pitch_dead_reckoning(&mut self, blade: usize) {
+        if let Some(slot) = self.pitch_dead_reckoning.get_mut(blade) {
+            *slot = None;
+        }
+    }
+
+    /// Blade `blade`'s pitch by dead reckoning [deg], while it runs.
+    #[must_use]
+    pub fn pitch_dead_reckoning_deg(&self, blade: usize) -> Option<f64> {
+        self.pitch_dead_reckoning
+            .get(blade)
+            .copied()
+            .flatten()
+            .map(|o| o.position_deg)
     }
 
     /// The drive-train block that the last step finished, if it can be used: the
@@ -338,11 +402,18 @@ impl ResidualBank {
             let base = pitch_base(blade);
             self.residuals[base] = m1 - m2;
             for (j, measured) in [m1, m2, mean].into_iter().enumerate() {
-                self.residuals[base + 1 + j] = self.pitch[blade][j].step(&model, w, measured);
+                let innovation = self.pitch[blade][j].step(&model, w, measured);
+                self.residuals[base + 1 + j] = innovation;
+                self.pitch_corrections[blade][j][self.pitch_lookback_next] =
+                    model.correction * innovation;
+            }
+            if let Some(o) = &mut self.pitch_dead_reckoning[blade] {
+                o.predict(&model, w);
             }
             self.pitch_input_previous[blade] =
                 s.pitch_setpoint_deg[blade] - s.pitch_feedback_deg[blade];
         }
+        self.pitch_lookback_next = (self.pitch_lookback_next + 1) % PITCH_LOOKBACK;
 
         let n_g = self.constants.gear_ratio;
         let [r1, r2] = s.rotor_speed_rad_s;

@@ -7,16 +7,16 @@
 //!
 //! | sensor | substitute, in order of preference | source |
 //! |---|---|---|
-//! | `β_k,mj` | its twin `β_k,m(3−j)` through the blade's actuator model (the twin's dedicated observer, while the actuator is held healthy), else the twin's reading | twin |
+//! | `β_k,mj` | its twin `β_k,m(3−j)` through the blade's actuator model (the twin's dedicated observer, while the actuator is held healthy), else the twin's reading; with the twin isolated too, the actuator model alone from the last trusted estimate (dead reckoning, while the actuator is held healthy) | twin, model |
 //! | `ω_r,mi` | `ω_g / N_g` from the healthy generator-speed sensors (the drive train's torsion rate is far below the sensor noise, §2.2), else its twin | model, twin |
 //! | `ω_g,mj` | its twin, else `N_g ω_r` from the healthy rotor-speed sensors | twin, model |
 //! | `τ_g,m` | `P_g,m / (η_gc ω_g)` (7-1-6) | model |
 //! | `P_g,m` | `η_gc ω_g τ_g,m` (7-1-6) | model |
 //! | `v_hub,m` | none: nothing else measures the wind | unavailable |
 //!
-//! Without a healthy reference (both twins isolated, or the anemometer) the reading is passed on
-//! unchanged with the source [`SensorSource::Unavailable`], so that whoever reads it knows it is
-//! not to be trusted; the daemon never invents a value.
+//! Without a healthy reference (both twins isolated, except a pitch pair on a healthy actuator,
+//! or the anemometer) the reading is passed on unchanged with the source
+//! [`SensorSource::Unavailable`], so that whoever reads it knows it is not to be trusted.
 //!
 //! The switch-over needs no blending: a substitute and the reading of a healthy sensor are two
 //! measurements of the same quantity and differ by their noise only, so releasing a substitute
@@ -36,7 +36,8 @@ pub enum SensorSource {
     /// The twin sensor of the duplicated pair (1): its reading, or for a pitch sensor the
     /// blade's actuator model corrected with the twin alone.
     Twin = 1,
-    /// Analytical redundancy from other healthy sensors: the gear ratio or the power balance
+    /// Analytical redundancy: from other healthy sensors by the gear ratio or the power
+    /// balance, or a pitch by its actuator model alone (both of the blade's sensors isolated)
     /// (2).
     Model = 2,
     /// The sensor is isolated as faulty and nothing healthy measures the same quantity: the

@@ -369,6 +369,76 @@ fn closed_loop_daemon_compensates_a_pitch_sensor_a_speed_sensor_and_the_converte
     }
 }
 
+/// Both pitch sensors of blade 1 stuck: benchmark fault 1 (`pitch1_m1` at 5°, 2000–2100 s),
+/// and 30 s later `pitch1_m2` at 8° to the window's end; seeds 1–3 (seed 2's window is in full
+/// load, the others' in partial load). Without the daemon the blade's position loop then
+/// closes on a constant and the blade runs away (7 to 590° RMS). With it, the loop closes on the twin's observer while one sensor is
+/// isolated, and once both are, on the actuator model alone from the second sensor's estimate
+/// before its fault (dead reckoning): from 10 s after the second onset the blade stays within
+/// a fraction of a degree of the fault-free run.
+#[test]
+fn closed_loop_daemon_dead_reckons_a_blade_whose_two_pitch_sensors_are_stuck() {
+    for seed in 1..=3 {
+        double_pitch_fault(seed);
+    }
+}
+
+fn double_pitch_fault(seed: u64) {
+    use synth::scenario::{FaultKind, SensorFault};
+    use synth::sensors::SensorId;
+    let (mut scenario, (start, end)) = single_fault(seed, 1);
+    let mut second = scenario.faults[0].clone();
+    second.name = "pitch1-m2-fixed".to_owned();
+    second.window.start_s = start + 30.0;
+    second.kind = FaultKind::Sensor {
+        sensor: SensorId::Pitch1Sensor2,
+        mode: SensorFault::FixedValue(8.0),
+    };
+    scenario.faults.push(second);
+    let mut fault_free = scenario.clone();
+    fault_free.faults.clear();
+    let healthy: Vec<Sample> = Simulation::new(&fault_free).unwrap().collect();
+    let both = (start + 30.0 + SETTLE_S, end);
+    let (without, _) = run(&scenario, Daemon::Absent);
+    let (compensating, counters) = run(&scenario, Daemon::Compensating);
+    let (counters, report) = counters.unwrap();
+    assert_eq!(counters.stale_ticks, 0);
+    let d_without = deviation(&without, &healthy, both);
+    let d_with = deviation(&compensating, &healthy, both);
+    let d_single = deviation(&compensating, &healthy, (start + SETTLE_S, start + 30.0));
+    let worst = compensating
+        .iter()
+        .zip(&healthy)
+        .filter(|(a, _)| (both.0..both.1).contains(&a.time_s))
+        .map(|(a, b)| (a.truth.pitch_deg[0] - b.truth.pitch_deg[0]).abs())
+        .fold(0.0, f64::max);
+    eprintln!(
+        "seed {seed}, blade-1 pitch deviation from the fault-free run, both sensors stuck: \
+         without the daemon RMS {:.3e}°; compensating RMS {:.4}°, largest {worst:.4}° (one \
+         stuck, compensating: RMS {:.4}°); compensating, power RMS {:.1} W, rotor speed \
+         {:.2e} rad/s; {report}",
+        d_without[2], d_with[2], d_single[2], d_with[0], d_with[1]
+    );
+    // Without the daemon the blade is degrees off (it runs away, or the plant ends in NaN),
+    // and the daemon removes at least 90 % of that, as for a single sensor fault.
+    let off = d_without[2];
+    assert!(off.is_nan() || off >= 1.0, "seed {seed}: {d_without:?}");
+    assert!(
+        off.is_nan() || d_with[2] <= 0.1 * off,
+        "seed {seed}: {d_with:?}"
+    );
+    // With it the blade follows within the single-sensor floor (0.05°, FAULT_TOLERANCE.md §1)
+    // plus the dead reckoning's start error (the twin observer's 0.033° and the look-back's
+    // 0.03°) and drift: 0.15° RMS is three times the floor, 0.5° at any sample.
+    assert!(d_with[2] < 0.15, "seed {seed}: {d_with:?}");
+    assert!(worst < 0.5, "seed {seed}: {worst}");
+    // Every reading the loop closed on while both were isolated was a substitute.
+    assert!(
+        report.substituted_samples >= 10_000 - 100,
+        "seed {seed}: {report}"
+    );
+}
+
 #[test]
 #[ignore = "the whole campaign (27 faults × 4 runs, about 8 minutes): run on demand"]
 fn closed_loop_campaign_every_benchmark_fault() {
