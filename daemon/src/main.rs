@@ -68,10 +68,13 @@ enum Command {
         config: PathBuf,
     },
     /// Run the estimation engine over a synth recording and write its estimates; with the
-    /// truth in the recording, print a score per fault.
+    /// truth in the recording, print a score per fault. Or re-run the daemon on its own MCAP
+    /// log (the frames it received) with the configuration's gains and thresholds.
     Analyze {
-        /// The recording (MCAP written by `synth generate`).
-        #[arg(long, value_name = "FILE")]
+        /// The recording (MCAP written by `synth generate`), or a daemon's log: one of its
+        /// .mcap files or their folder (re-run with --config; --out is then the folder of the
+        /// re-run's log).
+        #[arg(long, value_name = "FILE|FOLDER")]
         input: PathBuf,
         /// The T-S model file.
         #[arg(
@@ -152,22 +155,45 @@ fn main() -> ExitCode {
             settling,
             fault_filter,
             json,
-        } => run_analyze(
-            &AnalyzeOptions {
-                input,
-                model,
-                gains,
-                plant,
-                out,
-                config: Some(config),
-                calibration: calibrate,
-                alarm_sigma,
-                diagnosis: None,
-                settling_s: settling,
-                fault_filter_s: (fault_filter > 0.0).then_some(fault_filter),
-            },
-            json.as_deref(),
-        ),
+        } => {
+            if fdid::analyze::daemon_log::is_daemon_log(&input) {
+                if !calibrate.is_empty()
+                    || alarm_sigma.is_some()
+                    || json.is_some()
+                    || plant.is_some()
+                {
+                    eprintln!(
+                        "fdid: {} is a daemon log: it is re-run with the configuration's files \
+                         and thresholds (--config); --calibrate, --alarm-sigma, --plant and \
+                         --json are for synth recordings",
+                        input.display()
+                    );
+                    return ExitCode::FAILURE;
+                }
+                run_replay(&fdid::analyze::daemon_log::ReplayOptions {
+                    input,
+                    config,
+                    out_dir: out,
+                })
+            } else {
+                run_analyze(
+                    &AnalyzeOptions {
+                        input,
+                        model,
+                        gains,
+                        plant,
+                        out,
+                        config: Some(config),
+                        calibration: calibrate,
+                        alarm_sigma,
+                        diagnosis: None,
+                        settling_s: settling,
+                        fault_filter_s: (fault_filter > 0.0).then_some(fault_filter),
+                    },
+                    json.as_deref(),
+                )
+            }
+        }
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -247,6 +273,7 @@ fn run_demo(
         scenario,
         out_dir: out,
         speed,
+        drop_frame_every: None,
     };
     let outcome = fdid::demo::run(&options, &cancel, |n| match n {
         DemoNotice::Progress {
@@ -280,17 +307,7 @@ fn run_demo(
                 print!("\r\x1b[K");
                 progress_shown = false;
             }
-            println!(
-                "  t = {:7.2} s  {}  {}{}",
-                change.time_s,
-                if change.raised { "RAISED " } else { "cleared" },
-                change.name,
-                if change.detail.is_empty() {
-                    String::new()
-                } else {
-                    format!(" ({})", change.detail)
-                }
-            );
+            println!("{}", fdid::run::timeline::format_change(change));
         }
     })
     .context("fdid demo")?;
@@ -428,15 +445,10 @@ fn run_daemon(path: &Path) -> anyhow::Result<()> {
     let setup = load(path)?;
     let c = setup.config.clone();
     let mut core = Core::new(setup)?;
-    let (state_names, fault_names) = (core.state_names(), core.fault_names());
+    let n_states = core.state_names().len();
     std::fs::create_dir_all(&c.log.dir)
         .with_context(|| format!("log folder {}", c.log.dir.display()))?;
-    let topics = fdid::run::logged::topics(
-        &core.input_names(),
-        &state_names,
-        &fault_names,
-        core.has_diagnosis(),
-    );
+    let topics = fdid::run::logged::topics_of(&core);
     let mut metadata = std::collections::BTreeMap::new();
     metadata.insert("config".to_owned(), c.path.display().to_string());
     metadata.insert("dbc".to_owned(), c.files.dbc.display().to_string());
@@ -448,12 +460,7 @@ fn run_daemon(path: &Path) -> anyhow::Result<()> {
         &topics,
         metadata,
     )?;
-    let mut events = LoggedEvents::new(
-        sender,
-        log.topic_ids().to_vec(),
-        service.clone(),
-        state_names.len(),
-    );
+    let mut events = LoggedEvents::new(sender, log.topic_ids().to_vec(), service.clone(), n_states);
     let mut connector = SocketConnector {
         interface: c.bus.interface.clone(),
         ids: core.input_ids(),
@@ -515,6 +522,70 @@ fn run_daemon(path: &Path) -> anyhow::Result<()> {
         summary.files.len(),
         summary.dropped
     );
+    Ok(())
+}
+
+/// `fdid analyze` on a daemon log: the re-run's counters, its alarm timeline and its log.
+fn run_replay(options: &fdid::analyze::daemon_log::ReplayOptions) -> anyhow::Result<()> {
+    let outcome = fdid::analyze::daemon_log::replay(options).with_context(|| {
+        format!(
+            "re-running the daemon on {} with {}",
+            options.input.display(),
+            options.config.display()
+        )
+    })?;
+    let span_s = outcome
+        .span_ns
+        .map_or(0.0, |(a, b)| b.saturating_sub(a) as f64 * 1e-9);
+    println!(
+        "re-ran the daemon ({}) on {} file(s) of {}: {} received frames over {span_s:.1} s, {} \
+         steps ({} by the clock: ticks cut at their deadline or a silent bus), in {:.1} s",
+        options.config.display(),
+        outcome.files.len(),
+        options.input.display(),
+        outcome.frames,
+        outcome.counters.steps,
+        outcome.clock_steps,
+        outcome.wall_s
+    );
+    for path in &outcome.cut_off {
+        println!(
+            "  {} ends before its summary (cut off): read up to its last readable chunk",
+            path.display()
+        );
+    }
+    if outcome.clock_steps_not_taken > 0 {
+        println!(
+            "  {} of the log's clock steps were not taken with this configuration (another \
+             tick deadline or input timeout)",
+            outcome.clock_steps_not_taken
+        );
+    }
+    let c = &outcome.counters;
+    println!(
+        "counters: {} stale ticks, {} malformed frames, {} unknown ids, {} counter jumps, {} \
+         error frames, {} saturated outputs",
+        c.stale_ticks, c.malformed, c.unknown_ids, c.counter_jumps, c.error_frames, c.saturated
+    );
+    if outcome.alarms.is_empty() {
+        println!("alarms: none raised");
+    } else {
+        println!("alarms (diagnosis: component isolated as faulty; observer: fault channel):");
+        for change in &outcome.alarms {
+            println!("{}", fdid::run::timeline::format_change(change));
+        }
+    }
+    if let Some(log) = &outcome.log {
+        println!(
+            "the re-run's log: {} ({} records)",
+            log.files
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", "),
+            log.written
+        );
+    }
     Ok(())
 }
 

@@ -49,6 +49,8 @@ pub struct Service {
     watchdog_interval: Option<Duration>,
     /// When [`Service::watchdog_if_due`] last sent `WATCHDOG=1`.
     last_watchdog: Option<Instant>,
+    /// Whether notifications are sent at all ([`Service::detached`]: never).
+    notifies: bool,
 }
 
 impl Service {
@@ -58,6 +60,19 @@ impl Service {
             notify_socket_set: std::env::var_os(NOTIFY_SOCKET).is_some(),
             watchdog_interval: watchdog_interval(),
             last_watchdog: None,
+            notifies: true,
+        }
+    }
+
+    /// A service side that never notifies, whatever the environment says: for the daemon's
+    /// logic run off the bus (`fdid demo`, `fdid analyze` on a daemon log), which is not the
+    /// service a manager may be watching.
+    pub fn detached() -> Self {
+        Self {
+            notify_socket_set: false,
+            watchdog_interval: None,
+            last_watchdog: None,
+            notifies: false,
         }
     }
 
@@ -74,7 +89,7 @@ impl Service {
 
     /// `READY=1`: start-up is complete (configuration valid, bus open, engine running).
     pub fn ready(&self) -> Result<(), ServiceError> {
-        send(&[NotifyState::Ready])
+        self.send(&[NotifyState::Ready])
     }
 
     /// `STATUS=…`: a one-line human-readable state, shown by `systemctl status`.
@@ -83,18 +98,18 @@ impl Service {
     /// the rest a (bogus) notification of its own.
     pub fn status(&self, status: &str) -> Result<(), ServiceError> {
         let line = status.replace(['\n', '\r'], " ");
-        send(&[NotifyState::Status(&line)])
+        self.send(&[NotifyState::Status(&line)])
     }
 
     /// `STOPPING=1`: shutdown has begun (sent on SIGTERM/SIGINT, before the log is finished).
     pub fn stopping(&self) -> Result<(), ServiceError> {
-        send(&[NotifyState::Stopping])
+        self.send(&[NotifyState::Stopping])
     }
 
     /// `WATCHDOG=1`: the control loop is healthy. Sent unconditionally; see
     /// [`Service::watchdog_if_due`] for the rate-limited form.
     pub fn watchdog(&self) -> Result<(), ServiceError> {
-        send(&[NotifyState::Watchdog])
+        self.send(&[NotifyState::Watchdog])
     }
 
     /// Sends `WATCHDOG=1` if a watchdog applies and at least one [`Service::watchdog_interval`]
@@ -114,6 +129,15 @@ impl Service {
         self.watchdog()?;
         self.last_watchdog = Some(now);
         Ok(true)
+    }
+
+    /// Sends one notification; a no-op when `NOTIFY_SOCKET` is unset or the service is
+    /// [detached](Service::detached).
+    fn send(&self, states: &[NotifyState<'_>]) -> Result<(), ServiceError> {
+        if !self.notifies {
+            return Ok(());
+        }
+        send(states)
     }
 }
 
@@ -197,6 +221,7 @@ mod tests {
             notify_socket_set: false,
             watchdog_interval: Some(Duration::from_millis(500)),
             last_watchdog: None,
+            notifies: true,
         };
         let t0 = Instant::now();
         assert!(service.watchdog_if_due(t0).unwrap());
@@ -219,6 +244,7 @@ mod tests {
             notify_socket_set: false,
             watchdog_interval: None,
             last_watchdog: None,
+            notifies: true,
         };
         assert!(!off.watchdog_if_due(t0).unwrap());
     }

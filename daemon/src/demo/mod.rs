@@ -17,7 +17,6 @@ use std::rc::Rc;
 use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
-use estimation::diagnosis::{COMPONENT_NAMES, Components};
 use fdid_can::Frame;
 use synth::live::{LiveConfig, LiveReport, LiveTurbine};
 use synth::output::mcap::McapRunWriter;
@@ -29,6 +28,8 @@ use synth::sim::Simulation;
 use crate::config::Config;
 use crate::mcap_log::{LogConfig, LogSummary, McapLog};
 use crate::run::logged::LoggedEvents;
+pub use crate::run::timeline::AlarmChange;
+use crate::run::timeline::AlarmTimeline;
 use crate::run::{Core, Counters, Events, InProcessBus, Setup};
 use crate::service::Service;
 
@@ -56,20 +57,9 @@ pub struct DemoOptions {
     pub out_dir: PathBuf,
     /// Simulated seconds per wall-clock second; `None`: as fast as the daemon answers.
     pub speed: Option<f64>,
-}
-
-/// A diagnosis or alarm that rose or cleared during the run.
-#[derive(Debug, Clone, PartialEq)]
-pub struct AlarmChange {
-    /// Turbine time [s].
-    pub time_s: f64,
-    /// What: a component of the diagnosis bank (`pitch1_m1`, `converter`, …) or a fault channel
-    /// of the observer (`alarm <channel>`).
-    pub name: String,
-    /// Raised (`true`) or cleared.
-    pub raised: bool,
-    /// The fault class and size the bank gives, or the estimate's magnitude; may be empty.
-    pub detail: String,
+    /// A lossy bus: every n-th sample loses one input frame on its way to the daemon, whose
+    /// tick is then cut at its deadline (`None`: no frame is lost, as `fdid demo` runs).
+    pub drop_frame_every: Option<u64>,
 }
 
 /// What the demo tells its caller while it runs.
@@ -226,30 +216,24 @@ pub fn run(
         path: log_config.dir.clone(),
         source,
     })?;
-    let topics = crate::run::logged::topics(
-        &core.input_names(),
-        &core.state_names(),
-        &core.fault_names(),
-        core.has_diagnosis(),
-    );
+    let topics = crate::run::logged::topics_of(&core);
     let mut metadata = BTreeMap::new();
     metadata.insert("config".to_owned(), config_path.display().to_string());
     metadata.insert("demo_scenario".to_owned(), options.scenario.name.clone());
     metadata.insert("demo_seed".to_owned(), options.scenario.seed.to_string());
     let (log, sender) = McapLog::start(log_config, "in-process", &topics, metadata)?;
-    let changes = Rc::new(RefCell::new(Vec::new()));
+    let timeline = Rc::new(RefCell::new(AlarmTimeline::new(
+        &core,
+        options.scenario.sample_time_s,
+    )));
     let events = DemoEvents {
         logged: LoggedEvents::new(
             sender.waiting(),
             log.topic_ids().to_vec(),
-            Service::from_env(),
+            Service::detached(),
             core.state_names().len(),
         ),
-        fault_names: core.fault_names(),
-        sample_time_s: options.scenario.sample_time_s,
-        last_faulty: 0,
-        last_alarms: Vec::new(),
-        changes: Rc::clone(&changes),
+        timeline: Rc::clone(&timeline),
     };
     let bus = InProcessBus::with_events(core, events, Some(heartbeat));
     let dbc = fdid_dbc::Dbc::parse(SHIPPED_DBC, &dbc_path.display().to_string())
@@ -257,7 +241,7 @@ pub fn run(
     let live = LiveConfig {
         lockstep: true,
         reply_timeout: REPLY_TIMEOUT,
-        drop_frame_every: None,
+        drop_frame_every: options.drop_frame_every,
         apply_replies: true,
     };
     let mut turbine = LiveTurbine::new(bus, dbc, live)?;
@@ -271,7 +255,7 @@ pub fn run(
     let started = Instant::now();
     let mut writer = DemoWriter {
         recording: McapRunWriter::new(std::io::BufWriter::new(file), &options.scenario)?,
-        changes: Rc::clone(&changes),
+        timeline: Rc::clone(&timeline),
         reported: 0,
         speed: options.speed,
         started,
@@ -292,7 +276,7 @@ pub fn run(
         total_s: options.scenario.duration_s,
         wall_s: started.elapsed().as_secs_f64(),
     });
-    let alarms = changes.borrow().clone();
+    let alarms = timeline.borrow().changes().to_vec();
     Ok(DemoOutcome {
         config: config_path,
         recording,
@@ -307,11 +291,7 @@ pub fn run(
 /// The daemon's log events, and the rises and clears for the terminal.
 struct DemoEvents {
     logged: LoggedEvents,
-    fault_names: Vec<String>,
-    sample_time_s: f64,
-    last_faulty: Components,
-    last_alarms: Vec<bool>,
-    changes: Rc<RefCell<Vec<AlarmChange>>>,
+    timeline: Rc<RefCell<AlarmTimeline>>,
 }
 
 impl Events for DemoEvents {
@@ -321,74 +301,14 @@ impl Events for DemoEvents {
 
     fn step(&mut self, core: &Core) {
         self.logged.step(core);
-        let Some(report) = core.last_report() else {
-            return;
-        };
-        let time_s = report.sample as f64 * self.sample_time_s;
-        let mut changes = self.changes.borrow_mut();
-        if let Some(d) = &report.diagnosis {
-            let faulty = d.step.faulty;
-            for (c, name) in COMPONENT_NAMES.iter().enumerate() {
-                let bit = 1 << c;
-                if (faulty ^ self.last_faulty) & bit == 0 {
-                    continue;
-                }
-                let raised = faulty & bit != 0;
-                let detail = d
-                    .step
-                    .estimates
-                    .get(c)
-                    .filter(|_| raised)
-                    .map(describe)
-                    .unwrap_or_default();
-                changes.push(AlarmChange {
-                    time_s,
-                    name: (*name).to_owned(),
-                    raised,
-                    detail,
-                });
-            }
-            self.last_faulty = faulty;
-        }
-        let alarms = &report.step.alarms;
-        self.last_alarms.resize(alarms.len(), false);
-        for (i, a) in alarms.iter().enumerate() {
-            if a.active != self.last_alarms[i] {
-                let channel = self.fault_names.get(i).map_or("?", String::as_str);
-                changes.push(AlarmChange {
-                    time_s,
-                    name: format!("alarm {channel}"),
-                    raised: a.active,
-                    detail: if a.active {
-                        format!("|f̂| {:.4}", a.magnitude)
-                    } else {
-                        String::new()
-                    },
-                });
-                self.last_alarms[i] = a.active;
-            }
-        }
-    }
-}
-
-/// The class and size of an isolated fault as far as the bank knows them at its raise.
-fn describe(e: &estimation::diagnosis::FaultEstimate) -> String {
-    use estimation::diagnosis::FaultClass;
-    let v = e.value;
-    match e.class {
-        FaultClass::Unknown => String::new(),
-        _ if !v.is_finite() => e.class.name().to_owned(),
-        FaultClass::FixedValue => format!("fixed at {v:.4}"),
-        FaultClass::Dynamics => format!("dynamics: ω_n {v:.2} rad/s, ζ {:.2}", e.damping_ratio),
-        FaultClass::Efficiency => format!("efficiency {v:.3}"),
-        class => format!("{} {v:.4}", class.name()),
+        self.timeline.borrow_mut().step(core);
     }
 }
 
 /// The turbine's recording, the pacing, and the notices.
 struct DemoWriter<'a, W: std::io::Write + std::io::Seek, N: FnMut(&DemoNotice)> {
     recording: McapRunWriter<W>,
-    changes: Rc<RefCell<Vec<AlarmChange>>>,
+    timeline: Rc<RefCell<AlarmTimeline>>,
     reported: usize,
     speed: Option<f64>,
     started: Instant,
@@ -400,12 +320,12 @@ struct DemoWriter<'a, W: std::io::Write + std::io::Seek, N: FnMut(&DemoNotice)> 
 impl<W: std::io::Write + std::io::Seek, N: FnMut(&DemoNotice)> RunWriter for DemoWriter<'_, W, N> {
     fn write_sample(&mut self, s: &Sample) -> Result<(), OutputError> {
         self.recording.write_sample(s)?;
-        let changes = self.changes.borrow();
-        for change in changes.iter().skip(self.reported) {
+        let timeline = self.timeline.borrow();
+        for change in timeline.changes().iter().skip(self.reported) {
             (self.notice)(&DemoNotice::Alarm(change.clone()));
         }
-        self.reported = changes.len();
-        drop(changes);
+        self.reported = timeline.changes().len();
+        drop(timeline);
         if let Some(speed) = self.speed {
             let due = self.started + Duration::from_secs_f64(s.time_s.max(0.0) / speed);
             let now = Instant::now();

@@ -23,6 +23,18 @@ use crate::mcap_log::{
 use crate::service::Service;
 use fdid_can::{BusError, Frame};
 
+/// The numeric topics of `core`'s log ([`topics`] of its inputs, states, fault channels and
+/// bank).
+#[must_use]
+pub fn topics_of(core: &Core) -> Vec<TopicSpec> {
+    topics(
+        &core.input_names(),
+        &core.state_names(),
+        &core.fault_names(),
+        core.has_diagnosis(),
+    )
+}
+
 /// The numeric topics of the daemon's log, in the order of [`LoggedEvents::new`]'s ids; with
 /// `diagnosis`, the bank's six topics last (`/diagnosis/state`, `/diagnosis/classes`,
 /// `/diagnosis/estimates`, `/diagnosis/residuals`, `/diagnosis/whitened`,

@@ -8,6 +8,7 @@ pub mod core;
 pub mod in_process;
 pub mod logged;
 pub mod ticks;
+pub mod timeline;
 
 use std::time::{Duration, Instant};
 

@@ -6,6 +6,7 @@
 mod common;
 
 mod analyze;
+mod analyze_daemon_log;
 mod config;
 mod daemon_core;
 mod daemon_io;
