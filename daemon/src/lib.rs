@@ -14,5 +14,6 @@ pub mod demo;
 pub mod logging;
 pub mod mcap_log;
 pub mod plant;
+pub mod report;
 pub mod run;
 pub mod service;

@@ -60,6 +60,23 @@ enum Command {
         #[arg(long, value_name = "FILE")]
         config: PathBuf,
     },
+    /// One self-contained HTML page with plots (and an SVG of each beside it) from the daemon's
+    /// MCAP log: the alarm timeline, fault estimates against their thresholds and truth,
+    /// residuals, compensated and corrected signals, counters, and with the truth the score.
+    Report {
+        /// The daemon's log: the folder of its .mcap files, or one of them.
+        #[arg(long, value_name = "FOLDER|FILE")]
+        log: PathBuf,
+        /// The synth recording of the same run, for the truth and the score.
+        #[arg(long, value_name = "FILE")]
+        recording: Option<PathBuf>,
+        /// The daemon configuration, for the thresholds (default: the one the log names).
+        #[arg(long, value_name = "FILE")]
+        config: Option<PathBuf>,
+        /// The HTML file to write (default: report.html beside the log's folder).
+        #[arg(long, value_name = "FILE")]
+        out: Option<PathBuf>,
+    },
     /// Validate a configuration and the files it names (DBC, model, gains, plant) without touching
     /// the bus.
     Check {
@@ -143,6 +160,20 @@ fn main() -> ExitCode {
         ),
         Command::Run { config } => run_daemon(&config),
         Command::Check { config } => check(&config),
+        Command::Report {
+            log,
+            recording,
+            config,
+            out,
+        } => {
+            let out = out.unwrap_or_else(|| fdid::report::default_out(&log));
+            run_report(&fdid::report::ReportOptions {
+                log,
+                recording,
+                config,
+                out,
+            })
+        }
         Command::Analyze {
             input,
             model,
@@ -387,6 +418,39 @@ fn run_demo(
         .with_context(|| format!("scoring {}", outcome.recording.display()))?;
     print_report(&analyze_options, &report, started.elapsed().as_secs_f64());
     print_diagnosis(&report);
+    let log_dir = outcome
+        .log
+        .files
+        .first()
+        .and_then(|f| f.parent())
+        .map_or_else(|| options.out_dir.join("log"), Path::to_path_buf);
+    run_report(&fdid::report::ReportOptions {
+        log: log_dir,
+        recording: Some(outcome.recording.clone()),
+        config: Some(outcome.config.clone()),
+        out: options.out_dir.join("report.html"),
+    })
+}
+
+/// `fdid report`, and the demo's last step.
+fn run_report(options: &fdid::report::ReportOptions) -> anyhow::Result<()> {
+    let outcome = fdid::report::generate(options)
+        .with_context(|| format!("the report of {}", options.log.display()))?;
+    println!(
+        "report: {} ({} figures, {} series, {} timeline lanes, {} samples, in {:.2} s; the \
+         figures as SVG in {})",
+        outcome.html.display(),
+        outcome.figures.len(),
+        outcome.series,
+        outcome.lanes,
+        outcome.samples,
+        outcome.wall_s,
+        outcome
+            .figures
+            .first()
+            .and_then(|f| f.parent())
+            .map_or_else(String::new, |d| d.display().to_string())
+    );
     Ok(())
 }
 

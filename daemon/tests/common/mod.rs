@@ -17,6 +17,40 @@ pub use fdid_e2e::daemon_config::{
     SIGMA, shipped_config_text as config_text, shipped_diagnosis_section, workspace_root as root,
 };
 
+/// 120 s in full load (16 m/s) with a stuck pitch sensor and a converter offset, so that the
+/// bank isolates a sensor and the observer's torque channel alarms.
+pub const FAULTS_IN_FULL_LOAD: &str = r#"
+name = "faults-in-full-load"
+duration = "120 s"
+seed = 4
+sample_time = "10 ms"
+plant_step = "1 ms"
+
+[wind]
+kind = "constant"
+speed = "16 m/s"
+
+[noise]
+enabled = true
+anemometer_bias = "1.5 m/s"
+
+[[faults]]
+name = "pitch1-m1-stuck"
+kind = "sensor_fixed"
+target = "pitch1_m1"
+start = 40
+end = 70
+value = "5 deg"
+
+[[faults]]
+name = "torque-offset"
+kind = "actuator_offset"
+target = "generator_torque"
+start = 60
+end = 100
+offset = "2000 N*m"
+"#;
+
 /// That configuration with `extra` appended, written to `dir/fdid.toml` and loaded.
 pub fn config(dir: &Path, extra: &str) -> Config {
     let path = dir.join("fdid.toml");

@@ -13,42 +13,10 @@ use std::sync::atomic::AtomicBool;
 use fdid::analyze::daemon_log::{ReplayOptions, replay};
 use fdid::demo::{DemoOptions, run};
 
+use crate::common::FAULTS_IN_FULL_LOAD;
+
 /// Id of `Fdid_Heartbeat` (its frames carry the uptime and are not re-run).
 const HEARTBEAT_ID: u32 = 529;
-
-/// 120 s in full load (16 m/s) with a stuck pitch sensor and a converter offset, so that the
-/// bank isolates a sensor and the observer's torque channel alarms.
-const SCENARIO: &str = r#"
-name = "replay-test"
-duration = "120 s"
-seed = 4
-sample_time = "10 ms"
-plant_step = "1 ms"
-
-[wind]
-kind = "constant"
-speed = "16 m/s"
-
-[noise]
-enabled = true
-anemometer_bias = "1.5 m/s"
-
-[[faults]]
-name = "pitch1-m1-stuck"
-kind = "sensor_fixed"
-target = "pitch1_m1"
-start = 40
-end = 70
-value = "5 deg"
-
-[[faults]]
-name = "torque-offset"
-kind = "actuator_offset"
-target = "generator_torque"
-start = 60
-end = 100
-offset = "2000 N*m"
-"#;
 
 /// What a log says, topic by topic, in order: every numeric record's payload, each frame
 /// sent (id, payload, time; the heartbeat left out), each alarm and state event.
@@ -114,7 +82,8 @@ fn read_log(dir: &Path) -> LogContent {
 /// Runs the demo on the test scenario (every `drop_frame_every`-th sample losing a frame)
 /// into `out`; returns its configuration.
 fn demo(out: &Path, drop_frame_every: Option<u64>) -> PathBuf {
-    let scenario = synth::scenario::parse_scenario(SCENARIO, "replay-test.toml", None).unwrap();
+    let scenario =
+        synth::scenario::parse_scenario(FAULTS_IN_FULL_LOAD, "replay-test.toml", None).unwrap();
     let outcome = run(
         &DemoOptions {
             scenario,

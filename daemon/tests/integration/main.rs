@@ -15,5 +15,6 @@ mod diagnosis;
 mod mcap_log;
 mod no_lapack;
 mod recording;
+mod report;
 mod systemd;
 mod thesis_acceptance;
