@@ -2,7 +2,6 @@
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::time::Duration;
 
 use anyhow::Context as _;
 use clap::{Parser, Subcommand};
@@ -12,7 +11,6 @@ use fdid::mcap_log::{LogConfig, McapLog};
 use fdid::run::logged::LoggedEvents;
 use fdid::run::{Core, IoTiming, Setup, serve};
 use fdid::service::Service;
-use fdid_can::{BusError, Connect, TokioSocket};
 
 #[derive(Parser)]
 #[command(
@@ -31,7 +29,8 @@ enum Command {
     /// See the daemon at work, no CAN interface needed: the virtual turbine (plant, sensors,
     /// faults, baseline controller) and the daemon in one process, exchanging their frames as
     /// on a bus; the alarms as they rise and clear, then the score. Writes the setup, the
-    /// daemon's MCAP log and the turbine's recording under --out. Ctrl-C ends it cleanly.
+    /// daemon's MCAP log, the turbine's recording and the report under --out. Ctrl-C ends it
+    /// cleanly. With --iface, the same over a CAN interface.
     Demo {
         /// A built-in scenario (benchmark, thesis, fault-free, drivetrain-stochastic) or a
         /// scenario TOML file.
@@ -52,6 +51,10 @@ enum Command {
         /// At the turbine's own pace (the same as --speed 1).
         #[arg(long)]
         realtime: bool,
+        /// Run over this CAN interface (vcan0, can0) instead of in process: the daemon's loop
+        /// of `fdid run` and the turbine exchange their frames through the kernel.
+        #[arg(long, value_name = "IFACE")]
+        iface: Option<String>,
     },
     /// Run the daemon on the CAN bus: read the turbine's frames, estimate, compensate, raise
     /// alarms, send the results, log everything to MCAP. Ends cleanly on SIGTERM or SIGINT.
@@ -151,12 +154,14 @@ fn main() -> ExitCode {
             out,
             speed,
             realtime,
+            iface,
         } => run_demo(
             &scenario,
             seed,
             duration,
             out,
             if realtime { Some(1.0) } else { speed },
+            iface,
         ),
         Command::Run { config } => run_daemon(&config),
         Command::Check { config } => check(&config),
@@ -241,6 +246,7 @@ fn run_demo(
     duration: Option<f64>,
     out: PathBuf,
     speed: Option<f64>,
+    iface: Option<String>,
 ) -> anyhow::Result<()> {
     use std::io::{IsTerminal as _, Write as _};
     use std::sync::Arc;
@@ -272,10 +278,17 @@ fn run_demo(
     let pace = speed.map_or("as fast as it runs".to_owned(), |s| {
         format!("at {s}× real time")
     });
+    let how = match &iface {
+        None => "in one process (the frames, DBC, tick assembly, engine, diagnosis bank and MCAP \
+                 log of `fdid run`)"
+            .to_owned(),
+        Some(i) => format!(
+            "over {i} (the daemon's loop of `fdid run` and the turbine, each on its own socket)"
+        ),
+    };
     println!(
-        "fdid demo: scenario {} ({} s, seed {}), the virtual turbine and the daemon in one \
-         process (the frames, DBC, tick assembly, engine, diagnosis bank and MCAP log of \
-         `fdid run`), {pace}; Ctrl-C ends it",
+        "fdid demo: scenario {} ({} s, seed {}), the virtual turbine and the daemon {how}, \
+         {pace}; Ctrl-C ends it",
         scenario.name, scenario.duration_s, scenario.seed
     );
     if scenario.faults.is_empty() {
@@ -305,6 +318,7 @@ fn run_demo(
         out_dir: out,
         speed,
         drop_frame_every: None,
+        iface,
     };
     let outcome = fdid::demo::run(&options, &cancel, |n| match n {
         DemoNotice::Progress {
@@ -491,18 +505,6 @@ fn check(path: &Path) -> anyhow::Result<()> {
 }
 
 /// Opens the configured SocketCAN interface (again after a failure).
-struct SocketConnector {
-    interface: String,
-    ids: Vec<u32>,
-}
-
-impl Connect for SocketConnector {
-    type Bus = TokioSocket;
-    fn connect(&mut self) -> Result<TokioSocket, BusError> {
-        TokioSocket::open(&self.interface, &self.ids)
-    }
-}
-
 fn run_daemon(path: &Path) -> anyhow::Result<()> {
     let destination = fdid::logging::init(tracing::level_filters::LevelFilter::INFO)?;
     let service = Service::from_env();
@@ -525,16 +527,11 @@ fn run_daemon(path: &Path) -> anyhow::Result<()> {
         metadata,
     )?;
     let mut events = LoggedEvents::new(sender, log.topic_ids().to_vec(), service.clone(), n_states);
-    let mut connector = SocketConnector {
+    let mut connector = fdid::run::SocketConnector {
         interface: c.bus.interface.clone(),
         ids: core.input_ids(),
     };
-    let timing = IoTiming {
-        tx_attempts: c.bus.tx_attempts,
-        tx_retry_delay: Duration::from_micros(c.bus.tx_retry_delay_us),
-        reconnect: Duration::from_millis(c.bus.reconnect_ms),
-        heartbeat: Duration::from_millis(c.bus.heartbeat_ms),
-    };
+    let timing = IoTiming::of(&c.bus);
     tracing::info!(
         "fdid {} on {} (logs to {destination:?}, MCAP in {})",
         env!("CARGO_PKG_VERSION"),

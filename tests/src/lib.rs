@@ -3,6 +3,7 @@
 
 pub mod alloc;
 pub mod daemon_config;
+pub mod demo_output;
 pub mod python;
 #[cfg(feature = "vcan")]
 pub mod vcan;

@@ -1462,3 +1462,90 @@ fn replay_of_a_candump_log_at_real_time_keeps_every_frame_and_the_spacing() {
     );
     assert!(last - first < 25.0, "drift {:.1} ms", last - first);
 }
+
+fn demo(
+    env: &Env,
+    scenario: &std::path::Path,
+    out: &std::path::Path,
+    iface: Option<&str>,
+) -> String {
+    // The first 40 s of the scenario: pitch1_m1 stuck from 20 s.
+    let mut command = std::process::Command::new(&env.fdid);
+    command
+        .arg("demo")
+        .arg("--scenario")
+        .arg(scenario)
+        .args(["--duration", "40", "--out"])
+        .arg(out);
+    if let Some(i) = iface {
+        command.args(["--iface", i]);
+    }
+    let output = command.output().unwrap();
+    let stdout = String::from_utf8_lossy(&output.stdout).into_owned();
+    assert!(
+        output.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    stdout
+}
+
+#[test]
+fn demo_over_vcan0_gives_the_alarms_and_the_report_of_the_in_process_demo() {
+    let env = env();
+    let dir = scratch();
+    let d = dir.path();
+    let scenario = d.join("faults.toml");
+    std::fs::write(&scenario, sensor_fault_scenario(true)).unwrap();
+    let on_bus = demo(&env, &scenario, &d.join("bus"), Some(&env.iface));
+    let in_process = demo(&env, &scenario, &d.join("process"), None);
+    eprintln!("{on_bus}");
+
+    assert!(on_bus.contains(&format!("over {}", env.iface)), "{on_bus}");
+    // Every sample went over the bus, the daemon answered each one in time and the turbine
+    // applied its commands.
+    assert!(
+        on_bus.contains("ran 4000 samples")
+            && on_bus.contains("the daemon's commands to 4000 samples")
+            && on_bus.contains(" 0 reply timeouts"),
+        "{on_bus}"
+    );
+    // The same daemon on the same frames: every verdict of the in-process run is on the bus,
+    // to 0.2 s. Not the converse: a frame the VM delays past the tick's 5 ms deadline makes
+    // a stale tick, and stale ticks can raise a pitch actuator the in-process run does not
+    // (found by this test; they are printed).
+    let (bus_alarms, process_alarms) = (
+        fdid_e2e::demo_output::alarm_lines(&on_bus),
+        fdid_e2e::demo_output::alarm_lines(&in_process),
+    );
+    assert!(
+        process_alarms
+            .iter()
+            .any(|(t, raised, n)| *raised && n == "pitch1_m1" && (20.0..21.0).contains(t)),
+        "{in_process}"
+    );
+    for (t, raised, name) in &process_alarms {
+        assert!(
+            bus_alarms
+                .iter()
+                .any(|(u, r, n)| r == raised && n == name && (u - t).abs() <= 0.2),
+            "{name} {} at {t} s in process, not on the bus:\n{on_bus}",
+            if *raised { "raised" } else { "cleared" }
+        );
+    }
+    let extra: Vec<_> = bus_alarms
+        .iter()
+        .filter(|(u, r, n)| {
+            !process_alarms
+                .iter()
+                .any(|(t, raised, name)| raised == r && name == n && (u - t).abs() <= 0.2)
+        })
+        .collect();
+    eprintln!("verdicts on the bus only: {extra:?}");
+    // Its log holds every frame the turbine sent, and the report was written from it.
+    let log_dir = d.join("bus/log");
+    let (received, _) = logged_rx_frames(&log_dir).unwrap();
+    assert_eq!(received.len(), 6 * 4000);
+    let report = std::fs::read_to_string(d.join("bus/report.html")).unwrap();
+    assert!(report.contains("<figure id=\"timeline\">"));
+}

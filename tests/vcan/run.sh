@@ -20,6 +20,9 @@
 #
 # VCAN_BENCH=0 leaves the bench out (its figures mean nothing on a machine slowed on purpose).
 #
+# VCAN_FILTER=NAME runs only the vcan tests whose name contains NAME (while working on one);
+# the suite as CI runs it sets none.
+#
 # VCAN_HOGS=N (default 0) runs N busy loops on the host beside the VM, to slow it down on
 # purpose (with 2 cores, 4 hogs beside qemu's 2 vCPU threads leave it about a third of them).
 set -euo pipefail
@@ -37,6 +40,7 @@ case "$target" in /*) ;; *) target=$repo/$target ;; esac
 REFERENCE_PROBE_MS=${VCAN_REFERENCE_PROBE_MS:-210}
 hogs=${VCAN_HOGS:-0}
 bench=${VCAN_BENCH:-1}
+filter=${VCAN_FILTER:-}
 
 # Where: the host's vcan if the kernel has it (needs root and iproute2), else the VM. The VM's
 # folder also holds can-utils (canplayer) from Debian; on the host it is installed if missing.
@@ -152,7 +156,7 @@ export VCAN_SLOWNESS
 echo "== vcan: vcan-probe here: \$probe_ms ms (reference $REFERENCE_PROBE_MS ms, host $host_probe_ms ms): slowness factor \$VCAN_SLOWNESS"
 echo "\$probe_ms \$VCAN_SLOWNESS" > "$job/slowness"
 echo "== vcan tests"
-"$test_bin" --test-threads=1 --nocapture
+"$test_bin" --test-threads=1 --nocapture ${filter}
 rc=\$?
 if [ "$bench" = 0 ]; then
   echo "== vcan bench: not run (VCAN_BENCH=0)"

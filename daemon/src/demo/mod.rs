@@ -10,11 +10,10 @@
 //! the same daemon on a bus), the daemon's log goes to `<out>/log/`, and the turbine's own
 //! recording, with the truth, to `<out>/turbine.mcap` (for `fdid analyze` and the score).
 
-use std::cell::RefCell;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::rc::Rc;
-use std::sync::atomic::AtomicBool;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use fdid_can::Frame;
@@ -30,7 +29,7 @@ use crate::mcap_log::{LogConfig, LogSummary, McapLog};
 use crate::run::logged::LoggedEvents;
 pub use crate::run::timeline::AlarmChange;
 use crate::run::timeline::AlarmTimeline;
-use crate::run::{Core, Counters, Events, InProcessBus, Setup};
+use crate::run::{Core, Counters, Events, InProcessBus, IoTiming, Setup, SocketConnector};
 use crate::service::Service;
 
 /// The shipped daemon configuration (`examples/fdid.toml`).
@@ -60,6 +59,10 @@ pub struct DemoOptions {
     /// A lossy bus: every n-th sample loses one input frame on its way to the daemon, whose
     /// tick is then cut at its deadline (`None`: no frame is lost, as `fdid demo` runs).
     pub drop_frame_every: Option<u64>,
+    /// A CAN interface to run over (`vcan0`, `can0`): the daemon's loop of `fdid run` and the
+    /// turbine exchange their frames through the kernel, on the wall clock; `None`: in
+    /// process, on a virtual clock.
+    pub iface: Option<String>,
 }
 
 /// What the demo tells its caller while it runs.
@@ -130,6 +133,9 @@ pub enum DemoError {
     /// The scenario's duration or the speed is not usable.
     #[error("{0}")]
     Options(String),
+    /// The CAN interface of `--iface`.
+    #[error("the bus: {0}")]
+    Bus(String),
 }
 
 /// Writes the built-in setup into `dir/setup/` and returns the configuration's path; its log
@@ -209,7 +215,7 @@ pub fn run(
     let config_path = write_setup(&options.out_dir)?;
     let config = Config::load(&config_path)?;
     let log_config = LogConfig::of(&config.log, "fdid");
-    let heartbeat = Duration::from_millis(config.bus.heartbeat_ms);
+    let timing = IoTiming::of(&config.bus);
     let dbc_path = config.files.dbc.clone();
     let core = Core::new(Setup::load(config)?)?;
     std::fs::create_dir_all(&log_config.dir).map_err(|source| DemoError::Io {
@@ -221,32 +227,30 @@ pub fn run(
     metadata.insert("config".to_owned(), config_path.display().to_string());
     metadata.insert("demo_scenario".to_owned(), options.scenario.name.clone());
     metadata.insert("demo_seed".to_owned(), options.scenario.seed.to_string());
-    let (log, sender) = McapLog::start(log_config, "in-process", &topics, metadata)?;
-    let timeline = Rc::new(RefCell::new(AlarmTimeline::new(
+    let interface = options.iface.as_deref().unwrap_or("in-process");
+    let (log, sender) = McapLog::start(log_config, interface, &topics, metadata)?;
+    let timeline = Arc::new(Mutex::new(AlarmTimeline::new(
         &core,
         options.scenario.sample_time_s,
     )));
     let events = DemoEvents {
         logged: LoggedEvents::new(
-            sender.waiting(),
+            // On the virtual clock waiting slows only the simulation; on a bus the daemon
+            // must not wait for its log, as `fdid run` does not.
+            if options.iface.is_some() {
+                sender
+            } else {
+                sender.waiting()
+            },
             log.topic_ids().to_vec(),
             Service::detached(),
             core.state_names().len(),
         ),
-        timeline: Rc::clone(&timeline),
+        timeline: Arc::clone(&timeline),
     };
-    let bus = InProcessBus::with_events(core, events, Some(heartbeat));
     let dbc = fdid_dbc::Dbc::parse(SHIPPED_DBC, &dbc_path.display().to_string())
         .map_err(|e| DemoError::Options(format!("the built-in DBC: {e}")))?;
-    let live = LiveConfig {
-        lockstep: true,
-        reply_timeout: REPLY_TIMEOUT,
-        drop_frame_every: options.drop_frame_every,
-        apply_replies: true,
-    };
-    let mut turbine = LiveTurbine::new(bus, dbc, live)?;
     let mut sim = Simulation::new(&options.scenario)?;
-
     let recording = options.out_dir.join("turbine.mcap");
     let file = std::fs::File::create(&recording).map_err(|source| DemoError::Io {
         path: recording.clone(),
@@ -255,7 +259,7 @@ pub fn run(
     let started = Instant::now();
     let mut writer = DemoWriter {
         recording: McapRunWriter::new(std::io::BufWriter::new(file), &options.scenario)?,
-        timeline: Rc::clone(&timeline),
+        timeline: Arc::clone(&timeline),
         reported: 0,
         speed: options.speed,
         started,
@@ -263,11 +267,37 @@ pub fn run(
         total_s: options.scenario.duration_s,
         notice: &mut notice,
     };
-    let result = synth::live::run(&mut sim, &mut turbine, &mut writer, cancel, |_| {});
+    let (result, core) = match &options.iface {
+        None => {
+            let bus = InProcessBus::with_events(core, events, Some(timing.heartbeat));
+            let live = LiveConfig {
+                lockstep: true,
+                reply_timeout: REPLY_TIMEOUT,
+                drop_frame_every: options.drop_frame_every,
+                apply_replies: true,
+            };
+            let mut turbine = LiveTurbine::new(bus, dbc, live)?;
+            let result = synth::live::run(&mut sim, &mut turbine, &mut writer, cancel, |_| {});
+            let (core, events) = turbine.into_bus().into_parts();
+            drop(events);
+            (result, core)
+        }
+        Some(iface) => on_bus(
+            iface,
+            BusRun {
+                core,
+                events,
+                timing,
+                dbc,
+                drop_frame_every: options.drop_frame_every,
+            },
+            &mut sim,
+            &mut writer,
+            cancel,
+        )?,
+    };
     let DemoWriter { recording: w, .. } = writer;
     let finished = w.finish().map(drop);
-    let (core, events) = turbine.into_bus().into_parts();
-    drop(events);
     let summary = log.finish()?;
     let live = result?;
     finished?;
@@ -276,7 +306,10 @@ pub fn run(
         total_s: options.scenario.duration_s,
         wall_s: started.elapsed().as_secs_f64(),
     });
-    let alarms = timeline.borrow().changes().to_vec();
+    let alarms = timeline.lock().map_or_else(
+        |e| e.into_inner().changes().to_vec(),
+        |t| t.changes().to_vec(),
+    );
     Ok(DemoOutcome {
         config: config_path,
         recording,
@@ -288,10 +321,125 @@ pub fn run(
     })
 }
 
+/// What the daemon's side of a run on a bus needs.
+struct BusRun {
+    core: Core,
+    events: DemoEvents,
+    timing: IoTiming,
+    dbc: fdid_dbc::Dbc,
+    drop_frame_every: Option<u64>,
+}
+
+/// How long the turbine waits for the daemon's reply to a sample on a bus (the daemon answers
+/// within a millisecond; this bounds a loaded machine's scheduling).
+const BUS_REPLY_TIMEOUT: Duration = Duration::from_millis(250);
+/// How long the turbine waits for the daemon to open the interface.
+const BUS_OPEN_TIMEOUT: Duration = Duration::from_secs(10);
+
+/// The demo over a real CAN interface: the daemon's loop (`fdid run`'s `serve`, on tokio, on
+/// the interface with its kernel filters) in a thread of its own, the turbine on a blocking
+/// socket of the same interface in this one. Returns the turbine's result and the daemon's
+/// core once the daemon has stopped.
+fn on_bus<W: RunWriter>(
+    iface: &str,
+    run: BusRun,
+    sim: &mut Simulation,
+    writer: &mut W,
+    cancel: &AtomicBool,
+) -> Result<(Result<LiveReport, synth::live::LiveError>, Core), DemoError> {
+    let BusRun {
+        mut core,
+        mut events,
+        timing,
+        dbc,
+        drop_frame_every,
+    } = run;
+    let stop = Arc::new(AtomicBool::new(false));
+    let (opened_tx, opened_rx) = std::sync::mpsc::channel();
+    let daemon = {
+        let stop = Arc::clone(&stop);
+        let mut connector = OpenedConnector {
+            inner: SocketConnector {
+                interface: iface.to_owned(),
+                ids: core.input_ids(),
+            },
+            opened: Some(opened_tx),
+        };
+        std::thread::Builder::new()
+            .name("fdid-demo-daemon".into())
+            .spawn(move || -> Result<Core, DemoError> {
+                let runtime = tokio::runtime::Builder::new_current_thread()
+                    .enable_all()
+                    .build()
+                    .map_err(|e| DemoError::Options(format!("tokio runtime: {e}")))?;
+                let shutdown = async {
+                    while !stop.load(Ordering::Relaxed) {
+                        tokio::time::sleep(Duration::from_millis(5)).await;
+                    }
+                };
+                let served = runtime.block_on(crate::run::serve(
+                    &mut core,
+                    &mut connector,
+                    timing,
+                    &mut events,
+                    shutdown,
+                ));
+                drop(events);
+                served.map_err(|e| DemoError::Bus(e.to_string()))?;
+                Ok(core)
+            })
+            .map_err(|e| DemoError::Options(format!("the daemon's thread: {e}")))?
+    };
+    // The turbine starts once the daemon listens (a frame sent before would be lost).
+    let opened = opened_rx.recv_timeout(BUS_OPEN_TIMEOUT).is_ok();
+    let result = if opened {
+        let bus = fdid_can::socket::BlockingSocket::open(iface)
+            .map_err(|e| DemoError::Bus(e.to_string()))?;
+        let live = LiveConfig {
+            lockstep: true,
+            reply_timeout: BUS_REPLY_TIMEOUT,
+            drop_frame_every,
+            apply_replies: true,
+        };
+        let mut turbine = LiveTurbine::new(bus, dbc, live)?;
+        Some(synth::live::run(sim, &mut turbine, writer, cancel, |_| {}))
+    } else {
+        None
+    };
+    stop.store(true, Ordering::Relaxed);
+    let core = daemon
+        .join()
+        .map_err(|_| DemoError::Options("the daemon's thread panicked".into()))??;
+    match result {
+        Some(result) => Ok((result, core)),
+        None => Err(DemoError::Bus(format!(
+            "the daemon did not open {iface} within {BUS_OPEN_TIMEOUT:?}"
+        ))),
+    }
+}
+
+/// A connector that says when the interface was first opened.
+struct OpenedConnector {
+    inner: SocketConnector,
+    opened: Option<std::sync::mpsc::Sender<()>>,
+}
+
+impl fdid_can::Connect for OpenedConnector {
+    type Bus = <SocketConnector as fdid_can::Connect>::Bus;
+    fn connect(&mut self) -> Result<Self::Bus, fdid_can::BusError> {
+        let bus = self.inner.connect()?;
+        if let Some(tx) = self.opened.take() {
+            // The demo's thread may have given up waiting; then nobody listens.
+            let _ = tx.send(());
+        }
+        Ok(bus)
+    }
+}
+
 /// The daemon's log events, and the rises and clears for the terminal.
 struct DemoEvents {
     logged: LoggedEvents,
-    timeline: Rc<RefCell<AlarmTimeline>>,
+    timeline: Arc<Mutex<AlarmTimeline>>,
 }
 
 impl Events for DemoEvents {
@@ -301,14 +449,16 @@ impl Events for DemoEvents {
 
     fn step(&mut self, core: &Core) {
         self.logged.step(core);
-        self.timeline.borrow_mut().step(core);
+        if let Ok(mut t) = self.timeline.lock() {
+            t.step(core);
+        }
     }
 }
 
 /// The turbine's recording, the pacing, and the notices.
 struct DemoWriter<'a, W: std::io::Write + std::io::Seek, N: FnMut(&DemoNotice)> {
     recording: McapRunWriter<W>,
-    timeline: Rc<RefCell<AlarmTimeline>>,
+    timeline: Arc<Mutex<AlarmTimeline>>,
     reported: usize,
     speed: Option<f64>,
     started: Instant,
@@ -320,12 +470,14 @@ struct DemoWriter<'a, W: std::io::Write + std::io::Seek, N: FnMut(&DemoNotice)> 
 impl<W: std::io::Write + std::io::Seek, N: FnMut(&DemoNotice)> RunWriter for DemoWriter<'_, W, N> {
     fn write_sample(&mut self, s: &Sample) -> Result<(), OutputError> {
         self.recording.write_sample(s)?;
-        let timeline = self.timeline.borrow();
-        for change in timeline.changes().iter().skip(self.reported) {
+        let new: Vec<AlarmChange> = match self.timeline.lock() {
+            Ok(t) => t.changes().iter().skip(self.reported).cloned().collect(),
+            Err(_) => Vec::new(),
+        };
+        self.reported += new.len();
+        for change in &new {
             (self.notice)(&DemoNotice::Alarm(change.clone()));
         }
-        self.reported = timeline.changes().len();
-        drop(timeline);
         if let Some(speed) = self.speed {
             let due = self.started + Duration::from_secs_f64(s.time_s.max(0.0) / speed);
             let now = Instant::now();

@@ -42,6 +42,35 @@ pub struct IoTiming {
     pub heartbeat: Duration,
 }
 
+impl IoTiming {
+    /// The timing of the configuration's `[bus]`.
+    #[must_use]
+    pub fn of(bus: &crate::config::BusConfig) -> Self {
+        Self {
+            tx_attempts: bus.tx_attempts,
+            tx_retry_delay: Duration::from_micros(bus.tx_retry_delay_us),
+            reconnect: Duration::from_millis(bus.reconnect_ms),
+            heartbeat: Duration::from_millis(bus.heartbeat_ms),
+        }
+    }
+}
+
+/// Opens a SocketCAN interface for the daemon, with kernel filters on its input identifiers.
+#[derive(Debug, Clone)]
+pub struct SocketConnector {
+    /// The interface (`can0`, `vcan0`).
+    pub interface: String,
+    /// The identifiers the daemon reads ([`Core::input_ids`]).
+    pub ids: Vec<u32>,
+}
+
+impl Connect for SocketConnector {
+    type Bus = fdid_can::socket::TokioSocket;
+    fn connect(&mut self) -> Result<Self::Bus, BusError> {
+        fdid_can::socket::TokioSocket::open(&self.interface, &self.ids)
+    }
+}
+
 /// Callbacks of the loop, for logging and the service manager.
 pub trait Events {
     /// A frame received (`rx`) or sent, at monotonic `time_ns`.

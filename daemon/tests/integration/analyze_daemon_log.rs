@@ -90,6 +90,7 @@ fn demo(out: &Path, drop_frame_every: Option<u64>) -> PathBuf {
             out_dir: out.to_path_buf(),
             speed: None,
             drop_frame_every,
+            iface: None,
         },
         &AtomicBool::new(false),
         |_| {},

@@ -36,24 +36,6 @@ fn topic_counts(dir: &Path) -> std::collections::BTreeMap<String, u64> {
     counts
 }
 
-/// `(time, raised, name)` of every alarm line of the demo's output.
-fn alarm_lines(stdout: &str) -> Vec<(f64, bool, String)> {
-    stdout
-        .lines()
-        .filter_map(|line| {
-            let rest = line.trim_start().strip_prefix("t = ")?;
-            let (time, rest) = rest.split_once(" s  ")?;
-            let (raised, name) = if let Some(n) = rest.strip_prefix("RAISED ") {
-                (true, n)
-            } else {
-                (false, rest.strip_prefix("cleared")?)
-            };
-            let name = name.trim().split(" (").next()?.to_owned();
-            Some((time.trim().parse().ok()?, raised, name))
-        })
-        .collect()
-}
-
 #[test]
 fn demo_runs_the_benchmark_in_process_with_the_alarms_the_score_and_a_finished_log() {
     let dir = tempfile::tempdir().unwrap();
@@ -71,7 +53,7 @@ fn demo_runs_the_benchmark_in_process_with_the_alarms_the_score_and_a_finished_l
 
     // The alarms: the two faulty sensors isolated at the onset, cleared after the window, and
     // nothing else raised.
-    let alarms = alarm_lines(&stdout);
+    let alarms = fdid_e2e::demo_output::alarm_lines(&stdout);
     for name in ["generator_speed_m2", "rotor_speed_m2"] {
         let raise = alarms
             .iter()
