@@ -1510,10 +1510,10 @@ fn demo_over_vcan0_gives_the_alarms_and_the_report_of_the_in_process_demo() {
             && on_bus.contains(" 0 reply timeouts"),
         "{on_bus}"
     );
-    // The same daemon on the same frames: every verdict of the in-process run is on the bus,
-    // to 0.2 s. Not the converse: a frame the VM delays past the tick's 5 ms deadline makes
-    // a stale tick, and stale ticks can raise a pitch actuator the in-process run does not
-    // (found by this test; they are printed).
+    // The same daemon on the same frames: the same verdicts, to 0.2 s (a frame the VM delays
+    // past the tick's 5 ms deadline makes a stale tick, through which the bank's models move
+    // on unseen; a slower VM run before that fix showed pitch-actuator isolations here; with
+    // three busy loops beside the VM, 48 stale ticks, the verdicts agree).
     let (bus_alarms, process_alarms) = (
         fdid_e2e::demo_output::alarm_lines(&on_bus),
         fdid_e2e::demo_output::alarm_lines(&in_process),
@@ -1524,24 +1524,25 @@ fn demo_over_vcan0_gives_the_alarms_and_the_report_of_the_in_process_demo() {
             .any(|(t, raised, n)| *raised && n == "pitch1_m1" && (20.0..21.0).contains(t)),
         "{in_process}"
     );
-    for (t, raised, name) in &process_alarms {
-        assert!(
-            bus_alarms
-                .iter()
-                .any(|(u, r, n)| r == raised && n == name && (u - t).abs() <= 0.2),
-            "{name} {} at {t} s in process, not on the bus:\n{on_bus}",
-            if *raised { "raised" } else { "cleared" }
-        );
-    }
-    let extra: Vec<_> = bus_alarms
-        .iter()
-        .filter(|(u, r, n)| {
-            !process_alarms
-                .iter()
-                .any(|(t, raised, name)| raised == r && name == n && (u - t).abs() <= 0.2)
-        })
-        .collect();
-    eprintln!("verdicts on the bus only: {extra:?}");
+    let unmatched = |a: &[(f64, bool, String)], b: &[(f64, bool, String)]| -> Vec<String> {
+        a.iter()
+            .filter(|(t, raised, name)| {
+                !b.iter()
+                    .any(|(u, r, n)| r == raised && n == name && (u - t).abs() <= 0.2)
+            })
+            .map(|(t, r, n)| format!("{n} {} at {t} s", if *r { "raised" } else { "cleared" }))
+            .collect()
+    };
+    assert_eq!(
+        unmatched(&process_alarms, &bus_alarms),
+        Vec::<String>::new(),
+        "in process, not on the bus:\n{on_bus}"
+    );
+    assert_eq!(
+        unmatched(&bus_alarms, &process_alarms),
+        Vec::<String>::new(),
+        "on the bus, not in process:\n{on_bus}\n{in_process}"
+    );
     // Its log holds every frame the turbine sent, and the report was written from it.
     let log_dir = d.join("bus/log");
     let (received, _) = logged_rx_frames(&log_dir).unwrap();

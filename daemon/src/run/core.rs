@@ -79,6 +79,8 @@ pub struct Counters {
     pub error_frames: u64,
     /// Steps with at least one input missing or late.
     pub stale_ticks: u64,
+    /// Frames that arrived after their tick was cut (counted in `frames_in` too).
+    pub late_frames: u64,
     /// Steps run.
     pub steps: u64,
     /// Output values outside their DBC signal's range, sent clamped.
@@ -909,7 +911,12 @@ impl Core {
         self.last_frame_ns = Some(now_ns);
         let counter = decoded.counter;
         let mut stepped = false;
-        if let TickEvent::Cut { missing } = self.ticks.arrive(index, counter, now_ns) {
+        let event = self.ticks.arrive(index, counter, now_ns);
+        if event == TickEvent::Late {
+            // Its sample has been stepped without it: its values are the newest there are.
+            self.counters.late_frames += 1;
+            self.accept(index);
+        } else if let TickEvent::Cut { missing } = event {
             // This frame starts the next sample: the previous one runs without the missing
             // messages, on the values it had.
             self.step(now_ns, missing);
@@ -991,7 +998,8 @@ impl Core {
             .engine
             .step(&self.u, &self.y, &self.premises, tick_inputs, dt_s);
         // The bank sees the setpoints the plant receives; a stale step (inputs held from the
-        // last sample) is not a sample of the plant and is left out.
+        // last sample) is not a sample of the plant: the bank's models move on through it,
+        // its detectors do not see it.
         let compensating_plant = self.plant_receives == PlantReceives::Compensated;
         let diagnosis = match self.bank.as_mut() {
             Some(bank) => {
@@ -1010,7 +1018,9 @@ impl Core {
                 });
                 match sample {
                     Some(sample) => {
-                        if !stale {
+                        if stale {
+                            bank.skip(&sample);
+                        } else {
                             bank.step(&sample);
                         }
                         // Inputs too old for the compensation are too old to substitute

@@ -3,13 +3,17 @@
 //! The turbine sends every input message once per sample, all with the same rolling counter.
 //! A tick is complete when every input message has arrived with the tick's counter. It is cut
 //! short, with the missing messages stale, when a frame with another counter arrives (the next
-//! sample started) or when the deadline after the tick's first frame passes.
+//! sample started) or when the deadline after the tick's first frame passes. A frame that
+//! arrives after its tick was cut (its counter is the cut tick's) is late: it opens no tick of
+//! its own, which would step a sample that is not there.
 
 /// What the assembler says about a frame or the clock.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum TickEvent {
     /// Nothing to do yet.
     Pending,
+    /// The frame belongs to the tick cut last (its counter): it is late, the step has run.
+    Late,
     /// The tick is complete: run the step with every input fresh.
     Complete,
     /// The tick ended with the messages whose bit is set in `missing` not received: run the
@@ -32,6 +36,8 @@ pub struct TickAssembler {
     deadline_ns: u64,
     /// What the last [`TickAssembler::arrive`] returned.
     last: TickEvent,
+    /// The counter of the tick cut last, while no later tick has ended.
+    cut_counter: Option<u8>,
 }
 
 impl TickAssembler {
@@ -46,6 +52,7 @@ impl TickAssembler {
             started_ns: None,
             deadline_ns,
             last: TickEvent::Pending,
+            cut_counter: None,
         }
     }
 
@@ -61,6 +68,14 @@ impl TickAssembler {
         self.arrived = 0;
         self.counter = None;
         self.started_ns = None;
+    }
+
+    /// Ends the current tick as cut: what is missing.
+    fn cut(&mut self) -> TickEvent {
+        let missing = self.all() & !self.arrived;
+        self.cut_counter = self.counter;
+        self.reset();
+        TickEvent::Cut { missing }
     }
 
     /// Input message `index` arrived at `now_ns` with rolling counter `counter` (`None` if the
@@ -83,15 +98,16 @@ impl TickAssembler {
             return TickEvent::Pending;
         }
         let bit = 1_u64 << index;
+        if counter.is_some() && counter == self.cut_counter {
+            return TickEvent::Late;
+        }
         let other_sample = match (self.counter, counter) {
             (Some(a), Some(b)) => a != b,
             // Without counters, a repeated message means the next sample.
             _ => self.arrived & bit != 0,
         };
         if self.started_ns.is_some() && other_sample {
-            let missing = self.all() & !self.arrived;
-            self.reset();
-            return TickEvent::Cut { missing };
+            return self.cut();
         }
         if self.started_ns.is_none() {
             self.started_ns = Some(now_ns);
@@ -99,6 +115,7 @@ impl TickAssembler {
         }
         self.arrived |= bit;
         if self.arrived == self.all() {
+            self.cut_counter = None;
             self.reset();
             TickEvent::Complete
         } else {
@@ -115,11 +132,7 @@ impl TickAssembler {
     /// Cuts the current tick if its deadline has passed at `now_ns`.
     pub fn check_deadline(&mut self, now_ns: u64) -> TickEvent {
         match self.deadline() {
-            Some(d) if now_ns >= d => {
-                let missing = self.all() & !self.arrived;
-                self.reset();
-                TickEvent::Cut { missing }
-            }
+            Some(d) if now_ns >= d => self.cut(),
             _ => TickEvent::Pending,
         }
     }
@@ -160,5 +173,26 @@ mod tests {
             TickEvent::Pending,
             "unknown index ignored"
         );
+    }
+
+    #[test]
+    fn a_frame_after_its_tick_was_cut_is_late_and_opens_no_tick() {
+        let mut t = TickAssembler::new(3, 5_000_000);
+        assert_eq!(t.arrive(0, Some(4), 0), TickEvent::Pending);
+        assert_eq!(t.arrive(1, Some(4), 100), TickEvent::Pending);
+        assert_eq!(
+            t.check_deadline(5_000_000),
+            TickEvent::Cut { missing: 0b100 }
+        );
+        // Message 2 of sample 4 comes 1 ms after the cut: late, no tick opened.
+        assert_eq!(t.arrive(2, Some(4), 6_000_000), TickEvent::Late);
+        assert_eq!(t.deadline(), None);
+        // Sample 5 assembles as usual, with no cut of a tick of one late frame.
+        assert_eq!(t.arrive(0, Some(5), 10_000_000), TickEvent::Pending);
+        assert_eq!(t.arrive(2, Some(4), 10_000_100), TickEvent::Late);
+        assert_eq!(t.arrive(1, Some(5), 10_000_200), TickEvent::Pending);
+        assert_eq!(t.arrive(2, Some(5), 10_000_300), TickEvent::Complete);
+        // Once a later tick has ended, the counter is an ordinary one again (it wraps).
+        assert_eq!(t.arrive(0, Some(4), 20_000_000), TickEvent::Pending);
     }
 }

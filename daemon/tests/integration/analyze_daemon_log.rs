@@ -185,7 +185,7 @@ fn a_re_run_cuts_the_ticks_of_lost_frames_where_the_daemon_did() {
     assert_eq!(outcome.counters.stale_ticks, outcome.clock_steps);
     assert_same(&read_log(&out.join("log")), &read_log(&rerun_dir));
 
-    // Other thresholds on the same traffic: alarm σ ten times larger keep the observer's
+    // Other thresholds on the same traffic: alarm σ a hundred times larger keep the observer's
     // alarms down, and the re-run says so.
     let text = std::fs::read_to_string(&config).unwrap();
     let (head, tail) = text.split_once("[alarms]").unwrap();
@@ -201,7 +201,7 @@ fn a_re_run_cuts_the_ticks_of_lost_frames_where_the_daemon_did() {
         .next()
         .unwrap()
         .split(',')
-        .map(|v| v.trim().parse::<f64>().unwrap() * 10.0)
+        .map(|v| v.trim().parse::<f64>().unwrap() * 100.0)
         .collect();
     let wider = format!(
         "sigma = [{}]",

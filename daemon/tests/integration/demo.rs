@@ -149,3 +149,55 @@ fn demo_ends_cleanly_on_ctrl_c_with_a_finished_log() {
     assert!(samples >= 100, "{counts:?}");
     assert_eq!(counts["/can/rx"], 6 * samples, "{counts:?}");
 }
+
+/// The bank's verdicts (component, raised, time [s]) of a library demo run of the two-fault
+/// scenario, every `drop_frame_every`-th sample losing a frame.
+fn bank_verdicts(drop_frame_every: Option<u64>) -> (Vec<(String, bool, f64)>, u64) {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario =
+        synth::scenario::parse_scenario(crate::common::FAULTS_IN_FULL_LOAD, "faults.toml", None)
+            .unwrap();
+    let outcome = fdid::demo::run(
+        &fdid::demo::DemoOptions {
+            scenario,
+            out_dir: dir.path().to_path_buf(),
+            speed: None,
+            drop_frame_every,
+            iface: None,
+        },
+        &std::sync::atomic::AtomicBool::new(false),
+        |_| {},
+    )
+    .unwrap();
+    let verdicts = outcome
+        .alarms
+        .iter()
+        .filter(|a| !a.name.starts_with("alarm "))
+        .map(|a| (a.name.clone(), a.raised, a.time_s))
+        .collect();
+    (verdicts, outcome.counters.stale_ticks)
+}
+
+#[test]
+fn a_lossy_bus_changes_no_verdict_of_the_diagnosis_bank() {
+    // One sample in 25 loses a frame (its tick is cut by the clock, stale): the bank's models
+    // move on through the stale samples as the plant does, so they raise nothing more and
+    // isolate the two faults as without losses.
+    let (lossless, none) = bank_verdicts(None);
+    let (lossy, stale) = bank_verdicts(Some(25));
+    assert_eq!(none, 0);
+    assert!(stale >= 470, "{stale} stale ticks");
+    let names = |v: &[(String, bool, f64)]| {
+        v.iter()
+            .map(|(n, r, _)| (n.clone(), *r))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(
+        names(&lossy),
+        names(&lossless),
+        "lossy {lossy:?}\nlossless {lossless:?}"
+    );
+    for (a, b) in lossy.iter().zip(&lossless) {
+        assert!((a.2 - b.2).abs() <= 0.5, "{a:?} against {b:?}");
+    }
+}

@@ -314,6 +314,18 @@ impl DiagnosisBank {
         }
     }
 
+    /// A sample whose readings are not all the plant's (a stale tick, some inputs held from
+    /// the sample before): time moves on (the warm-up and the clearing count it) and the
+    /// residual generators' models advance on their known inputs
+    /// ([`ResidualBank::skip`](super::residuals::ResidualBank::skip)), but no detector sees
+    /// it and every verdict stays as it was.
+    pub fn skip(&mut self, sample: &PlantSample) {
+        self.sample += 1;
+        if sample.is_finite() {
+            self.residuals.skip(sample);
+        }
+    }
+
     /// Runs the bank on one sample. A sample with a non-finite value restarts the generators
     /// and the dynamics fits (their simulated actuators would lose step with the blade) and
     /// holds the conclusion, marked invalid.

@@ -364,6 +364,38 @@ impl ResidualBank {
         self.started = true;
     }
 
+    /// A sample whose readings are not all the plant's (a stale tick: some held from the
+    /// sample before): every model moves on one sample with its known input, as the plant
+    /// did, and nothing is compared with the readings; the residuals keep their last values
+    /// and the drive train's balance block goes on without it. Without this, a lost frame
+    /// would leave each model a sample behind the plant, and the innovations of the samples
+    /// after it would carry that lag (at 16 m/s, one lost frame in 25 samples raised every
+    /// pitch actuator in seconds).
+    pub fn skip(&mut self, s: &PlantSample) {
+        self.balance_block = None;
+        if !self.started {
+            return;
+        }
+        let model = self.pitch_model;
+        for blade in 0..3 {
+            let w = self.pitch_input_previous[blade];
+            for j in 0..3 {
+                self.pitch[blade][j].predict(&model, w);
+                self.pitch_corrections[blade][j][self.pitch_lookback_next] = 0.0;
+            }
+            if let Some(o) = &mut self.pitch_dead_reckoning[blade] {
+                o.predict(&model, w);
+            }
+            self.pitch_input_previous[blade] =
+                s.pitch_setpoint_deg[blade] - s.pitch_feedback_deg[blade];
+        }
+        self.pitch_lookback_next = (self.pitch_lookback_next + 1) % PITCH_LOOKBACK;
+        let a = self.converter_decay;
+        self.torque_model_nm =
+            a * self.torque_model_nm + (1.0 - a) * self.torque_setpoint_previous_nm;
+        self.torque_setpoint_previous_nm = s.torque_setpoint_nm;
+    }
+
     /// Runs every generator on one sample and returns the residuals:
     ///
     /// - per blade k: `pitchk_pair = β_m1 − β_m2`; `pitchk_mj_model = β_mj − β̂_j`, the
