@@ -1,5 +1,5 @@
-//! The message encoding of every MCAP file the project writes: the simulator's recordings and
-//! the estimates of `fdid analyze`.
+//! The message encoding of every MCAP file the project writes: the simulator's recordings, the
+//! estimates of `fdid analyze` and the daemon's log.
 //!
 //! Messages are CDR (`message_encoding = "cdr"`, little-endian, the ROS 2 encapsulation header
 //! `00 01 00 00`) and each channel's schema is a ROS 2 message definition
@@ -13,7 +13,7 @@
 //! numbers per sample.
 //!
 //! Supported subset (all the project needs): the primitive types `float64`, `bool`, `uint8`,
-//! `uint32`, `string`, fixed-size arrays `T[N]` of them, and `uint8` constants
+//! `uint32`, `int64`, `uint64`, `string`, fixed-size arrays `T[N]` of them, and `uint8` constants
 //! (`uint8 NAME=value`). No nested types and no unbounded sequences, so every message except
 //! those with strings has a fixed layout ([`Layout`]).
 //!

@@ -84,15 +84,19 @@ impl<'a> CdrReader<'a> {
         Ok(bytes)
     }
 
+    /// The next `N` bytes, aligned to `N` (a primitive of size `N`).
+    fn fixed<const N: usize>(&mut self, field: &str) -> Result<[u8; N], DecodeError> {
+        let mut a = [0_u8; N];
+        a.copy_from_slice(self.take(N, N, field)?);
+        Ok(a)
+    }
+
     /// A `float64` named `field` (the name is for the error).
     ///
     /// # Errors
     /// [`DecodeError::Truncated`].
     pub fn f64(&mut self, field: &str) -> Result<f64, DecodeError> {
-        let b = self.take(8, 8, field)?;
-        let mut a = [0_u8; 8];
-        a.copy_from_slice(b);
-        Ok(f64::from_le_bytes(a))
+        Ok(f64::from_le_bytes(self.fixed(field)?))
     }
 
     /// A `bool` (any non-zero byte is true).
@@ -116,10 +120,23 @@ impl<'a> CdrReader<'a> {
     /// # Errors
     /// [`DecodeError::Truncated`].
     pub fn u32(&mut self, field: &str) -> Result<u32, DecodeError> {
-        let b = self.take(4, 4, field)?;
-        let mut a = [0_u8; 4];
-        a.copy_from_slice(b);
-        Ok(u32::from_le_bytes(a))
+        Ok(u32::from_le_bytes(self.fixed(field)?))
+    }
+
+    /// An `int64`.
+    ///
+    /// # Errors
+    /// [`DecodeError::Truncated`].
+    pub fn i64(&mut self, field: &str) -> Result<i64, DecodeError> {
+        Ok(i64::from_le_bytes(self.fixed(field)?))
+    }
+
+    /// A `uint64`.
+    ///
+    /// # Errors
+    /// [`DecodeError::Truncated`].
+    pub fn u64(&mut self, field: &str) -> Result<u64, DecodeError> {
+        Ok(u64::from_le_bytes(self.fixed(field)?))
     }
 
     /// A `string`.

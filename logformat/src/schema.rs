@@ -14,6 +14,10 @@ pub enum FieldType {
     Uint8,
     /// `uint32`: 4 bytes, aligned to 4.
     Uint32,
+    /// `int64`: 8 bytes, aligned to 8.
+    Int64,
+    /// `uint64`: 8 bytes, aligned to 8.
+    Uint64,
     /// `string`: `uint32` byte count, bytes, NUL (no fixed size).
     String,
 }
@@ -27,6 +31,8 @@ impl FieldType {
             Self::Bool => "bool",
             Self::Uint8 => "uint8",
             Self::Uint32 => "uint32",
+            Self::Int64 => "int64",
+            Self::Uint64 => "uint64",
             Self::String => "string",
         }
     }
@@ -37,6 +43,8 @@ impl FieldType {
             "bool" => Self::Bool,
             "uint8" | "byte" | "char" => Self::Uint8,
             "uint32" => Self::Uint32,
+            "int64" => Self::Int64,
+            "uint64" => Self::Uint64,
             "string" => Self::String,
             _ => return None,
         })
@@ -46,7 +54,7 @@ impl FieldType {
     #[must_use]
     pub fn size(self) -> Option<usize> {
         match self {
-            Self::Float64 => Some(8),
+            Self::Float64 | Self::Int64 | Self::Uint64 => Some(8),
             Self::Bool | Self::Uint8 => Some(1),
             Self::Uint32 => Some(4),
             Self::String => None,
@@ -352,7 +360,7 @@ impl MessageDef {
                     line_no,
                     format!(
                         "type `{ty_name}` is not supported (expected float64, bool, uint8, \
-                         uint32 or string)"
+                         uint32, int64, uint64 or string)"
                     ),
                 ));
             };
@@ -475,6 +483,30 @@ impl Slot {
     pub fn u8(&self, body: &[u8], index: usize) -> Option<u8> {
         (self.ty == FieldType::Uint8)
             .then(|| self.bytes::<1>(body, index).map(|[b]| b))
+            .flatten()
+    }
+
+    /// Element `index` of a `uint32` field.
+    #[must_use]
+    pub fn u32(&self, body: &[u8], index: usize) -> Option<u32> {
+        (self.ty == FieldType::Uint32)
+            .then(|| self.bytes::<4>(body, index).map(u32::from_le_bytes))
+            .flatten()
+    }
+
+    /// Element `index` of an `int64` field.
+    #[must_use]
+    pub fn i64(&self, body: &[u8], index: usize) -> Option<i64> {
+        (self.ty == FieldType::Int64)
+            .then(|| self.bytes::<8>(body, index).map(i64::from_le_bytes))
+            .flatten()
+    }
+
+    /// Element `index` of a `uint64` field.
+    #[must_use]
+    pub fn u64(&self, body: &[u8], index: usize) -> Option<u64> {
+        (self.ty == FieldType::Uint64)
+            .then(|| self.bytes::<8>(body, index).map(u64::from_le_bytes))
             .flatten()
     }
 }

@@ -89,6 +89,20 @@ impl CdrWriter {
         self
     }
 
+    /// An `int64`.
+    pub fn i64(&mut self, value: i64) -> &mut Self {
+        self.align(8);
+        self.buf.extend_from_slice(&value.to_le_bytes());
+        self
+    }
+
+    /// A `uint64`.
+    pub fn u64(&mut self, value: u64) -> &mut Self {
+        self.align(8);
+        self.buf.extend_from_slice(&value.to_le_bytes());
+        self
+    }
+
     /// A `string`: its byte count including the terminating NUL, the bytes, the NUL. A string
     /// longer than 4 GiB (which no message of ours holds) is cut at that length.
     pub fn string(&mut self, value: &str) -> &mut Self {

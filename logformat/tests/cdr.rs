@@ -154,3 +154,44 @@ fn appended_messages_align_each_from_its_own_header() {
     w.clear();
     assert!(w.all_bytes().is_empty());
 }
+
+#[test]
+fn sixty_four_bit_integers_align_to_eight_and_read_back() {
+    let def = MessageDef::new("test/msg/Wide", "64-bit integers")
+        .field("flag", FieldType::Bool, "a bool")
+        .field("time_ns", FieldType::Uint64, "a time [ns]")
+        .field("count", FieldType::Uint32, "a count")
+        .field("offset", FieldType::Int64, "a signed count");
+    let parsed = MessageDef::parse(&def.name, &def.schema_text()).unwrap();
+    assert_eq!(parsed, def);
+    let mut w = CdrWriter::default();
+    w.start().bool(true).u64(u64::MAX - 1).u32(7).i64(i64::MIN);
+    let mut expected = vec![0, 1, 0, 0, 1, 0, 0, 0, 0, 0, 0, 0];
+    expected.extend_from_slice(&(u64::MAX - 1).to_le_bytes());
+    expected.extend_from_slice(&7_u32.to_le_bytes());
+    expected.extend_from_slice(&[0; 4]);
+    expected.extend_from_slice(&i64::MIN.to_le_bytes());
+    assert_eq!(w.bytes(), expected.as_slice());
+
+    let layout = def.layout().unwrap();
+    assert_eq!(layout.size(), expected.len() - 4);
+    let body = &w.bytes()[4..];
+    assert_eq!(
+        layout.slot("time_ns").unwrap().u64(body, 0),
+        Some(u64::MAX - 1)
+    );
+    assert_eq!(layout.slot("count").unwrap().u32(body, 0), Some(7));
+    assert_eq!(layout.slot("offset").unwrap().i64(body, 0), Some(i64::MIN));
+    assert_eq!(
+        layout.slot("offset").unwrap().u64(body, 0),
+        None,
+        "wrong type"
+    );
+
+    let mut r = CdrReader::new(w.bytes()).unwrap();
+    assert!(r.bool("flag").unwrap());
+    assert_eq!(r.u64("time_ns").unwrap(), u64::MAX - 1);
+    assert_eq!(r.u32("count").unwrap(), 7);
+    assert_eq!(r.i64("offset").unwrap(), i64::MIN);
+    assert!(r.i64("past_the_end").is_err());
+}

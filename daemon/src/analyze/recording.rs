@@ -443,6 +443,12 @@ impl Decoder {
                             FieldType::Uint32 => {
                                 reader.u32(&f.name)?;
                             }
+                            FieldType::Int64 => {
+                                reader.i64(&f.name)?;
+                            }
+                            FieldType::Uint64 => {
+                                reader.u64(&f.name)?;
+                            }
                             FieldType::String => {
                                 let text = reader.string(&f.name)?.to_owned();
                                 columns.entry(f.name.as_str()).or_default().push(text);

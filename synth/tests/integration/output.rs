@@ -175,6 +175,7 @@ fn decode(schema: &mcap::Schema, data: &[u8]) -> Decoded {
                 FieldType::Uint8 => V::U8(r.u8(&f.name).unwrap()),
                 FieldType::Uint32 => V::U32(r.u32(&f.name).unwrap()),
                 FieldType::String => V::S(r.string(&f.name).unwrap().to_string()),
+                other => panic!("{}: a recording has no {other:?} field", f.name),
             })
             .collect();
         assert!(out.insert(f.name.clone(), values).is_none());
