@@ -435,7 +435,7 @@ fn run_daemon(path: &Path) -> anyhow::Result<()> {
         &core.input_names(),
         &state_names,
         &fault_names,
-        core.has_diagnosis(),
+        core.residual_sigma().as_ref(),
     );
     let mut metadata = std::collections::BTreeMap::new();
     metadata.insert("config".to_owned(), c.path.display().to_string());

@@ -497,49 +497,6 @@ pub fn candump_samples(path: &Path) -> Result<Vec<Vec<BusFrame>>, String> {
     Ok(samples)
 }
 
-/// The frames of topic `/can/rx` (received) in the daemon's MCAP files in `dir` (finished
-/// `.mcap` and unfinished `.mcap.partial` alike; an unfinished file is read up to its last
-/// complete chunk), in file order, and how many files were unfinished.
-///
-/// # Errors
-/// A folder or file cannot be read, or a message is not a frame record.
-pub fn logged_rx_frames(dir: &Path) -> Result<(Vec<BusFrame>, usize), String> {
-    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
-        .map_err(|e| format!("{}: {e}", dir.display()))?
-        .filter_map(Result::ok)
-        .map(|e| e.path())
-        .filter(|p| {
-            let n = p.to_string_lossy();
-            n.ends_with(".mcap") || n.ends_with(".mcap.partial")
-        })
-        .collect();
-    files.sort();
-    let mut out = Vec::new();
-    let mut partial = 0;
-    for path in files {
-        if path.to_string_lossy().ends_with(".partial") {
-            partial += 1;
-        }
-        let bytes = std::fs::read(&path).map_err(|e| format!("{}: {e}", path.display()))?;
-        for message in read_messages(&bytes) {
-            let (topic, data) = message;
-            if topic != "/can/rx" {
-                continue;
-            }
-            let v: serde_json::Value = serde_json::from_slice(&data)
-                .map_err(|e| format!("{}: a /can/rx message: {e}", path.display()))?;
-            let id = v["id"].as_u64().ok_or("a /can/rx message without id")? as u32;
-            let dlc = v["dlc"].as_u64().unwrap_or(0).min(8) as usize;
-            let data: Vec<u8> = v["data"]
-                .as_array()
-                .map(|a| a.iter().map(|b| b.as_u64().unwrap_or(0) as u8).collect())
-                .unwrap_or_default();
-            out.push(BusFrame::new(id, &data[..dlc.min(data.len())]));
-        }
-    }
-    Ok((out, partial))
-}
-
 /// Every message (topic, payload) of an MCAP file that can be read, in file order: a file
 /// cut short (SIGKILL) yields the messages before the cut.
 #[must_use]

@@ -14,12 +14,26 @@ use std::time::{Duration, Instant};
 
 use fdid_e2e::vcan::{
     ALARMS_ID, BusFrame, COMMANDS_ID, CanBus, Capture, Captured, Daemon, Env, FAULT_ESTIMATES_ID,
-    STATUS_ID, VM_BUS, candump_samples, decode, logged_rx_frames, mcap_finished, read_messages,
-    shipped_dbc, value,
+    STATUS_ID, VM_BUS, candump_samples, decode, mcap_finished, read_messages, shipped_dbc, value,
 };
 
 fn env() -> Env {
     Env::get().unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// The frames of `/can/rx` (received) in the daemon's MCAP files in `dir` (finished `.mcap` and
+/// unfinished `.mcap.partial` alike, an unfinished file read up to its last complete chunk,
+/// by `fdid::mcap_log::read_frames`), in file order, as standard-ID frames of their payload;
+/// and how many files were unfinished.
+fn logged_rx_frames(dir: &std::path::Path) -> Result<(Vec<BusFrame>, usize), String> {
+    let log = fdid::mcap_log::read_topics(dir, |t| t == fdid::mcap_log::CAN_RX_TOPIC)
+        .map_err(|e| e.to_string())?;
+    let frames = log
+        .rx
+        .iter()
+        .map(|r| BusFrame::new(r.frame.id, r.frame.payload()))
+        .collect();
+    Ok((frames, log.unfinished))
 }
 
 /// The input frames of the steady fault-free fixture (`steady.log`, 120 s at 100 Hz).

@@ -230,7 +230,7 @@ pub fn run(
         &core.input_names(),
         &core.state_names(),
         &core.fault_names(),
-        core.has_diagnosis(),
+        core.residual_sigma().as_ref(),
     );
     let mut metadata = BTreeMap::new();
     metadata.insert("config".to_owned(), config_path.display().to_string());

@@ -4,22 +4,58 @@
 //!
 //! # Topics
 //!
-//! Every message is JSON (`message_encoding` `json`) described by a JSON schema (draft 2020-12,
-//! `schema_encoding` `jsonschema`) whose properties each have a description ending in the unit
-//! in brackets (`[-]` when there is none).
+//! Every message is CDR (`message_encoding` `cdr`) described by a ROS 2 message definition
+//! (`schema_encoding` `ros2msg`, flat: no nested types), the encoding of every MCAP file the
+//! project writes ([`logformat`]); each field's comment ends in its unit in brackets (`[1]`
+//! when there is none). Viewers (Foxglove) and the Python `mcap-ros2-support` decoder read
+//! them without project code; [`read()`] reads them back in Rust.
 //!
 //! | topic | schema | content |
 //! |---|---|---|
-//! | the [`TopicSpec`]s given to [`McapLog::start`] (`/inputs`, `/estimates/state`, …) | the spec's `schema_name` | `time_ns`, `sample`, then one property per field; a `Number` that is not finite is written `null` (JSON has no NaN) |
-//! | `/can/rx`, `/can/tx` | [`CAN_FRAME_SCHEMA`] (`fdid.CanFrame`) | the fields of ROS `can_msgs/Frame` (`header {stamp {sec, nanosec}, frame_id}`, `id`, `is_rtr`, `is_extended`, `is_error`, `dlc`, `data` as 8 numbers) plus `interface`, `direction` and `time_ns` |
-//! | `/events` | [`EVENT_SCHEMA`] (`foxglove.Log`) | the layout of `foxglove.Log` (`timestamp`, `level` 1–5, `message`, `name`, `file`, `line`) plus `severity` and `time_ns`, so viewers' log panels show it |
+//! | the [`TopicSpec`]s given to [`McapLog::start`] (`/inputs`, `/estimates/state`, …) | the spec's `schema_name` (`fdid/msg/Inputs`) | `uint64 sample`, then one field per value: a `Number` `float64` (NaN and infinities as they are), a `Bool` `bool`, an `Integer` `int64` ([`NOT_AN_INTEGER`] when the value was not an integer) |
+//! | `/can/rx`, `/can/tx` | [`CAN_FRAME_SCHEMA`] (`fdid/msg/CanFrame`) | every field of [`fdid_can::Frame`] and the time it was handled: `wall_time_ns`, `id`, `is_extended`, `is_rtr`, `is_error`, `is_fd`, `brs`, `esi`, `len`, `uint8[64] data`; the interface is the file's `fdid.log` metadata |
+//! | `/events` | [`EVENT_SCHEMA`] (`fdid/msg/Event`) | `level` (constants `DEBUG`=1 … `FATAL`=5), `name`, `message` |
+//!
+//! # Size
+//!
+//! At 100 Hz with the diagnosis bank the log is **229 MB per hour** (`fdid demo`, the 4400 s
+//! benchmark: 280,211,511 bytes; as JSON with zstd level 1 it was 557,945,307 bytes, 456 MB per
+//! hour). Per topic (the first 600 s, each topic's cost the growth of the whole log it causes):
+//!
+//! | topic | messages per s | MB per hour |
+//! |---|---|---|
+//! | `/diagnosis/residuals` (24 `float64`) | 100 | 60.5 |
+//! | `/can/rx` | 600 | 50.3 |
+//! | `/can/tx` | 1000 | 28.0 |
+//! | `/estimates/state` | 100 | 18.4 |
+//! | `/estimates/residual` | 100 | 12.9 |
+//! | `/inputs` | 100 | 9.1 |
+//! | `/diagnosis/scales` | 100 | 8.8 |
+//! | `/diagnosis/corrected` | 100 | 7.6 |
+//! | `/estimates/faults` | 100 | 7.6 |
+//! | `/compensation` | 100 | 5.1 |
+//! | `/status`, `/alarms`, `/diagnosis/{state,classes,estimates}`, `/events` | 100 each | 8.1 together |
+//!
+//! What made it smaller, in turn: CDR instead of JSON (456 → about 310 MB/h); the whitened
+//! residuals no longer logged, as each is exactly `residual / (scale × σ)` (`DiagnosisBank::step`)
+//! with the scales in `/diagnosis/scales` (8.8 MB/h instead of 66) and σ in the comments of the
+//! residuals' schema (→ 254 MB/h); no time in the payloads, the log time is it (→ 245 MB/h); zstd
+//! level 6 instead of 1 (→ 229 MB/h, at 135 MB/s here: 0.3 % of a core for the 0.4 MB/s of
+//! messages). What did not: merging a sample's numeric
+//! topics into one message (the message records' overhead compresses to a few bytes: no gain),
+//! chunks of 4 MiB instead of 1 (−0.3 %), zstd 9 (larger than 6), 12 (−3 %, three times the
+//! time), 19 (−7 %, a fifth of a core), CAN payloads of 8 bytes instead of 64 (−2 %, but a CAN
+//! FD frame would lose bytes), no wall-clock time in frames (−1 %). The rest is the values
+//! themselves: a `float64` of a noisy quantity keeps 7 of its 8 bytes under any compressor, and
+//! the residuals, estimates and frames alone are about 150 MB per hour of such bytes; going
+//! further means values not kept exactly (`float32`, quantised residuals) or not kept at all.
 //!
 //! # Time
 //!
-//! A message's log and publish time is the record's `time_ns`: the daemon's monotonic clock since
-//! it started, which never jumps (a gateway without a real-time clock may step its wall clock
+//! A message's log and publish time is the record's `time_ns` (no payload repeats it): the
+//! daemon's monotonic clock since it started, which never jumps (a gateway without a real-time clock may step its wall clock
 //! at boot). The wall-clock time the log started is in each file's `fdid.log` metadata, and a
-//! raw frame carries a wall-clock time in `header.stamp`: the daemon's user-space clock when it
+//! raw frame carries a wall-clock time in `wall_time_ns`: the daemon's user-space clock when it
 //! handled the frame (the wall clock read once at start plus the monotonic `time_ns`), not the
 //! kernel's receive timestamp. The writer's own events (dropped records) take the latest time
 //! it has seen.
@@ -29,7 +65,7 @@
 //! `<dir>/<prefix>-<seq>-<UTC start, YYYYMMDDTHHMMSSZ>.mcap`, sequence numbers continuing from
 //! the files already in `dir`. A file is written as `<name>.mcap.partial` and renamed to
 //! `<name>.mcap` once `finish()` has succeeded, so a file left by a crash is recognisable by its
-//! name (and reported at the next start). Chunks are zstd-compressed and closed at least every
+//! name (and reported at the next start). Chunks are zstd-compressed (level 6) and closed at least every
 //! [`LogConfig::flush_interval`] (and at about 1 MiB uncompressed): a file cut off by a crash
 //! is readable by a streaming reader up to its last closed chunk (`mcap recover` restores its
 //! summary). Message indexes are not written (for messages of a few hundred bytes they would be
@@ -46,7 +82,8 @@
 //! written because of an I/O error is counted as lost (the writer then starts a new file). All
 //! three counts are in the [`LogSummary`] that [`McapLog::finish`] returns.
 
-mod json;
+mod cdr;
+pub mod read;
 mod writer;
 
 use std::collections::BTreeMap;
@@ -57,7 +94,8 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use std::thread::JoinHandle;
 use std::time::Duration;
 
-pub use json::{CAN_FRAME_SCHEMA, EVENT_SCHEMA};
+pub use cdr::{CAN_FRAME_SCHEMA, EVENT_SCHEMA, FRAME_DATA_LEN, NOT_AN_INTEGER};
+pub use read::{Event, Log, Message, ReadError, Topic, read, read_frames, read_topics};
 
 /// Topic of the frames the daemon received.
 pub const CAN_RX_TOPIC: &str = "/can/rx";
@@ -120,11 +158,11 @@ impl Default for LogConfig {
 /// How a numeric field is written.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum FieldKind {
-    /// A JSON number; `null` when the value is not finite.
+    /// A `float64`, as it is (NaN and infinities included).
     Number,
-    /// A JSON integer; `null` when the value is not an integer within ±2^53.
+    /// An `int64`; [`NOT_AN_INTEGER`] when the value is not an integer within `int64`.
     Integer,
-    /// `true` when the value is not zero; `null` when it is NaN.
+    /// A `bool`: `true` when the value is neither zero nor NaN.
     Bool,
 }
 
@@ -144,11 +182,12 @@ impl TopicId {
 pub struct TopicSpec {
     /// Topic name, e.g. `/inputs`.
     pub topic: String,
-    /// Schema name, e.g. `fdid.Inputs`.
+    /// Schema name in ROS 2 form `package/msg/Type`, e.g. `fdid/msg/Inputs`.
     pub schema_name: String,
     /// What a message of the topic is (the schema's description).
     pub description: String,
-    /// Per field: name, kind, description ending in the unit in brackets (`"Rotor speed [rad/s]"`).
+    /// Per field: name (a ros2msg field name: lower case, digits, single underscores), kind,
+    /// description ending in the unit in brackets (`"Rotor speed [rad/s]"`).
     pub fields: Vec<(String, FieldKind, String)>,
 }
 
@@ -214,7 +253,7 @@ pub enum Severity {
 }
 
 impl Severity {
-    /// Lower-case name (`"warning"`), as in the `severity` property.
+    /// Lower-case name (`"warning"`).
     pub fn as_str(self) -> &'static str {
         match self {
             Self::Debug => "debug",
@@ -225,8 +264,9 @@ impl Severity {
         }
     }
 
-    /// The `foxglove.Log` level: DEBUG 1, INFO 2, WARNING 3, ERROR 4, FATAL 5.
-    pub fn foxglove_level(self) -> u8 {
+    /// The `level` of an event message: DEBUG 1, INFO 2, WARNING 3, ERROR 4, FATAL 5 (the
+    /// levels of ROS 2 and Foxglove logs).
+    pub fn level(self) -> u8 {
         match self {
             Self::Debug => 1,
             Self::Info => 2,
@@ -234,6 +274,18 @@ impl Severity {
             Self::Error => 4,
             Self::Critical => 5,
         }
+    }
+
+    /// The severity of a `level` (`None` outside 1–5).
+    pub fn of_level(level: u8) -> Option<Self> {
+        Some(match level {
+            1 => Self::Debug,
+            2 => Self::Info,
+            3 => Self::Warning,
+            4 => Self::Error,
+            5 => Self::Critical,
+            _ => return None,
+        })
     }
 }
 
@@ -253,7 +305,7 @@ pub enum LogRecord {
         time_ns: u64,
         /// Severity.
         severity: Severity,
-        /// What kind of event (`"alarm.rotor_speed_sensor"`), the `name` of `foxglove.Log`.
+        /// What kind of event (`"alarm"`, `"log.dropped"`).
         name: &'static str,
         /// Human-readable text.
         message: String,
@@ -547,8 +599,11 @@ fn validate(config: &LogConfig, topics: &[TopicSpec]) -> Result<(), LogError> {
             return problem("is given twice or is one of the log's own topics".to_string());
         }
         names.push(&spec.topic);
-        if spec.schema_name.is_empty() {
-            return problem("the schema name is empty".to_string());
+        if !valid_schema_name(&spec.schema_name) {
+            return problem(format!(
+                "schema name `{}` is not of the form `package/msg/Type`",
+                spec.schema_name
+            ));
         }
         if spec.fields.len() > MAX_FIELDS {
             return problem(format!(
@@ -558,9 +613,16 @@ fn validate(config: &LogConfig, topics: &[TopicSpec]) -> Result<(), LogError> {
         }
         let mut seen: Vec<&str> = vec!["time_ns", "sample"];
         for (name, _, description) in &spec.fields {
-            if name.is_empty() || seen.contains(&name.as_str()) {
+            if seen.contains(&name.as_str()) {
                 return problem(format!(
-                    "field `{name}` is empty, given twice, or `time_ns`/`sample`"
+                    "field `{name}` is given twice, or `time_ns`/`sample`"
+                ));
+            }
+            if logformat::field_name(name) != *name {
+                return problem(format!(
+                    "field `{name}` is not a ros2msg field name (lower case, digits, single \
+                     underscores; `{}` would be)",
+                    logformat::field_name(name)
                 ));
             }
             seen.push(name);
@@ -573,6 +635,17 @@ fn validate(config: &LogConfig, topics: &[TopicSpec]) -> Result<(), LogError> {
         }
     }
     Ok(())
+}
+
+/// `package/msg/Type`: two lower-case ros2msg names around `/msg/`, then a type name starting
+/// with a capital letter and made of letters and digits.
+fn valid_schema_name(name: &str) -> bool {
+    let Some((package, ty)) = name.split_once("/msg/") else {
+        return false;
+    };
+    logformat::field_name(package) == package
+        && ty.starts_with(|c: char| c.is_ascii_uppercase())
+        && ty.chars().all(|c| c.is_ascii_alphanumeric())
 }
 
 /// `"Rotor speed [rad/s]"`: ends in `[…]` with something inside.
@@ -595,6 +668,16 @@ mod tests {
         assert!(!ends_in_unit("Rotor speed"));
         assert!(!ends_in_unit("Rotor speed []"));
         assert!(!ends_in_unit("[rad/s] rotor speed"));
+    }
+
+    #[test]
+    fn schema_names_have_the_ros2_form() {
+        assert!(valid_schema_name("fdid/msg/Inputs"));
+        assert!(valid_schema_name("fdid/msg/CanFrame2"));
+        assert!(!valid_schema_name("fdid.Inputs"));
+        assert!(!valid_schema_name("fdid/msg/inputs"));
+        assert!(!valid_schema_name("Fdid/msg/Inputs"));
+        assert!(!valid_schema_name("fdid/msg/In-puts"));
     }
 
     #[test]

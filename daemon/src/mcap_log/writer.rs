@@ -14,10 +14,12 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{Compression, WriteOptions};
 
-use super::json::{self, NumbersLayout};
+use logformat::{CdrWriter, MESSAGE_ENCODING, MessageDef, SCHEMA_ENCODING};
+
+use super::cdr::{self, NumbersLayout};
 use super::{
-    CAN_FRAME_SCHEMA, CAN_RX_TOPIC, CAN_TX_TOPIC, DROP_REPORT_INTERVAL, EVENT_SCHEMA, EVENTS_TOPIC,
-    LogConfig, LogError, LogRecord, LogSummary, Msg, Severity, TopicSpec,
+    CAN_RX_TOPIC, CAN_TX_TOPIC, DROP_REPORT_INTERVAL, EVENTS_TOPIC, LogConfig, LogError, LogRecord,
+    LogSummary, Msg, Severity, TopicSpec,
 };
 
 /// Largest uncompressed chunk.
@@ -26,8 +28,10 @@ const MAX_CHUNK_BYTES: u64 = 1024 * 1024;
 const MESSAGE_OVERHEAD: u64 = 1 + 8 + 2 + 4 + 8 + 8 + 4;
 /// After a failed file open, how long until the next try (records meanwhile are lost).
 const REOPEN_DELAY: Duration = Duration::from_secs(1);
-/// zstd level: fast, and JSON compresses well at any level.
-const COMPRESSION_LEVEL: u32 = 1;
+/// zstd level: 6 makes the log 8 % smaller than 1 at 135 MB/s of messages here (the log is
+/// 0.4 MB/s at 100 Hz: 0.3 % of a core); 9 is no smaller and twice as slow, 12 is 3 % smaller
+/// for three times the time, 19 7 % for a fifth of a core.
+const COMPRESSION_LEVEL: u32 = 6;
 
 type McapWriter = mcap::Writer<BufWriter<File>>;
 
@@ -56,7 +60,6 @@ struct OpenFile {
 pub(super) struct Writer {
     config: LogConfig,
     interface: String,
-    interface_json: String,
     metadata: BTreeMap<String, String>,
     layouts: Vec<NumbersLayout>,
     channels: Vec<Channel>,
@@ -64,7 +67,7 @@ pub(super) struct Writer {
     next_seq: u64,
     previous_file: Option<PathBuf>,
     summary: LogSummary,
-    buf: Vec<u8>,
+    buf: CdrWriter,
     chunk_target: u64,
     dropped: Arc<AtomicU64>,
     reported_dropped: u64,
@@ -89,37 +92,25 @@ impl Writer {
             source,
         })?;
         let (last_seq, incomplete) = scan(&config.dir, &config.file_prefix)?;
-        let to_bytes = |v: serde_json::Value| v.to_string().into_bytes();
+        let channel = |topic: &str, def: &MessageDef| Channel {
+            topic: topic.to_string(),
+            schema_name: def.name.clone(),
+            schema: def.schema_text().into_bytes(),
+            sequence: 0,
+            count: 0,
+        };
         let mut channels: Vec<Channel> = topics
             .iter()
-            .map(|spec| Channel {
-                topic: spec.topic.clone(),
-                schema_name: spec.schema_name.clone(),
-                schema: to_bytes(json::numbers_schema(spec)),
-                sequence: 0,
-                count: 0,
-            })
+            .map(|spec| channel(&spec.topic, &cdr::numbers_def(spec)))
             .collect();
-        for (topic, name, schema) in [
-            (CAN_RX_TOPIC, CAN_FRAME_SCHEMA, json::frame_schema()),
-            (CAN_TX_TOPIC, CAN_FRAME_SCHEMA, json::frame_schema()),
-            (EVENTS_TOPIC, EVENT_SCHEMA, json::event_schema()),
-        ] {
-            channels.push(Channel {
-                topic: topic.to_string(),
-                schema_name: name.to_string(),
-                schema: to_bytes(schema),
-                sequence: 0,
-                count: 0,
-            });
-        }
-        let mut interface_json = Vec::new();
-        json::push_str(&mut interface_json, interface);
+        let (frame, event) = (cdr::frame_def(), cdr::event_def());
+        channels.push(channel(CAN_RX_TOPIC, &frame));
+        channels.push(channel(CAN_TX_TOPIC, &frame));
+        channels.push(channel(EVENTS_TOPIC, &event));
         let now = Instant::now();
         let chunk_target = (config.max_file_bytes / 8).clamp(4096, MAX_CHUNK_BYTES);
         let mut writer = Self {
             interface: interface.to_string(),
-            interface_json: String::from_utf8_lossy(&interface_json).into_owned(),
             metadata,
             layouts: topics.iter().map(NumbersLayout::new).collect(),
             channels,
@@ -127,7 +118,7 @@ impl Writer {
             next_seq: last_seq + 1,
             previous_file: None,
             summary: LogSummary::default(),
-            buf: Vec::with_capacity(1024),
+            buf: CdrWriter::with_capacity(1024),
             chunk_target,
             dropped,
             reported_dropped: 0,
@@ -267,7 +258,7 @@ impl Writer {
                 (index, r.time_ns)
             }
             LogRecord::Frame(f) => {
-                json::encode_frame(f, &self.interface_json, &mut self.buf);
+                cdr::encode_frame(f, &mut self.buf);
                 (if f.rx { numeric } else { numeric + 1 }, f.time_ns)
             }
             LogRecord::Event {
@@ -276,7 +267,7 @@ impl Writer {
                 name,
                 message,
             } => {
-                json::encode_event(*time_ns, *severity, name, message, &mut self.buf);
+                cdr::encode_event(*severity, name, message, &mut self.buf);
                 (numeric + 2, *time_ns)
             }
         };
@@ -298,12 +289,13 @@ impl Writer {
             log_time: time_ns,
             publish_time: time_ns,
         };
-        match file.writer.write_to_known_channel(&header, &self.buf) {
+        let data = self.buf.bytes();
+        match file.writer.write_to_known_channel(&header, data) {
             Ok(()) => {
                 channel.sequence = channel.sequence.wrapping_add(1);
                 channel.count += 1;
                 self.summary.written += 1;
-                file.chunk_bytes += self.buf.len() as u64 + MESSAGE_OVERHEAD;
+                file.chunk_bytes += data.len() as u64 + MESSAGE_OVERHEAD;
                 if file.chunk_bytes >= self.chunk_target {
                     self.close_chunk();
                 }
@@ -478,14 +470,19 @@ impl Writer {
                 Some(&id) => id,
                 None => {
                     let id = writer
-                        .add_schema(&channel.schema_name, "jsonschema", &channel.schema)
+                        .add_schema(&channel.schema_name, SCHEMA_ENCODING, &channel.schema)
                         .map_err(mcap_err)?;
                     schema_ids.insert(&channel.schema_name, id);
                     id
                 }
             };
             let id = writer
-                .add_channel(schema_id, &channel.topic, "json", &BTreeMap::new())
+                .add_channel(
+                    schema_id,
+                    &channel.topic,
+                    MESSAGE_ENCODING,
+                    &BTreeMap::new(),
+                )
                 .map_err(mcap_err)?;
             channel_ids.push(id);
         }

@@ -713,6 +713,9 @@ pub struct DiagnosisSnapshot {
     pub residuals: [f64; estimation::diagnosis::RESIDUAL_COUNT],
     /// The same over their fault-free σ.
     pub whitened: [f64; estimation::diagnosis::RESIDUAL_COUNT],
+    /// The operating-point scale of each residual's noise (`DiagnosisBank::residual_scales`):
+    /// `whitened = residuals / (scales × σ)`.
+    pub scales: [f64; estimation::diagnosis::RESIDUAL_COUNT],
 }
 
 impl DiagnosisSnapshot {
@@ -722,6 +725,7 @@ impl DiagnosisSnapshot {
             corrected,
             residuals: *bank.residuals(),
             whitened: *bank.whitened(),
+            scales: *bank.residual_scales(),
         }
     }
 }
@@ -825,6 +829,13 @@ impl Core {
     #[must_use]
     pub fn has_diagnosis(&self) -> bool {
         self.bank.is_some()
+    }
+
+    /// The diagnosis bank's fault-free σ of each residual (`RESIDUAL_NAMES`, in its unit;
+    /// `None` without the bank).
+    #[must_use]
+    pub fn residual_sigma(&self) -> Option<[f64; estimation::diagnosis::RESIDUAL_COUNT]> {
+        self.bank.as_ref().map(|b| b.config().residual_sigma)
     }
 
     /// The model's fault channel names.

@@ -24,15 +24,23 @@ use crate::service::Service;
 use fdid_can::{BusError, Frame};
 
 /// The numeric topics of the daemon's log, in the order of [`LoggedEvents::new`]'s ids; with
-/// `diagnosis`, the bank's six topics last (`/diagnosis/state`, `/diagnosis/classes`,
-/// `/diagnosis/estimates`, `/diagnosis/residuals`, `/diagnosis/whitened`,
+/// the diagnosis bank (`residual_sigma`: its fault-free σ per residual, `Core::residual_sigma`),
+/// the bank's six topics last (`/diagnosis/state`, `/diagnosis/classes`,
+/// `/diagnosis/estimates`, `/diagnosis/residuals`, `/diagnosis/scales`,
 /// `/diagnosis/corrected`).
+///
+/// The bank's whitened residuals are not logged: each is exactly its residual over its scale
+/// times its σ, `z = r / (scale × σ)` (`DiagnosisBank::step`), with the scale in
+/// `/diagnosis/scales` and σ in the comment of the residual's field in the schema of
+/// `/diagnosis/residuals` (written exactly: Rust's shortest round-trip form). On a sample the
+/// bank refuses (a value not finite: the step is invalid) the bank keeps its previous whitened
+/// residuals while its residuals restart.
 #[must_use]
 pub fn topics(
     input_names: &[String],
     state_names: &[String],
     fault_names: &[String],
-    diagnosis: bool,
+    residual_sigma: Option<&[f64; estimation::diagnosis::RESIDUAL_COUNT]>,
 ) -> Vec<TopicSpec> {
     let numbers = |names: &[String], unit: &str| -> Vec<(String, FieldKind, String)> {
         names
@@ -50,7 +58,7 @@ pub fn topics(
         .iter()
         .map(|n| {
             (
-                n.clone(),
+                logformat::field_name(n),
                 FieldKind::Number,
                 format!("decoded input {n} [DBC unit]"),
             )
@@ -63,20 +71,21 @@ pub fn topics(
     ));
     let mut alarms = Vec::new();
     for n in fault_names {
+        let name = logformat::field_name(n);
         alarms.push((
-            format!("{n} active"),
+            format!("{name}_active"),
             FieldKind::Bool,
-            "alarm raised [1]".into(),
+            format!("alarm of {n} raised [1]"),
         ));
         alarms.push((
-            format!("{n} latched"),
+            format!("{name}_latched"),
             FieldKind::Bool,
-            "raised and not acknowledged [1]".into(),
+            format!("alarm of {n} raised and not acknowledged [1]"),
         ));
         alarms.push((
-            format!("{n}_severity"),
+            format!("{name}_severity"),
             FieldKind::Integer,
-            "0 normal, 1 warning, 2 critical [1]".into(),
+            format!("alarm of {n}: 0 normal, 1 warning, 2 critical [1]"),
         ));
     }
     let spec = |topic: &str, schema: &str, description: &str, fields| TopicSpec {
@@ -143,34 +152,53 @@ pub fn topics(
                 .to_owned(),
         )
     }));
-    let residuals = |description: &str| {
-        estimation::diagnosis::RESIDUAL_NAMES
-            .iter()
-            .map(|n| ((*n).to_owned(), FieldKind::Number, description.to_owned()))
-            .collect::<Vec<_>>()
-    };
+    let sigma = residual_sigma.copied().unwrap_or_default();
+    let residuals: Vec<(String, FieldKind, String)> = estimation::diagnosis::RESIDUAL_NAMES
+        .iter()
+        .zip(sigma)
+        .map(|(n, s)| {
+            (
+                (*n).to_owned(),
+                FieldKind::Number,
+                format!(
+                    "residual; whitened = residual / (scale x sigma), sigma = {s:e} \
+                     [unit of its signal]"
+                ),
+            )
+        })
+        .collect();
+    let scales: Vec<(String, FieldKind, String)> = estimation::diagnosis::RESIDUAL_NAMES
+        .iter()
+        .map(|n| {
+            (
+                (*n).to_owned(),
+                FieldKind::Number,
+                "operating-point scale of the residual's noise [1]".to_owned(),
+            )
+        })
+        .collect();
     let mut specs = vec![
         spec(
             "/inputs",
-            "fdid.Inputs",
+            "fdid/msg/Inputs",
             "The sample's decoded inputs",
             inputs,
         ),
         spec(
             "/estimates/state",
-            "fdid.StateEstimate",
+            "fdid/msg/StateEstimate",
             "Estimated plant state x̂",
             numbers(state_names, "model unit"),
         ),
         spec(
             "/estimates/faults",
-            "fdid.FaultEstimate",
+            "fdid/msg/FaultEstimate",
             "Fault estimates f̂ (4-21)",
             numbers(fault_names, "channel unit"),
         ),
         spec(
             "/estimates/residual",
-            "fdid.OutputResidual",
+            "fdid/msg/OutputResidual",
             "Output residual y − C̄x̂",
             vec![
                 ("omega_r".into(), FieldKind::Number, "[rad/s]".into()),
@@ -181,7 +209,7 @@ pub fn topics(
         ),
         spec(
             "/compensation",
-            "fdid.Compensation",
+            "fdid/msg/Compensation",
             "Compensated command u_c (4-26), corrected measurement y_c (4-22)",
             vec![
                 (
@@ -215,13 +243,13 @@ pub fn topics(
         ),
         spec(
             "/alarms",
-            "fdid.Alarms",
+            "fdid/msg/Alarms",
             "Alarm state per fault channel",
             alarms,
         ),
         spec(
             "/status",
-            "fdid.Status",
+            "fdid/msg/Status",
             "Daemon status and counters",
             vec![
                 (
@@ -240,40 +268,41 @@ pub fn topics(
             ],
         ),
     ];
-    if diagnosis {
+    if residual_sigma.is_some() {
         specs.push(spec(
             "/diagnosis/state",
-            "fdid.DiagnosisState",
+            "fdid/msg/DiagnosisState",
             "Diagnosis bank: state of each component",
             diagnosis_state,
         ));
         specs.push(spec(
             "/diagnosis/classes",
-            "fdid.DiagnosisClasses",
+            "fdid/msg/DiagnosisClasses",
             "Diagnosis bank: fault class of each faulty component",
             diagnosis_classes,
         ));
         specs.push(spec(
             "/diagnosis/estimates",
-            "fdid.DiagnosisEstimates",
+            "fdid/msg/DiagnosisEstimates",
             "Diagnosis bank: fault size of each faulty component",
             diagnosis_estimates,
         ));
         specs.push(spec(
             "/diagnosis/residuals",
-            "fdid.DiagnosisResiduals",
+            "fdid/msg/DiagnosisResiduals",
             "Diagnosis bank: residuals",
-            residuals("residual [unit of its signal]"),
+            residuals,
         ));
         specs.push(spec(
-            "/diagnosis/whitened",
-            "fdid.DiagnosisWhitened",
-            "Diagnosis bank: residuals over their fault-free σ",
-            residuals("residual over its fault-free σ [1]"),
+            "/diagnosis/scales",
+            "fdid/msg/DiagnosisScales",
+            "Diagnosis bank: operating-point scale of each residual's noise (1 except for the \
+             power residuals and the drive train's balance)",
+            scales,
         ));
         specs.push(spec(
             "/diagnosis/corrected",
-            "fdid.CorrectedReadings",
+            "fdid/msg/CorrectedReadings",
             "Corrected reading of each sensor and its source",
             corrected,
         ));
@@ -386,7 +415,7 @@ impl LoggedEvents {
         self.numbers(9, t, k);
         self.values.extend_from_slice(&d.residuals);
         self.numbers(10, t, k);
-        self.values.extend_from_slice(&d.whitened);
+        self.values.extend_from_slice(&d.scales);
         self.numbers(11, t, k);
         self.values.extend_from_slice(&d.corrected.values);
         self.values
@@ -571,9 +600,19 @@ mod tests {
         let states = vec!["omega_r".to_owned(); 6];
         let faults = vec!["tau_g_ref".to_owned(), "omega_r".to_owned()];
         let inputs: Vec<String> = (0..15).map(|i| format!("input_{i}")).collect();
+        let sigma = [0.5; estimation::diagnosis::RESIDUAL_COUNT];
         for diagnosis in [false, true] {
-            let specs = topics(&inputs, &states, &faults, diagnosis);
+            let specs = topics(&inputs, &states, &faults, diagnosis.then_some(&sigma));
             assert_eq!(specs.len(), if diagnosis { 13 } else { 7 });
+            if diagnosis {
+                // σ is in the residuals' schema exactly (the shortest form that reads back).
+                let residuals = specs.iter().find(|s| s.topic == "/diagnosis/residuals");
+                let (_, _, comment) = &residuals.unwrap().fields[0];
+                assert!(comment.contains("sigma = 5e-1 "), "{comment}");
+                assert_eq!("5e-1".parse::<f64>().unwrap(), 0.5);
+                let odd = 0.1 + 0.2;
+                assert_eq!(format!("{odd:e}").parse::<f64>().unwrap(), odd);
+            }
             for spec in &specs {
                 assert!(
                     spec.fields.len() <= crate::mcap_log::MAX_FIELDS,

@@ -255,6 +255,7 @@ fn daemon_diagnosis_on_the_bus_equals_the_analysis_on_the_benchmark_recording() 
     let dbc = Dbc::load(&cfg.files.dbc).unwrap();
     let mut core = Core::new(Setup::load(cfg.clone()).unwrap()).unwrap();
     let recording = crate::common::recordings::builtin("benchmark", 1);
+    let sigma = core.residual_sigma().unwrap();
     let names = estimation::diagnosis::COMPONENT_NAMES;
     let alarm_messages = [
         "Fdid_Diag_Alarms_1",
@@ -271,6 +272,17 @@ fn daemon_diagnosis_on_the_bus_equals_the_analysis_on_the_benchmark_recording() 
             core.on_frame(f, k as u64 * STEP_NS + i as u64 * 10_000);
         }
         let out: Vec<Frame> = core.take_output().collect();
+        // The log leaves the whitened residuals out: each is its residual over its scale times
+        // its σ, bit for bit (what `/diagnosis/scales` and the residuals' schema give a reader).
+        let d = core.last_report().unwrap().diagnosis.unwrap();
+        for (r, s) in sigma.iter().enumerate() {
+            let z = d.residuals[r] / (d.scales[r] * s);
+            assert_eq!(
+                z.to_bits(),
+                d.whitened[r].to_bits(),
+                "sample {k}, residual {r}"
+            );
+        }
         // Five frames, the bank's four, the corrected readings' sources, and each frame of
         // corrected readings while one of its readings is a substitute.
         let value_frames = [

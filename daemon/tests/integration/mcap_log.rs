@@ -1,5 +1,5 @@
 //! The daemon's MCAP log (`fdid::mcap_log`): queue, drops, rotation, flushing, finishing,
-//! bad input. The files are read back with the `mcap` crate's streaming reader.
+//! bad input, and the round trip of every kind of record through [`fdid::mcap_log::read`].
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
@@ -9,16 +9,15 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use fdid::mcap_log::{
-    FieldKind, FrameRecord, LogConfig, LogError, LogRecord, McapLog, NumbersRecord, Severity,
+    FieldKind, FrameRecord, Log, LogConfig, LogError, LogRecord, McapLog, NumbersRecord, Severity,
     TopicSpec,
 };
-use serde_json::Value;
 
 fn specs() -> Vec<TopicSpec> {
     vec![
         TopicSpec {
             topic: "/inputs".to_string(),
-            schema_name: "fdid.Inputs".to_string(),
+            schema_name: "fdid/msg/Inputs".to_string(),
             description: "Decoded inputs".to_string(),
             fields: vec![
                 (
@@ -40,7 +39,7 @@ fn specs() -> Vec<TopicSpec> {
         },
         TopicSpec {
             topic: "/status".to_string(),
-            schema_name: "fdid.Status".to_string(),
+            schema_name: "fdid/msg/Status".to_string(),
             description: "Daemon status".to_string(),
             fields: vec![(
                 "state".to_string(),
@@ -70,39 +69,17 @@ fn numbers(log: &McapLog, sample: u64) -> LogRecord {
     ))
 }
 
-/// A message read back: topic, log time, JSON.
-struct Read {
-    topic: String,
-    log_time: u64,
-    json: Value,
+/// The log file `path` read back, and whether it was cut off (no summary).
+fn read(path: &Path) -> (Log, bool) {
+    let log = fdid::mcap_log::read(path).unwrap();
+    let cut = log.unfinished > 0;
+    (log, cut)
 }
 
-/// Every message of `path` in file order, and whether the stream ended in an error (cut off).
-fn read(path: &Path) -> (Vec<Read>, bool) {
-    let bytes = std::fs::read(path).unwrap();
-    let mut out = Vec::new();
-    let Ok(stream) = mcap::MessageStream::new(&bytes) else {
-        return (out, true);
-    };
-    for message in stream {
-        match message {
-            Ok(m) => out.push(Read {
-                topic: m.channel.topic.clone(),
-                log_time: m.log_time,
-                json: serde_json::from_slice(&m.data).unwrap(),
-            }),
-            Err(_) => return (out, true),
-        }
-    }
-    (out, false)
-}
-
-fn samples(messages: &[Read], topic: &str) -> Vec<u64> {
-    messages
-        .iter()
-        .filter(|m| m.topic == topic)
-        .map(|m| m.json["sample"].as_u64().unwrap())
-        .collect()
+fn samples(log: &Log, topic: &str) -> Vec<u64> {
+    log.topic(topic)
+        .map(|t| t.samples.clone())
+        .unwrap_or_default()
 }
 
 fn files_in(dir: &Path) -> Vec<PathBuf> {
@@ -155,16 +132,15 @@ fn queue_full_drops_are_counted_and_send_never_blocks() {
     assert!(!summary.is_complete());
     let (messages, cut) = read(&summary.files[0]);
     assert!(!cut);
-    let event = messages.iter().find(|m| m.topic == "/events").unwrap();
-    assert_eq!(event.json["name"], "log.dropped");
-    assert_eq!(event.json["level"], 3);
+    let event = messages.events.first().unwrap();
+    assert_eq!(event.name, "log.dropped");
+    assert_eq!(event.severity, Some(Severity::Warning));
     assert!(
-        event.json["message"]
-            .as_str()
-            .unwrap()
+        event
+            .message
             .contains(&format!("{dropped} log records dropped")),
         "{}",
-        event.json["message"]
+        event.message
     );
     // The records that got through are the first four (the queue) and, when the writer took one
     // before it stalled, one sent when that slot freed; in order.
@@ -282,12 +258,15 @@ fn flush_interval_makes_records_readable_while_running() {
     std::thread::sleep(Duration::from_millis(200));
     let (early, _) = read(&partial);
     if started.elapsed() < interval {
-        assert!(early.is_empty(), "chunk closed before the interval");
+        assert!(
+            samples(&early, "/inputs").is_empty(),
+            "chunk closed before the interval"
+        );
     }
     let seen = loop {
         let (messages, cut) = read(&partial);
         assert!(cut, "a running file has no footer");
-        if messages.len() == 10 {
+        if samples(&messages, "/inputs").len() == 10 {
             break started.elapsed();
         }
         assert!(
@@ -395,11 +374,17 @@ fn bad_records_are_counted_not_fatal() {
     assert_eq!(summary.written, 2);
     let (messages, cut) = read(&summary.files[0]);
     assert!(!cut);
-    let input = &messages[0].json;
-    assert!(input["rotor_speed"].is_null() && input["counter"].is_null());
-    assert!(input["valid"].is_null());
-    assert_eq!(messages[1].json["message"], "quote \" newline \n nul \0 é");
-    assert_eq!(messages[1].log_time, 6);
+    // NaN stays NaN; an infinite integer is marked not an integer (read as NaN); a NaN flag is
+    // false.
+    let input = messages.topic("/inputs").unwrap();
+    assert_eq!(input.len(), 1);
+    assert!(input.value(0, "rotor_speed").unwrap().is_nan());
+    assert!(input.value(0, "counter").unwrap().is_nan());
+    assert_eq!(input.value(0, "valid"), Some(0.0));
+    let event = &messages.events[0];
+    assert_eq!(event.message, "quote \" newline \n nul \0 é");
+    assert_eq!(event.time_ns, 6);
+    assert_eq!(event.severity, Some(Severity::Critical));
 }
 
 #[test]
@@ -445,12 +430,177 @@ fn a_restart_continues_the_sequence_and_reports_unfinished_files() {
     let name = summary.files[0].file_name().unwrap().to_str().unwrap();
     assert!(name.starts_with("test-000042-"), "{name}");
     let (messages, _) = read(&summary.files[0]);
-    assert_eq!(messages.len(), 1);
-    assert_eq!(messages[0].json["name"], "log.unfinished_files");
+    assert_eq!(messages.counts().values().sum::<u64>(), 1);
+    assert_eq!(messages.events[0].name, "log.unfinished_files");
+    assert!(messages.events[0].message.contains("000041"));
+}
+
+/// Frames of every kind the bus has: standard, extended, remote, error, CAN FD with the full
+/// 64 bytes.
+fn frames() -> Vec<fdid_can::Frame> {
+    let fd_payload: Vec<u8> = (0..64).map(|i| (i * 7 + 3) as u8).collect();
+    let mut fd = fdid_can::Frame::fd(0x1abc_def0, true, &fd_payload);
+    fd.brs = true;
+    fd.esi = true;
+    vec![
+        fdid_can::Frame::new(0x100, &[1, 2, 3, 4, 5, 6, 7, 255]),
+        fdid_can::Frame::new(0x7ff, &[]),
+        fdid_can::Frame::new_extended(0x1fff_ffff, &[9, 8, 7]),
+        fdid_can::Frame::remote(0x123, false, 4),
+        fdid_can::Frame::error_report(0x004, &[0, 0x10, 0, 0, 0, 0, 0, 0]),
+        fd,
+    ]
+}
+
+#[test]
+fn every_record_kind_round_trips_through_the_reader() {
+    let dir = tempfile::tempdir().unwrap();
+    let (log, sender) =
+        McapLog::start(config(dir.path()), "vcan0", &specs(), BTreeMap::new()).unwrap();
+    let inputs = log.topic_by_name("/inputs").unwrap();
+    let status = log.topic_by_name("/status").unwrap();
+    let values = [
+        [1.5, 3.0, 1.0],
+        [-0.0, -7.0, 0.0],
+        [f64::INFINITY, 2.0_f64.powi(62), 2.0],
+        [f64::MIN_POSITIVE, -(2.0_f64.powi(63)), -1.0],
+    ];
+    for (k, v) in values.iter().enumerate() {
+        let k = k as u64;
+        sender.send(LogRecord::Numbers(NumbersRecord::new(inputs, 10 * k, k, v)));
+        sender.send(LogRecord::Numbers(NumbersRecord::new(
+            status,
+            10 * k + 1,
+            k,
+            &[k as f64],
+        )));
+    }
+    let frames = frames();
+    let sent: Vec<FrameRecord> = frames
+        .iter()
+        .enumerate()
+        .map(|(i, f)| FrameRecord {
+            time_ns: 100 + i as u64,
+            wall_time_ns: 1_800_000_000_000_000_000 + i as u64,
+            rx: i % 2 == 0,
+            frame: *f,
+        })
+        .collect();
+    for f in &sent {
+        sender.send(LogRecord::Frame(*f));
+    }
+    for (i, severity) in [
+        Severity::Debug,
+        Severity::Info,
+        Severity::Warning,
+        Severity::Error,
+        Severity::Critical,
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        sender.send(LogRecord::Event {
+            time_ns: 200 + i as u64,
+            severity,
+            name: "alarm",
+            message: format!("event {i}: ü \"quoted\""),
+        });
+    }
+    let summary = log.finish().unwrap();
+    assert!(summary.is_complete(), "{summary:?}");
+
+    let read = fdid::mcap_log::read(dir.path()).unwrap();
+    assert_eq!(read.files, summary.files);
+    assert_eq!(read.unfinished, 0);
+    assert_eq!(read.counts(), summary.messages);
+    let t = read.topic("/inputs").unwrap();
+    assert_eq!(t.schema_name, "fdid/msg/Inputs");
+    let names: Vec<&str> = t.fields.iter().map(|(n, _)| n.as_str()).collect();
+    assert_eq!(names, ["rotor_speed", "counter", "valid"]);
+    assert_eq!(t.samples, [0, 1, 2, 3]);
+    assert_eq!(t.log_times, [0, 10, 20, 30]);
+    // Numbers bit for bit; integers exact within int64 (-2^63 is the not-an-integer mark);
+    // any value but zero and NaN a true flag.
+    let expected = [
+        [1.5, 3.0, 1.0],
+        [-0.0, -7.0, 0.0],
+        [f64::INFINITY, 2.0_f64.powi(62), 1.0],
+        [f64::MIN_POSITIVE, f64::NAN, 1.0],
+    ];
+    for (i, e) in expected.iter().enumerate() {
+        let row = t.row(i).unwrap();
+        for (got, want) in row.iter().zip(e) {
+            assert_eq!(got.to_bits(), want.to_bits(), "row {i}: {row:?}");
+        }
+    }
+    assert_eq!(t.column("counter").unwrap()[1], -7.0);
+    let m = t.messages().nth(1).unwrap();
+    assert_eq!((m.topic(), m.log_time, m.sample), ("/inputs", 10, 1));
+    assert_eq!(m.get("counter"), Some(-7.0));
+    assert_eq!(m.fields().count(), 3);
+    let status = read.topic("/status").unwrap();
+    assert_eq!(status.column("state").unwrap(), [0.0, 1.0, 2.0, 3.0]);
+    assert_eq!(status.log_times, [1, 11, 21, 31]);
+
+    let (rx, tx): (Vec<FrameRecord>, Vec<FrameRecord>) = sent.iter().partition(|f| f.rx);
+    assert_eq!(read.rx, rx);
+    assert_eq!(read.tx, tx);
+    let (only_rx, only_tx) = fdid::mcap_log::read_frames(dir.path()).unwrap();
+    assert_eq!((only_rx, only_tx), (rx, tx));
+    assert_eq!(read.events.len(), 5);
+    for (i, e) in read.events.iter().enumerate() {
+        assert_eq!(e.time_ns, 200 + i as u64);
+        assert_eq!(e.name, "alarm");
+        assert_eq!(e.message, format!("event {i}: ü \"quoted\""));
+        assert_eq!(e.severity.map(Severity::level), Some(i as u8 + 1));
+    }
+    let some = fdid::mcap_log::read_topics(dir.path(), |t| t == "/status").unwrap();
+    assert_eq!(some.topics.len(), 1);
+    assert!(some.rx.is_empty() && some.events.is_empty());
+}
+
+#[test]
+fn the_reader_joins_rotated_files_and_reads_an_unfinished_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = LogConfig {
+        max_file_bytes: 16 * 1024,
+        flush_interval: Duration::from_millis(50),
+        ..config(dir.path())
+    };
+    let (log, sender) = McapLog::start(cfg, "vcan0", &specs(), BTreeMap::new()).unwrap();
+    const N: u64 = 20_000;
+    for k in 0..N {
+        sender.send(numbers(&log, k));
+        sender.send(LogRecord::Frame(FrameRecord {
+            time_ns: k * 10_000_000,
+            wall_time_ns: k,
+            rx: true,
+            frame: fdid_can::Frame::new(0x100, &k.to_le_bytes()),
+        }));
+    }
+    let summary = log.finish().unwrap();
+    assert!(summary.files.len() >= 3);
+    // A crash leaves the last file without its end: cut it inside its last chunk.
+    let last = summary.files.last().unwrap();
+    let bytes = std::fs::read(last).unwrap();
+    let partial = PathBuf::from(format!("{}.partial", last.display()));
+    std::fs::write(&partial, &bytes[..bytes.len() * 2 / 3]).unwrap();
+    std::fs::remove_file(last).unwrap();
+    let read = fdid::mcap_log::read(dir.path()).unwrap();
+    assert_eq!(read.files.len(), summary.files.len());
+    assert_eq!(read.unfinished, 1);
+    let got = samples(&read, "/inputs");
     assert!(
-        messages[0].json["message"]
-            .as_str()
-            .unwrap()
-            .contains("000041")
+        got.len() as u64 > N / 2 && (got.len() as u64) < N,
+        "{}",
+        got.len()
+    );
+    assert_eq!(got, (0..got.len() as u64).collect::<Vec<_>>());
+    let frames: Vec<u64> = read.rx.iter().map(|f| f.time_ns / 10_000_000).collect();
+    assert_eq!(frames, (0..frames.len() as u64).collect::<Vec<_>>());
+    assert!(
+        read.rx
+            .iter()
+            .all(|f| f.wall_time_ns == f.time_ns / 10_000_000)
     );
 }

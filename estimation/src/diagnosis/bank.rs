@@ -277,6 +277,13 @@ impl DiagnosisBank {
         self.residuals.residuals()
     }
 
+    /// The operating-point scale of each residual's noise at the last step (1 except for the
+    /// power residuals and the drive train's balance): `whitened = residual / (scale × σ)`.
+    #[must_use]
+    pub fn residual_scales(&self) -> &[f64; RESIDUAL_COUNT] {
+        self.residuals.scales()
+    }
+
     /// The whitened residuals of the last step (standard normal on the healthy plant).
     #[must_use]
     pub fn whitened(&self) -> &[f64; RESIDUAL_COUNT] {

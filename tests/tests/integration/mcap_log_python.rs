@@ -1,6 +1,8 @@
 //! The daemon's MCAP log read by the reference Python reader (`mcap` from PyPI, in the test's own
-//! venv) with every JSON message validated against its channel's schema (`jsonschema`):
-//! a finished log with every topic, and a file whose writer process was killed with SIGKILL.
+//! venv) with every CDR message decoded by `mcap-ros2-support` through its channel's ros2msg
+//! schema and each field the schema declares checked for its type (and range): a finished log
+//! with every topic, a file whose writer process was killed with SIGKILL, and a log the
+//! daemon's loop wrote with its real topics (read back by `fdid::mcap_log::read` too).
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
@@ -16,28 +18,54 @@ use fdid::mcap_log::{
 };
 use serde_json::Value;
 
-const PACKAGES: &[&str] = &["mcap==1.6.0", "jsonschema==4.26.0"];
+const PACKAGES: &[&str] = &["mcap==1.6.0", "mcap-ros2-support==0.6.0"];
 
 /// Reads an MCAP file with the Python reader: `seek` (make_reader, summary and indexes) or
-/// `stream` (StreamReader, which tolerates a missing end); prints one JSON object.
-const READER: &str = r#"
+/// `stream` (StreamReader, which tolerates a missing end); decodes every message with
+/// mcap-ros2-support and checks each field of its schema; prints one JSON object.
+const READER: &str = r##"
 import json, sys
-import jsonschema
 from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
 from mcap.records import Schema, Channel, Message, Footer
+from mcap_ros2.decoder import DecoderFactory
 
 path, mode = sys.argv[1], sys.argv[2]
 out = {"topics": {}, "truncated": False, "error": None, "footer": False,
-       "validators": [], "statistics": None, "metadata": []}
-validators = {}
+       "schemas": [], "statistics": None, "metadata": []}
+factory = DecoderFactory()
+decoders, fields = {}, {}
+INTEGERS = {"uint8": (0, 255), "uint32": (0, 2**32 - 1), "int64": (-2**63, 2**63 - 1),
+            "uint64": (0, 2**64 - 1)}
+
+def parse(text):
+    """(type, array length or None, name) of each field of a ros2msg text (no constants)."""
+    result = []
+    for line in text.splitlines():
+        body = line.split("#", 1)[0].strip()
+        if not body or "=" in body:
+            continue
+        ty, name = body.split()
+        n = None
+        if ty.endswith("]"):
+            ty, n = ty[:-1].split("[")
+            n = int(n)
+        result.append((ty, n, name))
+    return result
+
+def check(ty, value):
+    if ty == "float64":
+        return isinstance(value, float)
+    if ty == "bool":
+        return isinstance(value, bool)
+    if ty == "string":
+        return isinstance(value, str)
+    lo, hi = INTEGERS[ty]
+    return isinstance(value, int) and not isinstance(value, bool) and lo <= value <= hi
 
 def add_schema(schema):
-    doc = json.loads(schema.data)
-    cls = jsonschema.validators.validator_for(doc)
-    cls.check_schema(doc)
-    validators[schema.id] = cls(doc)
-    out["validators"].append([schema.name, cls.__name__])
+    fields[schema.id] = parse(schema.data.decode())
+    out["schemas"].append([schema.name, schema.encoding])
 
 def on_message(schema, channel, message):
     t = out["topics"].setdefault(channel.topic, {
@@ -45,12 +73,26 @@ def on_message(schema, channel, message):
         "message_encoding": channel.message_encoding, "count": 0, "invalid": 0,
         "first_error": None, "keys": []})
     t["count"] += 1
-    doc = json.loads(message.data)
-    errors = list(validators[schema.id].iter_errors(doc))
-    if errors:
+    if channel.id not in decoders:
+        decoders[channel.id] = factory.decoder_for(channel.message_encoding, schema)
+    msg = decoders[channel.id](message.data)
+    problems = []
+    for ty, n, name in fields[schema.id]:
+        if not hasattr(msg, name):
+            problems.append(f"no field {name}")
+            continue
+        value = getattr(msg, name)
+        if n is not None:
+            items = list(value)
+            if len(items) != n or not all(check(ty, v) for v in items):
+                problems.append(f"{name}: {value!r} is not {ty}[{n}]")
+        elif not check(ty, value):
+            problems.append(f"{name}: {value!r} is not {ty}")
+    if problems:
         t["invalid"] += 1
-        t["first_error"] = t["first_error"] or errors[0].message
-    t["keys"].append(doc.get("sample", doc.get("id", doc.get("name"))))
+        t["first_error"] = t["first_error"] or "; ".join(problems)
+    key = next((getattr(msg, k) for k in ("sample", "id", "name") if hasattr(msg, k)), None)
+    t["keys"].append(key)
 
 with open(path, "rb") as f:
     if mode == "seek":
@@ -82,7 +124,7 @@ with open(path, "rb") as f:
             out["truncated"] = True
             out["error"] = type(e).__name__ + ": " + str(e)
 print(json.dumps(out))
-"#;
+"##;
 
 fn read_with_python(path: &Path, mode: &str) -> Value {
     let python = fdid_e2e::python::venv("mcap", PACKAGES).unwrap();
@@ -101,12 +143,12 @@ fn read_with_python(path: &Path, mode: &str) -> Value {
 }
 
 const NUMERIC: &[(&str, &str)] = &[
-    ("/inputs", "fdid.Inputs"),
-    ("/estimates/state", "fdid.EstimatedState"),
-    ("/estimates/faults", "fdid.EstimatedFaults"),
-    ("/compensation", "fdid.Compensation"),
-    ("/alarms", "fdid.Alarms"),
-    ("/status", "fdid.Status"),
+    ("/inputs", "fdid/msg/Inputs"),
+    ("/estimates/state", "fdid/msg/EstimatedState"),
+    ("/estimates/faults", "fdid/msg/EstimatedFaults"),
+    ("/compensation", "fdid/msg/Compensation"),
+    ("/alarms", "fdid/msg/Alarms"),
+    ("/status", "fdid/msg/Status"),
 ];
 
 fn specs() -> Vec<TopicSpec> {
@@ -192,19 +234,19 @@ fn config(dir: &Path, flush_interval: Duration) -> LogConfig {
 }
 
 fn check_schemas(out: &Value) {
-    let validators = out["validators"].as_array().unwrap();
-    assert_eq!(validators.len(), NUMERIC.len() + 2, "{validators:?}");
-    for v in validators {
-        assert_eq!(v[1], "Draft202012Validator", "{v}");
+    let schemas = out["schemas"].as_array().unwrap();
+    assert_eq!(schemas.len(), NUMERIC.len() + 2, "{schemas:?}");
+    for v in schemas {
+        assert_eq!(v[1], "ros2msg", "{v}");
     }
     let topics = out["topics"].as_object().unwrap();
     for (topic, t) in topics {
         assert_eq!(t["invalid"], 0, "{topic}: {}", t["first_error"]);
-        assert_eq!(t["schema_encoding"], "jsonschema", "{topic}");
-        assert_eq!(t["message_encoding"], "json", "{topic}");
+        assert_eq!(t["schema_encoding"], "ros2msg", "{topic}");
+        assert_eq!(t["message_encoding"], "cdr", "{topic}");
         let expected = match topic.as_str() {
-            "/can/rx" | "/can/tx" => "fdid.CanFrame",
-            "/events" => "foxglove.Log",
+            "/can/rx" | "/can/tx" => "fdid/msg/CanFrame",
+            "/events" => "fdid/msg/Event",
             other => NUMERIC.iter().find(|(n, _)| *n == other).unwrap().1,
         };
         assert_eq!(t["schema"], expected, "{topic}");
@@ -364,9 +406,10 @@ fn python_reader_reads_a_killed_writers_file_up_to_its_last_flush() {
     assert_eq!(out["topics"]["/events"]["count"], PHASE / 50);
 }
 
-/// The daemon's loop (tokio, in-process bus, the real topics of `fdid::run::logged`) writes
-/// a log; the Python reader finds every topic with the daemon's counts, and every message
-/// valid against its schema.
+/// The daemon's loop (tokio, in-process bus, the real topics of `fdid::run::logged`, the
+/// diagnosis bank's included) writes a log; the Python reader finds every topic with the
+/// daemon's counts, and every message valid against its schema; `fdid::mcap_log::read` finds
+/// the same messages with the fields of the topics' specs.
 #[test]
 fn python_reader_checks_a_log_the_daemon_wrote() {
     use fdid::run::logged::{LoggedEvents, topics};
@@ -380,11 +423,12 @@ fn python_reader_checks_a_log_the_daemon_wrote() {
     std::fs::write(
         &path,
         format!(
-            "[files]\ndbc = \"{}\"\nmodel = \"{}\"\ngains = \"{}\"\n[alarms]\nsigma = [21.0, 0.012]\n[log]\ndir = \"{}\"\n",
+            "[files]\ndbc = \"{}\"\nmodel = \"{}\"\ngains = \"{}\"\n[alarms]\nsigma = [21.0, 0.012]\n[log]\ndir = \"{}\"\n{}",
             root.join("dbc/turbine.dbc").display(),
             root.join("examples/turbine-ts-model.toml").display(),
             root.join("examples/turbine-gains.toml").display(),
-            dir.path().join("log").display()
+            dir.path().join("log").display(),
+            fdid_e2e::daemon_config::shipped_diagnosis_section(),
         ),
     )
     .unwrap();
@@ -395,8 +439,9 @@ fn python_reader_checks_a_log_the_daemon_wrote() {
         &core.input_names(),
         &core.state_names(),
         &core.fault_names(),
-        core.has_diagnosis(),
+        core.residual_sigma().as_ref(),
     );
+    assert!(core.has_diagnosis());
     let (log, sender) = McapLog::start(
         config(dir.path().join("log").as_path(), Duration::from_secs(1)),
         "memory",
@@ -478,32 +523,39 @@ fn python_reader_checks_a_log_the_daemon_wrote() {
 
     let out = read_with_python(&summary.files[0], "seek");
     let topic = |t: &str| &out["topics"][t];
-    for t in [
-        "/inputs",
-        "/estimates/state",
-        "/estimates/faults",
-        "/estimates/residual",
-        "/compensation",
-        "/alarms",
-        "/status",
-    ] {
+    assert_eq!(specs.len(), 13);
+    for t in specs.iter().map(|s| s.topic.as_str()) {
         assert_eq!(topic(t)["count"].as_u64(), Some(steps), "{t}: {out}");
         assert_eq!(topic(t)["invalid"].as_u64(), Some(0), "{t}: {out}");
-        assert_eq!(topic(t)["schema_encoding"], "jsonschema", "{t}");
-        assert_eq!(topic(t)["message_encoding"], "json", "{t}");
+        assert_eq!(topic(t)["schema_encoding"], "ros2msg", "{t}");
+        assert_eq!(topic(t)["message_encoding"], "cdr", "{t}");
     }
     assert_eq!(
         topic("/can/rx")["count"].as_u64(),
         Some(SAMPLES * messages.len() as u64)
     );
     assert_eq!(topic("/can/tx")["count"].as_u64(), Some(counters.sent));
-    assert_eq!(topic("/can/rx")["schema"], "fdid.CanFrame");
+    assert_eq!(topic("/can/rx")["schema"], "fdid/msg/CanFrame");
     // The start (Starting → pass-through during the hold-off) is an event.
     assert!(
         topic("/events")["count"].as_u64().unwrap_or(0) >= 1,
         "{out}"
     );
     assert_eq!(topic("/events")["invalid"].as_u64(), Some(0));
+
+    let log = fdid::mcap_log::read(&dir.path().join("log")).unwrap();
+    assert_eq!(log.counts(), summary.messages);
+    for spec in &specs {
+        let t = log.topic(&spec.topic).unwrap();
+        assert_eq!(t.schema_name, spec.schema_name);
+        let names: Vec<&str> = t.fields.iter().map(|(n, _)| n.as_str()).collect();
+        let expected: Vec<&str> = spec.fields.iter().map(|(n, _, _)| n.as_str()).collect();
+        assert_eq!(names, expected, "{}", spec.topic);
+        assert_eq!(t.samples, (0..steps).collect::<Vec<_>>(), "{}", spec.topic);
+    }
+    assert_eq!(log.rx.len() as u64, SAMPLES * messages.len() as u64);
+    assert!(log.rx.iter().all(|f| f.rx) && log.tx.iter().all(|f| !f.rx));
+    assert_eq!(log.tx.len() as u64, counters.sent);
 }
 
 /// The name libtest knows this module's test `name` by (its path without the crate's name: the
