@@ -198,6 +198,11 @@ pub struct LogSection {
     pub flush_interval_s: f64,
     /// Records queued for the writer thread before new ones are dropped (and counted).
     pub queue_capacity: usize,
+    /// Also log the residual-level diagnostics: `/estimates/residual` (the observer's output
+    /// residual), `/diagnosis/residuals` and `/diagnosis/scales` (the bank's residuals and
+    /// their noise scales). About 82 MB per hour at 100 Hz; every value of them is what
+    /// `fdid analyze` gives again from the log's frames (`fdid analyze --input <log> --out`).
+    pub residuals: bool,
 }
 
 impl Default for LogSection {
@@ -208,6 +213,7 @@ impl Default for LogSection {
             max_file_minutes: 60,
             flush_interval_s: 2.0,
             queue_capacity: 8192,
+            residuals: false,
         }
     }
 }

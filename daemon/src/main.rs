@@ -526,7 +526,8 @@ fn run_daemon(path: &Path) -> anyhow::Result<()> {
         &topics,
         metadata,
     )?;
-    let mut events = LoggedEvents::new(sender, log.topic_ids().to_vec(), service.clone(), n_states);
+    let mut events = LoggedEvents::new(sender, log.topic_ids().to_vec(), service.clone(), n_states)
+        .with_residuals(c.log.residuals);
     let mut connector = fdid::run::SocketConnector {
         interface: c.bus.interface.clone(),
         ids: core.input_ids(),

@@ -77,6 +77,9 @@ pub enum DaemonLogError {
     /// The re-run's log.
     #[error("the re-run's log: {0}")]
     Log(#[from] LogError),
+    /// The daemon's log could not be read.
+    #[error(transparent)]
+    Read(#[from] crate::mcap_log::read::ReadError),
 }
 
 /// What to re-run.
@@ -146,44 +149,12 @@ fn has_frame_schema(channel: &mcap::Channel<'_>) -> bool {
             .is_some_and(|s| s.name == CAN_FRAME_SCHEMA)
 }
 
-/// The files of the log at `path`: the file itself, or the folder's `.mcap` and
-/// `.mcap.partial` files ordered by their sequence number (`<prefix>-<seq>-<start>.mcap`),
-/// then by name.
+/// The files of the log at `path` ([`crate::mcap_log::read::log_files`]).
 ///
 /// # Errors
 /// [`DaemonLogError`] when the folder cannot be read or holds no log file.
 pub fn log_files(path: &Path) -> Result<Vec<PathBuf>, DaemonLogError> {
-    if !path.is_dir() {
-        return Ok(vec![path.to_path_buf()]);
-    }
-    let io = |source| DaemonLogError::Io {
-        path: path.to_path_buf(),
-        source,
-    };
-    let mut files = Vec::new();
-    for entry in std::fs::read_dir(path).map_err(io)? {
-        let p = entry.map_err(io)?.path();
-        let name = p.file_name().and_then(|n| n.to_str()).unwrap_or_default();
-        if name.ends_with(".mcap") || name.ends_with(".mcap.partial") {
-            files.push(p);
-        }
-    }
-    if files.is_empty() {
-        return Err(DaemonLogError::NotALog {
-            path: path.to_path_buf(),
-            detail: "no .mcap or .mcap.partial file in the folder".into(),
-        });
-    }
-    let sequence = |p: &PathBuf| -> Option<u64> {
-        let name = p.file_name()?.to_str()?;
-        // `<prefix>-<seq>-<start>`: the sequence is the second field from the end.
-        let stem = name.split('.').next()?;
-        let mut fields = stem.rsplit('-');
-        fields.next()?;
-        fields.next()?.parse().ok()
-    };
-    files.sort_by(|a, b| sequence(a).cmp(&sequence(b)).then_with(|| a.cmp(b)));
-    Ok(files)
+    Ok(crate::mcap_log::read::log_files(path)?)
 }
 
 /// The sink of the re-run: the daemon's log events (when a log is written) and the timeline.
@@ -300,12 +271,11 @@ pub fn replay(options: &ReplayOptions) -> Result<ReplayOutcome, DaemonLogError> 
             let ids = log.topic_ids().to_vec();
             (
                 Some(log),
-                Some(LoggedEvents::new(
-                    sender.waiting(),
-                    ids,
-                    Service::detached(),
-                    n_states,
-                )),
+                // An analysis keeps everything, the residuals too.
+                Some(
+                    LoggedEvents::new(sender.waiting(), ids, Service::detached(), n_states)
+                        .with_residuals(true),
+                ),
             )
         }
         None => (None, None),
@@ -324,35 +294,25 @@ pub fn replay(options: &ReplayOptions) -> Result<ReplayOutcome, DaemonLogError> 
     let mut cut_off = Vec::new();
     let mut saw_frames_channel = false;
     for path in &files {
-        let bytes = std::fs::read(path).map_err(|source| DaemonLogError::Io {
-            path: path.clone(),
-            source,
-        })?;
-        let stream = mcap::MessageStream::new(&bytes).map_err(|e| DaemonLogError::NotALog {
-            path: path.clone(),
-            detail: format!("not an MCAP file: {e}"),
-        })?;
-        for (index, message) in (0_u64..).zip(stream) {
-            let Ok(message) = message else {
-                // A file cut off by a crash ends in an unreadable chunk: what came before it
-                // has been re-run.
-                cut_off.push(path.clone());
-                break;
-            };
-            let topic = message.channel.topic.as_str();
-            if topic == STEP_TOPIC {
-                replay.logged_step(message.log_time);
-            } else if has_frame_schema(&message.channel) {
-                saw_frames_channel = true;
-                let (frame, time_ns) =
-                    decode_frame(&message.data).map_err(|detail| DaemonLogError::Message {
-                        path: path.clone(),
-                        index,
-                        topic: topic.to_owned(),
-                        detail,
-                    })?;
-                replay.frame(&frame, time_ns);
+        // One file at a time (a file holds at most `log.max_file_mib`): its received frames
+        // and its step records, merged in time order, a frame before a step of the same time
+        // (the log's order of one loop turn).
+        let part =
+            crate::mcap_log::read::read_topics(path, |t| t == CAN_RX_TOPIC || t == STEP_TOPIC)?;
+        if part.unfinished > 0 {
+            cut_off.push(path.clone());
+        }
+        saw_frames_channel |= !part.rx.is_empty();
+        let steps: &[u64] = part.topic(STEP_TOPIC).map_or(&[], |t| &t.log_times);
+        let mut steps = steps.iter().copied().peekable();
+        for record in &part.rx {
+            while let Some(s) = steps.next_if(|&s| s < record.time_ns) {
+                replay.logged_step(s);
             }
+            replay.frame(&record.frame, record.time_ns);
+        }
+        for s in steps {
+            replay.logged_step(s);
         }
     }
     if !saw_frames_channel {
@@ -387,43 +347,4 @@ pub fn replay(options: &ReplayOptions) -> Result<ReplayOutcome, DaemonLogError> 
         span_ns,
         wall_s: started.elapsed().as_secs_f64(),
     })
-}
-
-/// A `/can/rx` message: the frame and the time the daemon handled it [ns].
-fn decode_frame(payload: &[u8]) -> Result<(Frame, u64), String> {
-    let v: serde_json::Value =
-        serde_json::from_slice(payload).map_err(|e| format!("not JSON: {e}"))?;
-    let uint = |name: &str| {
-        v.get(name)
-            .and_then(serde_json::Value::as_u64)
-            .ok_or_else(|| format!("no unsigned integer `{name}`"))
-    };
-    let flag = |name: &str| {
-        v.get(name)
-            .and_then(serde_json::Value::as_bool)
-            .ok_or_else(|| format!("no boolean `{name}`"))
-    };
-    let id = u32::try_from(uint("id")?).map_err(|_| "`id` out of range".to_owned())?;
-    let dlc = u8::try_from(uint("dlc")?).map_err(|_| "`dlc` out of range".to_owned())?;
-    let time_ns = uint("time_ns")?;
-    let data: Vec<u8> = v
-        .get("data")
-        .and_then(serde_json::Value::as_array)
-        .ok_or("no array `data`")?
-        .iter()
-        .map(|b| b.as_u64().and_then(|b| u8::try_from(b).ok()))
-        .collect::<Option<_>>()
-        .ok_or("`data` holds a value that is not a byte")?;
-    let extended = flag("is_extended")?;
-    let frame = if flag("is_error")? {
-        Frame::error_report(id, data.get(..usize::from(dlc)).unwrap_or(&data))
-    } else if flag("is_rtr")? {
-        Frame::remote(id, extended, dlc)
-    } else {
-        let payload = data
-            .get(..usize::from(dlc))
-            .ok_or_else(|| format!("dlc {dlc} is more than the {} bytes of `data`", data.len()))?;
-        Frame::classic(id, extended, payload)
-    };
-    Ok((frame, time_ns))
 }

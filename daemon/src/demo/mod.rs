@@ -146,11 +146,14 @@ pub enum DemoError {
 pub fn write_setup(dir: &Path) -> Result<PathBuf, DemoError> {
     let setup = dir.join("setup");
     let log_dir = absolute(&dir.join("log"))?;
-    let config = SHIPPED_CONFIG.replacen(
-        "dir = \"/var/log/fdid\"",
-        &format!("dir = {}", toml_string(&log_dir.display().to_string())),
-        1,
-    );
+    // The demo's log keeps the residuals too, for its report.
+    let config = SHIPPED_CONFIG
+        .replacen(
+            "dir = \"/var/log/fdid\"",
+            &format!("dir = {}", toml_string(&log_dir.display().to_string())),
+            1,
+        )
+        .replacen("residuals = false", "residuals = true", 1);
     for (path, text) in [
         (setup.join("examples/fdid.toml"), config.as_str()),
         (setup.join("examples/turbine-ts-model.toml"), SHIPPED_MODEL),
@@ -215,6 +218,7 @@ pub fn run(
     let config_path = write_setup(&options.out_dir)?;
     let config = Config::load(&config_path)?;
     let log_config = LogConfig::of(&config.log, "fdid");
+    let residuals = config.log.residuals;
     let timing = IoTiming::of(&config.bus);
     let dbc_path = config.files.dbc.clone();
     let core = Core::new(Setup::load(config)?)?;
@@ -245,7 +249,8 @@ pub fn run(
             log.topic_ids().to_vec(),
             Service::detached(),
             core.state_names().len(),
-        ),
+        )
+        .with_residuals(residuals),
         timeline: Arc::clone(&timeline),
     };
     let dbc = fdid_dbc::Dbc::parse(SHIPPED_DBC, &dbc_path.display().to_string())

@@ -52,6 +52,20 @@ pub enum ReportError {
     },
 }
 
+/// The topics of the daemon's log that the report reads.
+pub const REPORTED_TOPICS: [&str; 10] = [
+    "/inputs",
+    "/estimates/faults",
+    "/compensation",
+    "/alarms",
+    "/status",
+    "/diagnosis/state",
+    "/diagnosis/residuals",
+    "/diagnosis/scales",
+    "/diagnosis/corrected",
+    crate::mcap_log::EVENTS_TOPIC,
+];
+
 /// What to report on.
 #[derive(Debug, Clone)]
 pub struct ReportOptions {
@@ -144,18 +158,29 @@ fn intervals(times: &[f64], values: &[f64], level: f64, ts: f64) -> Vec<(f64, f6
 /// [`ReportError`] naming the file that could not be read or written.
 pub fn generate(options: &ReportOptions) -> Result<ReportOutcome, ReportError> {
     let started = Instant::now();
-    let log = tables::load(&options.log)?;
+    // The log and the recording are read at the same time, on two threads.
+    let (log, recording) = std::thread::scope(|scope| {
+        let recording = scope.spawn(|| {
+            options
+                .recording
+                .as_deref()
+                .map(Recording::load)
+                .transpose()
+        });
+        let log = tables::load(&options.log, |t| REPORTED_TOPICS.contains(&t));
+        let recording = match recording.join() {
+            Ok(r) => r,
+            Err(panic) => std::panic::resume_unwind(panic),
+        };
+        (log, recording)
+    });
+    let (log, recording) = (log?, recording?);
     let config_path = options
         .config
         .clone()
         .or_else(|| log.metadata.get("config").map(PathBuf::from))
         .filter(|p| p.is_file());
     let config = config_path.as_deref().map(Config::load).transpose()?;
-    let recording = options
-        .recording
-        .as_deref()
-        .map(Recording::load)
-        .transpose()?;
     let ts = config
         .as_ref()
         .map_or(0.01, |c| c.engine.sample_time_ms as f64 * 1e-3);
@@ -283,8 +308,35 @@ impl Report<'_> {
         })
     }
 
+    /// Every figure, in the page's order; the residuals' (the most series) drawn on a second
+    /// thread meanwhile.
     fn figures(&self) -> Vec<Figure> {
         let settle = self.span().0 + settle_s(self.config);
+        std::thread::scope(|scope| {
+            let residuals = scope.spawn(|| self.residual_figures(settle));
+            let mut figures = self.verdict_figures(settle);
+            let rest = self.signal_figures(settle);
+            match residuals.join() {
+                Ok(r) => figures.extend(r),
+                Err(panic) => std::panic::resume_unwind(panic),
+            }
+            figures.extend(rest);
+            figures
+        })
+    }
+
+    fn chart_figure(name: &str, caption: String, chart: &Chart, settle: f64) -> Figure {
+        Figure {
+            name: name.to_owned(),
+            caption,
+            svg: chart.svg(name, settle),
+            series: chart.drawn().count(),
+            lanes: 0,
+        }
+    }
+
+    /// The timeline and the fault channels.
+    fn verdict_figures(&self, settle: f64) -> Vec<Figure> {
         let mut figures = Vec::new();
         if let Some(lanes) = self.timeline() {
             figures.push(Figure {
@@ -299,80 +351,64 @@ impl Report<'_> {
                 lanes: lanes.lanes.len(),
             });
         }
-        let mut push = |name: &str, caption: String, svg: String, series: usize| {
-            figures.push(Figure {
-                name: name.to_owned(),
-                caption,
-                svg,
-                series,
-                lanes: 0,
-            });
-        };
         for (i, chart) in self.fault_charts().into_iter().enumerate() {
-            let n = chart.drawn().count();
-            let name = format!("fault-channel-{}", i + 1);
-            let svg = chart.svg(&name, settle);
-            push(
-                &name,
-                format!(
-                    "{}: the observer's estimate (filtered as the alarms see it) against the \
-                     raise thresholds ±{RAISE_SIGMAS}σ and the injected fault.",
-                    chart.title
-                ),
-                svg,
-                n,
+            let caption = format!(
+                "{}: the observer's estimate (filtered as the alarms see it) against the raise \
+                 thresholds ±{RAISE_SIGMAS}σ and the injected fault.",
+                chart.title
             );
+            figures.push(Self::chart_figure(
+                &format!("fault-channel-{}", i + 1),
+                caption,
+                &chart,
+                settle,
+            ));
         }
-        for (name, chart) in self.residual_charts() {
-            let n = chart.drawn().count();
-            push(
-                &name,
-                format!(
+        figures
+    }
+
+    fn residual_figures(&self, settle: f64) -> Vec<Figure> {
+        self.residual_charts()
+            .into_iter()
+            .map(|(name, chart)| {
+                let caption = format!(
                     "{}: each residual of the diagnosis bank divided by its calibrated \
-                     fault-free σ.",
+                     fault-free σ and its operating-point scale (the bank's whitened residual).",
                     chart.title
-                ),
-                chart.svg(&name, settle),
-                n,
-            );
-        }
+                );
+                Self::chart_figure(&name, caption, &chart, settle)
+            })
+            .collect()
+    }
+
+    /// The commands, the corrected readings and the counters.
+    fn signal_figures(&self, settle: f64) -> Vec<Figure> {
+        let mut figures = Vec::new();
         for (name, chart) in self.command_charts() {
-            let n = chart.drawn().count();
-            push(
-                &name,
-                format!(
-                    "{}: the controller's command (dashed) and the command the daemon sent.",
-                    chart.title
-                ),
-                chart.svg(&name, settle),
-                n,
+            let caption = format!(
+                "{}: the controller's command (dashed) and the command the daemon sent.",
+                chart.title
             );
+            figures.push(Self::chart_figure(&name, caption, &chart, settle));
         }
         for (name, chart) in self.corrected_charts() {
-            let n = chart.drawn().count();
-            push(
-                &name,
-                format!(
-                    "{}: the raw reading (dashed) and the corrected reading the daemon sent \
-                     while it substituted the sensor.",
-                    chart.title
-                ),
-                chart.svg(&name, settle),
-                n,
+            let caption = format!(
+                "{}: the raw reading (dashed) and the corrected reading the daemon sent while \
+                 it substituted the sensor.",
+                chart.title
             );
+            figures.push(Self::chart_figure(&name, caption, &chart, settle));
         }
         if let Some(chart) = self.counter_chart() {
-            let n = chart.drawn().count();
-            let svg = chart.svg("counters", f64::NEG_INFINITY);
-            push(
+            figures.push(Self::chart_figure(
                 "counters",
                 "The daemon's counters since start: stale ticks, malformed frames, unknown \
                  identifiers, counter jumps, error frames, saturated outputs, log records \
                  dropped."
                     .into(),
-                svg,
-                n,
-            );
+                &chart,
+                f64::NEG_INFINITY,
+            ));
         }
         figures
     }
@@ -402,7 +438,7 @@ impl Report<'_> {
         }
         if let Some(alarms) = self.log.table("/alarms") {
             let times = self.times(alarms);
-            for field in alarms.fields.iter().filter(|f| f.ends_with(" active")) {
+            for field in alarms.fields.iter().filter(|f| f.ends_with("_active")) {
                 let Some(values) = alarms.column(field) else {
                     continue;
                 };
@@ -411,7 +447,7 @@ impl Report<'_> {
                     .map(|(a, b)| (a, b, 2))
                     .collect();
                 lanes.push((
-                    format!("alarm {}", field.trim_end_matches(" active")),
+                    format!("alarm {}", field.trim_end_matches("_active")),
                     spans,
                 ));
             }
@@ -513,6 +549,7 @@ impl Report<'_> {
             .config
             .and_then(|c| c.diagnosis.as_ref())
             .map(|d| d.residual_sigma);
+        let scale_table = self.log.table("/diagnosis/scales");
         let groups: [(&str, &str, Membership); 6] = [
             ("residuals-speed", "Speed residuals", |n| {
                 n.contains("speed") || n.starts_with("rotor")
@@ -555,7 +592,13 @@ impl Report<'_> {
                     .and_then(|s| s.get(i).copied())
                     .filter(|s| *s > 0.0)
                     .unwrap_or(1.0);
-                let scaled: Vec<f64> = values.iter().map(|v| v / s).collect();
+                // The whitened residual: over its σ and its operating-point scale.
+                let scaled: Vec<f64> = match scale_table.and_then(|t| t.column(r)) {
+                    Some(k) if k.len() == values.len() => {
+                        values.iter().zip(k).map(|(v, k)| v / (k * s)).collect()
+                    }
+                    _ => values.iter().map(|v| v / s).collect(),
+                };
                 chart.lines.push(Line {
                     name: (*r).to_owned(),
                     envelope: Envelope::of(&times, &scaled, t0, t1, BUCKETS),
@@ -815,6 +858,16 @@ impl Report<'_> {
             }
         }
         html.push_str("<h2>Figures</h2>");
+        if self.log.table("/diagnosis/residuals").is_none() {
+            let _ = write!(
+                html,
+                "<p>This log holds no residuals (<code>log.residuals = false</code>, as \
+                 shipped). <code>fdid analyze --input {0} --out DIR</code> re-runs the daemon \
+                 on the log's frames and writes them, every record as the daemon had it; \
+                 <code>fdid report --log DIR</code> then plots them.</p>",
+                escape(&options.log.display().to_string())
+            );
+        }
         for f in figures {
             let _ = write!(
                 html,

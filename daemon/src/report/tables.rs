@@ -5,14 +5,9 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use crate::mcap_log::{CAN_RX_TOPIC, CAN_TX_TOPIC, EVENTS_TOPIC};
-
 /// Why a log could not be read.
 #[derive(Debug, thiserror::Error)]
 pub enum TablesError {
-    /// The files of the log.
-    #[error(transparent)]
-    Files(#[from] crate::analyze::daemon_log::DaemonLogError),
     /// A file could not be read.
     #[error("{}: {source}", path.display())]
     Io {
@@ -22,14 +17,9 @@ pub enum TablesError {
         #[source]
         source: std::io::Error,
     },
-    /// A file or message is not what a daemon log holds.
-    #[error("{}: {detail}", path.display())]
-    Format {
-        /// The file.
-        path: PathBuf,
-        /// What is wrong.
-        detail: String,
-    },
+    /// The log's files.
+    #[error(transparent)]
+    Read(#[from] crate::mcap_log::read::ReadError),
 }
 
 /// One numeric topic.
@@ -86,92 +76,50 @@ impl LogTables {
     }
 }
 
-/// Topics the report does not plot (the raw frames; the whitened residuals, which are the
-/// residuals over their σ).
-fn skipped(topic: &str) -> bool {
-    topic == CAN_RX_TOPIC || topic == CAN_TX_TOPIC || topic == "/diagnosis/whitened"
-}
-
-/// Reads the log at `path` (a folder of its files, or one file).
+/// Reads the topics `wanted` accepts of the log at `path` (a folder of its files, or one
+/// file).
 ///
 /// # Errors
 /// [`TablesError`] naming the file.
-pub fn load(path: &Path) -> Result<LogTables, TablesError> {
-    let files = crate::analyze::daemon_log::log_files(path)?;
+pub fn load(path: &Path, wanted: impl Fn(&str) -> bool + Sync) -> Result<LogTables, TablesError> {
+    let log = crate::mcap_log::read::read_topics(path, wanted)?;
     let mut tables = LogTables {
-        files: files.clone(),
+        files: log.files.clone(),
         ..LogTables::default()
     };
-    for (n, file) in files.iter().enumerate() {
-        let bytes = std::fs::read(file).map_err(|source| TablesError::Io {
-            path: file.clone(),
+    if let Some(first) = log.files.first() {
+        let bytes = std::fs::read(first).map_err(|source| TablesError::Io {
+            path: first.clone(),
             source,
         })?;
-        let format = |detail: String| TablesError::Format {
-            path: file.clone(),
-            detail,
-        };
-        if n == 0
-            && let Ok(Some(summary)) = mcap::Summary::read(&bytes)
-        {
+        if let Ok(Some(summary)) = mcap::Summary::read(&bytes) {
             for index in summary.metadata_indexes.iter().filter(|i| i.name == "fdid") {
                 if let Ok(m) = mcap::read::metadata(&bytes, index) {
                     tables.metadata.extend(m.metadata);
                 }
             }
         }
-        let stream = mcap::MessageStream::new(&bytes)
-            .map_err(|e| format(format!("not an MCAP file: {e}")))?;
-        for message in stream {
-            // A file cut off by a crash ends in an unreadable chunk.
-            let Ok(message) = message else { break };
-            let topic = message.channel.topic.as_str();
-            if skipped(topic) {
-                continue;
-            }
-            let value: serde_json::Value = serde_json::from_slice(&message.data)
-                .map_err(|e| format(format!("a message on {topic} is not JSON: {e}")))?;
-            let Some(object) = value.as_object() else {
-                continue;
-            };
-            if topic == EVENTS_TOPIC {
-                let text = |k: &str| {
-                    object
-                        .get(k)
-                        .and_then(serde_json::Value::as_str)
-                        .unwrap_or_default()
-                        .to_owned()
-                };
-                tables
-                    .events
-                    .push((message.log_time, text("name"), text("message")));
-                continue;
-            }
-            let table = tables.topics.entry(topic.to_owned()).or_default();
-            if table.fields.is_empty() {
-                table.fields = object
-                    .keys()
-                    .filter(|k| *k != "time_ns" && *k != "sample")
-                    .cloned()
-                    .collect();
-                table.columns = vec![Vec::new(); table.fields.len()];
-            }
-            table.samples.push(
-                object
-                    .get("sample")
-                    .and_then(serde_json::Value::as_u64)
-                    .unwrap_or_default(),
-            );
-            table.time_ns.push(message.log_time);
-            for (field, column) in table.fields.iter().zip(table.columns.iter_mut()) {
-                let v = match object.get(field) {
-                    Some(serde_json::Value::Bool(b)) => f64::from(u8::from(*b)),
-                    Some(v) => v.as_f64().unwrap_or(f64::NAN),
-                    None => f64::NAN,
-                };
-                column.push(v);
-            }
-        }
     }
+    for topic in &log.topics {
+        let fields: Vec<String> = topic.fields.iter().map(|(n, _)| n.clone()).collect();
+        let columns = fields
+            .iter()
+            .map(|f| topic.column(f).unwrap_or_default())
+            .collect();
+        tables.topics.insert(
+            topic.topic.clone(),
+            Table {
+                fields,
+                samples: topic.samples.clone(),
+                time_ns: topic.log_times.clone(),
+                columns,
+            },
+        );
+    }
+    tables.events = log
+        .events
+        .iter()
+        .map(|e| (e.time_ns, e.name.clone(), e.message.clone()))
+        .collect();
     Ok(tables)
 }

@@ -18,64 +18,45 @@ use crate::common::FAULTS_IN_FULL_LOAD;
 /// Id of `Fdid_Heartbeat` (its frames carry the uptime and are not re-run).
 const HEARTBEAT_ID: u32 = 529;
 
-/// What a log says, topic by topic, in order: every numeric record's payload, each frame
-/// sent (id, payload, time; the heartbeat left out), each alarm and state event.
+/// What a log says, topic by topic, in order: every numeric record (sample, log time and
+/// every value, bit for bit), each frame sent (id, payload, time; the heartbeat left out),
+/// each event but the log writer's own.
 #[derive(Debug, Default, PartialEq)]
 struct LogContent {
-    numbers: BTreeMap<String, Vec<Vec<u8>>>,
-    sent: Vec<(u64, u64, Vec<u64>)>,
+    numbers: BTreeMap<String, Vec<(u64, u64, Vec<u64>)>>,
+    sent: Vec<(u32, u64, Vec<u8>)>,
     received: u64,
     events: Vec<String>,
 }
 
 fn read_log(dir: &Path) -> LogContent {
-    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .collect();
-    files.sort();
-    assert!(!files.is_empty(), "no log in {}", dir.display());
-    let mut content = LogContent::default();
-    for path in files {
-        let bytes = std::fs::read(&path).unwrap();
-        for m in mcap::MessageStream::new(&bytes).unwrap() {
-            let m = m.unwrap();
-            let topic = m.channel.topic.as_str();
-            let json = || serde_json::from_slice::<serde_json::Value>(&m.data).unwrap();
-            match topic {
-                "/can/rx" => content.received += 1,
-                "/can/tx" => {
-                    let v = json();
-                    let id = v["id"].as_u64().unwrap();
-                    if id != u64::from(HEARTBEAT_ID) {
-                        let data = v["data"]
-                            .as_array()
-                            .unwrap()
-                            .iter()
-                            .map(|b| b.as_u64().unwrap())
-                            .collect();
-                        content
-                            .sent
-                            .push((id, v["time_ns"].as_u64().unwrap(), data));
-                    }
-                }
-                "/events" => {
-                    let v = json();
-                    let name = v["name"].as_str().unwrap();
-                    if !name.starts_with("log") {
-                        content
-                            .events
-                            .push(format!("{} {name}: {}", m.log_time, v["message"]));
-                    }
-                }
-                _ => content
-                    .numbers
-                    .entry(topic.to_owned())
-                    .or_default()
-                    .push(m.data.to_vec()),
-            }
-        }
+    let log = fdid::mcap_log::read::read(dir).unwrap();
+    assert!(!log.files.is_empty(), "no log in {}", dir.display());
+    let mut content = LogContent {
+        received: log.rx.len() as u64,
+        ..LogContent::default()
+    };
+    for t in &log.topics {
+        let rows = (0..t.len())
+            .map(|k| {
+                let bits = t.row(k).unwrap().iter().map(|v| v.to_bits()).collect();
+                (t.samples[k], t.log_times[k], bits)
+            })
+            .collect();
+        content.numbers.insert(t.topic.clone(), rows);
     }
+    content.sent = log
+        .tx
+        .iter()
+        .filter(|r| r.frame.id != HEARTBEAT_ID)
+        .map(|r| (r.frame.id, r.time_ns, r.frame.payload().to_vec()))
+        .collect();
+    content.events = log
+        .events
+        .iter()
+        .filter(|e| !e.name.starts_with("log"))
+        .map(|e| format!("{} {}: {}", e.time_ns, e.name, e.message))
+        .collect();
     content
 }
 
@@ -111,9 +92,8 @@ fn assert_same(daemon: &LogContent, rerun: &LogContent) {
         assert_eq!(records.len(), again.len(), "{topic}");
         if let Some(k) = (0..records.len()).find(|&k| records[k] != again[k]) {
             panic!(
-                "{topic}, record {k}:\n daemon  {}\n re-run  {}",
-                String::from_utf8_lossy(&records[k]),
-                String::from_utf8_lossy(&again[k])
+                "{topic}, record {k}:\n daemon  {:?}\n re-run  {:?}",
+                records[k], again[k]
             );
         }
     }
