@@ -49,14 +49,8 @@ pub fn frame_def() -> MessageDef {
         CAN_FRAME_SCHEMA,
         "A raw CAN frame the daemon received (/can/rx) or sent (/can/tx) on the log's interface \
          (the `interface` of the file's fdid.log metadata); its time is the message's log time, \
-         the daemon's monotonic time since it started",
-    )
-    .field(
-        "wall_time_ns",
-        FieldType::Uint64,
-        "Wall-clock time since the Unix epoch when the daemon handled the frame (its user-space \
-         clock: the wall clock read once at start plus the log time, not the kernel's receive time) \
-         [ns]",
+         the daemon's monotonic time since it started when it handled the frame (the file's \
+         clock_origin_unix_ns metadata plus it is the wall-clock time)",
     )
     .field(
         "id",
@@ -170,7 +164,6 @@ fn integer(value: f64) -> i64 {
 pub fn encode_frame(record: &FrameRecord, w: &mut CdrWriter) {
     let f = &record.frame;
     w.start()
-        .u64(record.wall_time_ns)
         .u32(f.id)
         .bool(f.extended)
         .bool(f.rtr)
@@ -213,12 +206,11 @@ mod tests {
                 def
             );
         }
-        assert_eq!(frame_def().layout().unwrap().size(), 8 + 4 + 7 + 64);
+        assert_eq!(frame_def().layout().unwrap().size(), 4 + 7 + 64);
         let mut w = CdrWriter::default();
         encode_frame(
             &FrameRecord {
                 time_ns: 1,
-                wall_time_ns: 2,
                 rx: true,
                 frame: fdid_can::Frame::new(0x123, &[1, 2]),
             },

@@ -13,21 +13,26 @@
 //! | topic | schema | content |
 //! |---|---|---|
 //! | the [`TopicSpec`]s given to [`McapLog::start`] (`/inputs`, `/estimates/state`, …) | the spec's `schema_name` (`fdid/msg/Inputs`) | `uint64 sample`, then one field per value: a `Number` `float64` (NaN and infinities as they are), a `Bool` `bool`, an `Integer` `int64` ([`NOT_AN_INTEGER`] when the value was not an integer) |
-//! | `/can/rx`, `/can/tx` | [`CAN_FRAME_SCHEMA`] (`fdid/msg/CanFrame`) | every field of [`fdid_can::Frame`] and the time it was handled: `wall_time_ns`, `id`, `is_extended`, `is_rtr`, `is_error`, `is_fd`, `brs`, `esi`, `len`, `uint8[64] data`; the interface is the file's `fdid.log` metadata |
+//! | `/can/rx`, `/can/tx` | [`CAN_FRAME_SCHEMA`] (`fdid/msg/CanFrame`) | every field of [`fdid_can::Frame`]: `id`, `is_extended`, `is_rtr`, `is_error`, `is_fd`, `brs`, `esi`, `len`, `uint8[64] data`; the interface is the file's `fdid.log` metadata |
 //! | `/events` | [`EVENT_SCHEMA`] (`fdid/msg/Event`) | `level` (constants `DEBUG`=1 … `FATAL`=5), `name`, `message` |
 //!
 //! # Size
 //!
-//! At 100 Hz with the diagnosis bank the log is **147 MB per hour** as shipped (`fdid demo`'s
-//! 4400 s benchmark: 179,975,802 bytes), every frame received and sent and every estimate kept
+//! At 100 Hz with the diagnosis bank the log is **138 MB per hour** as shipped (`fdid demo`'s
+//! 4400 s benchmark: 168,655,667 bytes), every frame received and sent and every estimate kept
 //! exactly; with `log.residuals = true` (the residual-level topics `/estimates/residual`,
 //! `/diagnosis/residuals`, `/diagnosis/scales` too, as `fdid demo` and a re-run by `fdid
-//! analyze` log them) **229 MB per hour** (280,211,511 bytes). As JSON with zstd level 1, every
-//! topic and the whitened residuals, it was 557,945,307 bytes, 456 MB per hour. The residuals
+//! analyze` log them) **220 MB per hour** (268,812,472 bytes). As JSON with zstd level 1, every
+//! topic and the whitened residuals, it was 557,945,307 bytes, 456 MB per hour. On a bus, where
+//! frames come at irregular times, the log is about 1 % larger: the vcan suite's 40 s demo
+//! on vcan0 logs 2,530,461 bytes against 2,505,323 in process (it prints both), and the same
+//! bus log as shipped is 143.9 MB per hour (`examples/log_size.rs` writes a log again without
+//! the residual-level topics and prints both sizes per hour). The residuals
 //! are not lost by leaving them out: `fdid analyze --input <log> --out <dir>` re-runs the
 //! daemon on the log's frames and gets every record of the daemon's log back bit for bit
 //! (`daemon/tests/integration/analyze_daemon_log.rs`), residuals included. Per topic (the
-//! first 600 s with residuals, each topic's cost the growth of the whole log it causes):
+//! first 600 s with residuals, each topic's cost the growth of the whole log it causes;
+//! measured at 229 MB per hour, before the frames lost `wall_time_ns`):
 //!
 //! | topic | messages per s | MB per hour |
 //! |---|---|---|
@@ -52,22 +57,28 @@
 //! topics into one message (the message records' overhead compresses to a few bytes: no gain),
 //! chunks of 4 MiB instead of 1 (−0.3 %), zstd 9 (larger than 6), 12 (−3 %, three times the
 //! time), 19 (−7 %, a fifth of a core), CAN payloads of 8 bytes instead of 64 (−2 %, but a CAN
-//! FD frame would lose bytes), no wall-clock time in frames (−1 %). The rest is the values
+//! FD frame would lose bytes). The rest is the values
 //! themselves: a `float64` of a noisy quantity keeps 7 of its 8 bytes under any compressor, and
 //! the residuals, estimates and frames alone are about 150 MB per hour of such bytes; going
 //! further means values not kept exactly (`float32`, quantised residuals) or not kept: the
 //! residuals, which the frames give again exactly, are what the shipped configuration leaves
-//! out (−82 MB/h).
+//! out (−82 MB/h). On a bus two things cost more than they do in process, where every frame
+//! of a sample has the sample's time: each frame's own wall-clock time in its payload
+//! (`wall_time_ns`, the origin in the metadata plus the log time: now only the origin is
+//! written; −11 % of the vcan demo's log) and each sent frame's own send time (now the time of
+//! the event it answers, as a re-run gives it again; −10 %). Together they took the vcan demo's
+//! log from 21 % over the in-process one to 1 %.
 //!
 //! # Time
 //!
 //! A message's log and publish time is the record's `time_ns` (no payload repeats it): the
-//! daemon's monotonic clock since it started, which never jumps (a gateway without a real-time clock may step its wall clock
-//! at boot). The wall-clock time the log started is in each file's `fdid.log` metadata, and a
-//! raw frame carries a wall-clock time in `wall_time_ns`: the daemon's user-space clock when it
-//! handled the frame (the wall clock read once at start plus the monotonic `time_ns`), not the
-//! kernel's receive timestamp. The writer's own events (dropped records) take the latest time
-//! it has seen.
+//! daemon's monotonic clock since it started, which never jumps (a gateway without a real-time
+//! clock may step its wall clock at boot). A frame's time is when the daemon handled it in user
+//! space, not the kernel's receive timestamp. The wall clock read when the log started is each
+//! file's `clock_origin_unix_ns` (`fdid.log` metadata, the same in every file of a run; the
+//! file's own start is `started_unix_ns`): a message's wall-clock time is the origin plus its
+//! log time, to within the few milliseconds between the log's start and the loop's. The
+//! writer's own events (dropped records) take the latest time it has seen.
 //!
 //! # Files
 //!
@@ -235,11 +246,10 @@ impl NumbersRecord {
 /// A CAN frame received or sent (the interface is fixed per log).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct FrameRecord {
-    /// Monotonic time since the daemon started [ns].
+    /// Monotonic time since the daemon started when it handled the frame [ns] (user space,
+    /// not the kernel's receive time); the wall-clock time is the file's
+    /// `clock_origin_unix_ns` plus this.
     pub time_ns: u64,
-    /// Wall-clock time since the Unix epoch [ns] when the daemon handled the frame: the wall
-    /// clock read once at start plus `time_ns` (user space, not the kernel's receive time).
-    pub wall_time_ns: u64,
     /// Received (`true`, `/can/rx`) or sent (`false`, `/can/tx`).
     pub rx: bool,
     /// The frame (payload bytes past `dlc` logged as given).

@@ -384,7 +384,6 @@ enum Decoder {
 }
 
 struct FrameSlots {
-    wall: Slot,
     id: Slot,
     extended: Slot,
     rtr: Slot,
@@ -400,7 +399,6 @@ impl FrameSlots {
     fn new(layout: &Layout) -> Result<Self, logformat::SchemaError> {
         let bool_slot = |name| layout.require(name, FieldType::Bool, Some(1));
         Ok(Self {
-            wall: layout.require("wall_time_ns", FieldType::Uint64, Some(1))?,
             id: layout.require("id", FieldType::Uint32, Some(1))?,
             extended: bool_slot("is_extended")?,
             rtr: bool_slot("is_rtr")?,
@@ -419,7 +417,6 @@ impl FrameSlots {
         data.copy_from_slice(bytes);
         Some(FrameRecord {
             time_ns,
-            wall_time_ns: self.wall.u64(body, 0)?,
             rx,
             frame: fdid_can::Frame {
                 id: self.id.u32(body, 0)?,

@@ -75,6 +75,9 @@ pub(super) struct Writer {
     last_time_ns: u64,
     next_open_try: Instant,
     pause: Arc<Mutex<()>>,
+    /// The wall clock when the log started [ns since the Unix epoch]: the origin of the log
+    /// times, in every file's `fdid.log` metadata.
+    clock_origin_unix_ns: u128,
 }
 
 impl Writer {
@@ -125,6 +128,10 @@ impl Writer {
             last_drop_report: now,
             last_time_ns: 0,
             next_open_try: now,
+            clock_origin_unix_ns: SystemTime::now()
+                .duration_since(UNIX_EPOCH)
+                .unwrap_or_default()
+                .as_nanos(),
             pause,
             config,
         };
@@ -441,6 +448,10 @@ impl Writer {
             ("file_sequence", seq.to_string()),
             ("started_utc", stamp),
             ("started_unix_ns", wall.as_nanos().to_string()),
+            (
+                "clock_origin_unix_ns",
+                self.clock_origin_unix_ns.to_string(),
+            ),
             (
                 "log_time",
                 "monotonic nanoseconds since the daemon started".to_string(),

@@ -328,7 +328,6 @@ pub struct LoggedEvents {
     ids: Vec<TopicId>,
     service: Service,
     started: Instant,
-    wall_offset_ns: u64,
     last_alarms: Vec<(bool, AlarmSeverity)>,
     last_state: DaemonState,
     values: Vec<f64>,
@@ -346,15 +345,11 @@ impl LoggedEvents {
     /// states) and `service`.
     #[must_use]
     pub fn new(log: LogSender, ids: Vec<TopicId>, service: Service, n_states: usize) -> Self {
-        let wall_offset_ns = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(0));
         Self {
             log,
             ids,
             service,
             started: Instant::now(),
-            wall_offset_ns,
             last_alarms: Vec::new(),
             last_state: DaemonState::Starting,
             values: Vec::with_capacity(64),
@@ -484,7 +479,6 @@ impl Events for LoggedEvents {
     fn frame(&mut self, rx: bool, frame: &Frame, time_ns: u64) {
         self.log.send(LogRecord::Frame(FrameRecord {
             time_ns,
-            wall_time_ns: self.wall_offset_ns.saturating_add(time_ns),
             rx,
             frame: *frame,
         }));

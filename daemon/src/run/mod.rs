@@ -135,10 +135,12 @@ pub async fn serve<C: Connect>(
     heartbeat.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     tokio::pin!(shutdown);
     let mut outgoing: Vec<Frame> = Vec::with_capacity(8);
-    let mut sent: Vec<(Frame, u64)> = Vec::with_capacity(8);
+    let mut sent: Vec<Frame> = Vec::with_capacity(8);
     loop {
         let mut received: Option<(Frame, u64)> = None;
         let mut stepped = false;
+        // The time of this turn's event: the frame's, the clock's cut, the heartbeat's.
+        let mut turn_ns = 0;
         let deadline = core
             .next_deadline()
             .map(|ns| tokio::time::Instant::from_std(started + Duration::from_nanos(ns)));
@@ -154,6 +156,7 @@ pub async fn serve<C: Connect>(
             frame = bus.recv() => match frame {
                 Ok(frame) => {
                     let t = now_ns();
+                    turn_ns = t;
                     stepped = core.on_frame(&frame, t);
                     received = Some((frame, t));
                 }
@@ -174,15 +177,24 @@ pub async fn serve<C: Connect>(
                     }
                 }
             },
-            () = sleep => stepped = core.on_clock(now_ns()),
-            _ = heartbeat.tick() => core.on_heartbeat(now_ns()),
+            () = sleep => {
+                turn_ns = now_ns();
+                stepped = core.on_clock(turn_ns);
+            }
+            _ = heartbeat.tick() => {
+                turn_ns = now_ns();
+                core.on_heartbeat(turn_ns);
+            }
         }
         // The outputs go on the bus first; the log hears of this turn's frame, step and sent
-        // frames afterwards (in that order), off the latency path.
+        // frames afterwards (in that order), off the latency path. A sent frame is logged at
+        // the time of the event it answers, as a re-run of the log (`fdid analyze`) gives it
+        // again; one per frame would cost 25 MB per hour of log on a bus (timestamps do not
+        // compress) for microseconds of send time, which vcan-bench measures.
         outgoing.extend(core.take_output());
         for frame in outgoing.drain(..) {
             match send(&mut bus, &frame, &timing, &mut counters).await {
-                Ok(()) => sent.push((frame, now_ns())),
+                Ok(()) => sent.push(frame),
                 Err(e) => {
                     // The interface failed while sending: the receive side reconnects.
                     counters.dropped += 1;
@@ -196,8 +208,8 @@ pub async fn serve<C: Connect>(
         if stepped {
             events.step(core);
         }
-        for (frame, t) in sent.drain(..) {
-            events.frame(false, &frame, t);
+        for frame in sent.drain(..) {
+            events.frame(false, &frame, turn_ns);
         }
     }
     Ok(counters)

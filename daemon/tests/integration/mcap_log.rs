@@ -223,7 +223,12 @@ fn rotation_by_time_keeps_every_record_in_order() {
             let expected = prev["file_sequence"].parse::<u64>().unwrap() + 1;
             assert_eq!(facts["file_sequence"], expected.to_string());
             assert!(facts.contains_key("previous_file"));
+            // One origin for the log times of every file: a frame's wall-clock time is it
+            // plus its log time, whichever file holds the frame.
+            assert_eq!(facts["clock_origin_unix_ns"], prev["clock_origin_unix_ns"]);
         }
+        let ns = |key: &str| facts[key].parse::<u128>().unwrap();
+        assert!(ns("started_unix_ns") >= ns("clock_origin_unix_ns"));
         assert_eq!(facts["interface"], "vcan0");
         previous = Some(facts);
     }
@@ -300,7 +305,6 @@ fn finish_checks_and_reports_the_last_file() {
     }
     sender.send(LogRecord::Frame(FrameRecord {
         time_ns: 1,
-        wall_time_ns: 2,
         rx: true,
         frame: fdid_can::Frame::new(0x100, &[0; 8]),
     }));
@@ -481,7 +485,6 @@ fn every_record_kind_round_trips_through_the_reader() {
         .enumerate()
         .map(|(i, f)| FrameRecord {
             time_ns: 100 + i as u64,
-            wall_time_ns: 1_800_000_000_000_000_000 + i as u64,
             rx: i % 2 == 0,
             frame: *f,
         })
@@ -573,7 +576,6 @@ fn the_reader_joins_rotated_files_and_reads_an_unfinished_one() {
         sender.send(numbers(&log, k));
         sender.send(LogRecord::Frame(FrameRecord {
             time_ns: k * 10_000_000,
-            wall_time_ns: k,
             rx: true,
             frame: fdid_can::Frame::new(0x100, &k.to_le_bytes()),
         }));
@@ -598,9 +600,4 @@ fn the_reader_joins_rotated_files_and_reads_an_unfinished_one() {
     assert_eq!(got, (0..got.len() as u64).collect::<Vec<_>>());
     let frames: Vec<u64> = read.rx.iter().map(|f| f.time_ns / 10_000_000).collect();
     assert_eq!(frames, (0..frames.len() as u64).collect::<Vec<_>>());
-    assert!(
-        read.rx
-            .iter()
-            .all(|f| f.wall_time_ns == f.time_ns / 10_000_000)
-    );
 }

@@ -196,7 +196,6 @@ fn send_samples(log: &McapLog, sender: &LogSender, range: std::ops::Range<u64>) 
         for rx in [true, false] {
             sender.send(LogRecord::Frame(FrameRecord {
                 time_ns: t,
-                wall_time_ns: 1_800_000_000_000_000_000 + t,
                 rx,
                 frame: fdid_can::Frame::classic(
                     if rx { 0x100 } else { 0x1abc_def0 },
