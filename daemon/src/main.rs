@@ -64,13 +64,16 @@ enum Command {
         config: PathBuf,
     },
     /// One self-contained HTML page with plots (and an SVG of each beside it) from the daemon's
-    /// MCAP log: the alarm timeline, fault estimates against their thresholds and truth,
-    /// residuals, compensated and corrected signals, counters, and with the truth the score.
+    /// MCAP log or `fdid analyze`'s estimates file: the alarm timeline, fault estimates against
+    /// their thresholds and truth, residuals, compensated and corrected signals, counters, and
+    /// with the truth the score.
     Report {
-        /// The daemon's log: the folder of its .mcap files, or one of them.
+        /// The daemon's log (the folder of its .mcap files, or one of them), or the estimates
+        /// file of `fdid analyze --out`.
         #[arg(long, value_name = "FOLDER|FILE")]
         log: PathBuf,
-        /// The synth recording of the same run, for the truth and the score.
+        /// The synth recording of the same run, for the truth and the score (default for an
+        /// estimates file: the recording it names, if it is still there).
         #[arg(long, value_name = "FILE")]
         recording: Option<PathBuf>,
         /// The daemon configuration, for the thresholds (default: the one the log names).

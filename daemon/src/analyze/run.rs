@@ -546,6 +546,13 @@ fn analyze_recording_on(
             metadata.insert("model".to_owned(), options.model.display().to_string());
             metadata.insert("gains".to_owned(), options.gains.display().to_string());
             metadata.insert("alarm_sigma".to_owned(), format!("{sigma:?}"));
+            // What `fdid report` needs beside the file: the channels' targets (for the truth)
+            // and the configuration (the bank's warm-up).
+            let targets: Vec<&str> = plant.faults.iter().map(|f| f.target.as_str()).collect();
+            metadata.insert("fault_targets".to_owned(), targets.join(","));
+            if let Some(config) = &options.config {
+                metadata.insert("config".to_owned(), config.display().to_string());
+            }
             Some(EstimatesWriter::create(
                 path,
                 &state_names,

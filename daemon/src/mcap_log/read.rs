@@ -79,15 +79,17 @@ pub struct Topic {
     pub topic: String,
     /// Schema name, e.g. `fdid/msg/Inputs`.
     pub schema_name: String,
-    /// The fields after `sample`: name and ros2msg type.
+    /// The fields but `sample`: name and ros2msg type.
     pub fields: Vec<(String, FieldType)>,
     /// Log time of each message: the daemon's monotonic time since it started [ns].
     pub log_times: Vec<u64>,
-    /// Sample (tick) number of each message.
+    /// Sample (tick) number of each message; for a topic without `sample` (the estimates file
+    /// of `fdid analyze`, whose messages carry `time_s`, one per sample from the first) the
+    /// message's position in the topic.
     pub samples: Vec<u64>,
-    /// Row-major values, `fields.len()` per message: a `float64` as written, a `bool` 0 or 1,
+    /// One column per field, one value per message: a `float64` as written, a `bool` 0 or 1,
     /// an integer as `f64` (NaN where the writer marked it not an integer).
-    values: Vec<f64>,
+    columns: Vec<Vec<f64>>,
 }
 
 impl Topic {
@@ -95,10 +97,10 @@ impl Topic {
         Self {
             topic: topic.to_owned(),
             schema_name: schema_name.to_owned(),
+            columns: vec![Vec::new(); fields.len()],
             fields,
             log_times: Vec::new(),
             samples: Vec::new(),
-            values: Vec::new(),
         }
     }
 
@@ -122,32 +124,38 @@ impl Topic {
 
     /// The values of message `index`, in the order of [`Topic::fields`].
     #[must_use]
-    pub fn row(&self, index: usize) -> Option<&[f64]> {
-        let n = self.fields.len();
-        self.values.get(index * n..(index + 1) * n)
+    pub fn row(&self, index: usize) -> Option<Vec<f64>> {
+        self.columns.iter().map(|c| c.get(index).copied()).collect()
     }
 
     /// Field `name` of message `index`.
     #[must_use]
     pub fn value(&self, index: usize, name: &str) -> Option<f64> {
-        self.row(index)?.get(self.field_index(name)?).copied()
+        self.columns
+            .get(self.field_index(name)?)?
+            .get(index)
+            .copied()
     }
 
     /// Field `name` of every message, in order.
     #[must_use]
-    pub fn column(&self, name: &str) -> Option<Vec<f64>> {
-        let j = self.field_index(name)?;
-        let n = self.fields.len();
-        Some(self.values.iter().skip(j).step_by(n).copied().collect())
+    pub fn column(&self, name: &str) -> Option<&[f64]> {
+        self.columns.get(self.field_index(name)?).map(Vec::as_slice)
+    }
+
+    /// The columns, in the order of [`Topic::fields`] (the topic taken apart without a copy).
+    #[must_use]
+    pub fn into_columns(self) -> Vec<Vec<f64>> {
+        self.columns
     }
 
     /// Every message, in order.
     pub fn messages(&self) -> impl Iterator<Item = Message<'_>> {
-        (0..self.len()).map(move |i| Message {
+        (0..self.len()).map(move |index| Message {
             topic: self,
-            log_time: self.log_times.get(i).copied().unwrap_or_default(),
-            sample: self.samples.get(i).copied().unwrap_or_default(),
-            values: self.row(i).unwrap_or_default(),
+            index,
+            log_time: self.log_times.get(index).copied().unwrap_or_default(),
+            sample: self.samples.get(index).copied().unwrap_or_default(),
         })
     }
 }
@@ -156,11 +164,11 @@ impl Topic {
 #[derive(Debug, Clone, Copy)]
 pub struct Message<'a> {
     topic: &'a Topic,
+    index: usize,
     /// Log time [ns].
     pub log_time: u64,
     /// Sample number.
     pub sample: u64,
-    values: &'a [f64],
 }
 
 impl<'a> Message<'a> {
@@ -173,16 +181,17 @@ impl<'a> Message<'a> {
     /// Field `name`.
     #[must_use]
     pub fn get(&self, name: &str) -> Option<f64> {
-        self.values.get(self.topic.field_index(name)?).copied()
+        self.topic.value(self.index, name)
     }
 
     /// `(name, value)` of every field, in schema order.
     pub fn fields(&self) -> impl Iterator<Item = (&'a str, f64)> {
+        let index = self.index;
         self.topic
             .fields
             .iter()
-            .zip(self.values)
-            .map(|((n, _), v)| (n.as_str(), *v))
+            .zip(&self.topic.columns)
+            .map(move |((n, _), c)| (n.as_str(), c.get(index).copied().unwrap_or(f64::NAN)))
     }
 }
 
@@ -215,6 +224,9 @@ pub struct Log {
     pub tx: Vec<FrameRecord>,
     /// The events.
     pub events: Vec<Event>,
+    /// The metadata records by name (`fdid.log`, `fdid`, an estimates file's `analysis`), each
+    /// as the first file that has it gives it.
+    pub metadata: std::collections::BTreeMap<String, std::collections::BTreeMap<String, String>>,
 }
 
 impl Log {
@@ -346,7 +358,9 @@ fn append(log: &mut Log, part: Log, file: &Path) -> Result<(), ReadError> {
             Some(t) => {
                 t.log_times.extend(topic.log_times);
                 t.samples.extend(topic.samples);
-                t.values.extend(topic.values);
+                for (column, more) in t.columns.iter_mut().zip(topic.columns) {
+                    column.extend(more);
+                }
             }
             None => log.topics.push(topic),
         }
@@ -356,6 +370,9 @@ fn append(log: &mut Log, part: Log, file: &Path) -> Result<(), ReadError> {
     log.rx.extend(part.rx);
     log.tx.extend(part.tx);
     log.events.extend(part.events);
+    for (name, metadata) in part.metadata {
+        log.metadata.entry(name).or_insert(metadata);
+    }
     Ok(())
 }
 
@@ -373,7 +390,8 @@ enum Decoder {
     Skip,
     Numbers {
         topic: usize,
-        sample: Slot,
+        /// `None`: the schema has no `sample` (the estimates file of `fdid analyze`).
+        sample: Option<Slot>,
         slots: Vec<Slot>,
     },
     Frames {
@@ -470,7 +488,10 @@ fn decoder(
             slots: FrameSlots::new(&layout)?,
         });
     }
-    let sample = layout.require("sample", FieldType::Uint64, Some(1))?;
+    let sample = match layout.slot("sample") {
+        Some(_) => Some(layout.require("sample", FieldType::Uint64, Some(1))?),
+        None => None,
+    };
     let mut fields = Vec::new();
     let mut slots = Vec::new();
     for f in def.fields.iter().filter(|f| f.name != "sample") {
@@ -514,6 +535,7 @@ const OP_SCHEMA: u8 = 0x03;
 const OP_CHANNEL: u8 = 0x04;
 const OP_MESSAGE: u8 = 0x05;
 const OP_CHUNK: u8 = 0x06;
+const OP_METADATA: u8 = 0x0C;
 const OP_DATA_END: u8 = 0x0F;
 /// Bytes of a message record's header (channel id, sequence, log time, publish time).
 const MESSAGE_HEADER: usize = 2 + 4 + 8 + 8;
@@ -658,6 +680,16 @@ fn read_file(
                 Err(e) => return Err(corrupt(e)),
             },
             OP_DATA_END => return Ok(()),
+            OP_METADATA => {
+                let parsed =
+                    mcap::read::parse_record(op, record).map_err(|source| ReadError::Mcap {
+                        path: path.to_path_buf(),
+                        source,
+                    })?;
+                if let mcap::records::Record::Metadata(m) = parsed {
+                    log.metadata.entry(m.name).or_insert(m.metadata);
+                }
+            }
             _ => state.record(path, op, record, wanted, log)?,
         }
     }
@@ -761,17 +793,25 @@ fn decode(decoder: &Decoder, data: &[u8], log_time: u64, log: &mut Log) -> Resul
             slots,
         } => {
             let body = CdrReader::new(data).map_err(|e| e.to_string())?.body();
-            let k = sample.u64(body, 0).ok_or_else(short)?;
             let Some(t) = log.topics.get_mut(*topic) else {
                 return Ok(());
             };
-            let start = t.values.len();
-            for slot in slots {
-                let Some(v) = number(slot, body) else {
-                    t.values.truncate(start);
-                    return Err(short());
-                };
-                t.values.push(v);
+            let k = match sample {
+                Some(slot) => slot.u64(body, 0).ok_or_else(short)?,
+                None => t.samples.len() as u64,
+            };
+            let start = t.len();
+            for (column, slot) in t.columns.iter_mut().zip(slots) {
+                match number(slot, body) {
+                    Some(v) => column.push(v),
+                    None => {
+                        // A message too short leaves no value in any column.
+                        for c in &mut t.columns {
+                            c.truncate(start);
+                        }
+                        return Err(short());
+                    }
+                }
             }
             t.log_times.push(log_time);
             t.samples.push(k);

@@ -24,7 +24,7 @@ use estimation::diagnosis::{COMPONENT_NAMES, RESIDUAL_NAMES, SENSOR_NAMES};
 use estimation::runtime::alarm::RAISE_SIGMAS;
 
 use self::chart::{BUCKETS, Chart, Envelope, Lanes, Level, Line, Window, escape};
-use self::tables::{LogTables, Table};
+use self::tables::{LogKind, LogTables, Table};
 use crate::analyze::diagnosis::{BALANCE_CLEAR_ALLOWANCE_S, expected_component};
 use crate::analyze::recording::Recording;
 use crate::config::Config;
@@ -52,8 +52,8 @@ pub enum ReportError {
     },
 }
 
-/// The topics of the daemon's log that the report reads.
-pub const REPORTED_TOPICS: [&str; 10] = [
+/// The topics of the daemon's log (and of an estimates file) that the report reads.
+pub const REPORTED_TOPICS: [&str; 11] = [
     "/inputs",
     "/estimates/faults",
     "/compensation",
@@ -64,6 +64,8 @@ pub const REPORTED_TOPICS: [&str; 10] = [
     "/diagnosis/scales",
     "/diagnosis/corrected",
     crate::mcap_log::EVENTS_TOPIC,
+    // An estimates file's, read as `/diagnosis/state`.
+    "/diagnosis/alarms",
 ];
 
 /// What to report on.
@@ -159,7 +161,7 @@ fn intervals(times: &[f64], values: &[f64], level: f64, ts: f64) -> Vec<(f64, f6
 pub fn generate(options: &ReportOptions) -> Result<ReportOutcome, ReportError> {
     let started = Instant::now();
     // The log and the recording are read at the same time, on two threads.
-    let (log, recording) = std::thread::scope(|scope| {
+    let (mut log, recording) = std::thread::scope(|scope| {
         let recording = scope.spawn(|| {
             options
                 .recording
@@ -167,28 +169,67 @@ pub fn generate(options: &ReportOptions) -> Result<ReportOutcome, ReportError> {
                 .map(Recording::load)
                 .transpose()
         });
-        let log = tables::load(&options.log, |t| REPORTED_TOPICS.contains(&t));
+        let log = LogTables::load(&options.log, |t| REPORTED_TOPICS.contains(&t));
         let recording = match recording.join() {
             Ok(r) => r,
             Err(panic) => std::panic::resume_unwind(panic),
         };
         (log, recording)
     });
-    let (log, recording) = (log?, recording?);
+    let (mut recording, mut recording_path) = (recording?, options.recording.clone());
+    if log.as_ref().is_ok_and(|l| l.kind == LogKind::Estimates) && recording.is_none() {
+        // An estimates file names the recording it was made of.
+        recording_path = log
+            .as_ref()
+            .ok()
+            .and_then(|l| l.metadata.get("input"))
+            .map(PathBuf::from)
+            .filter(|p| p.is_file());
+        recording = recording_path.as_deref().map(Recording::load).transpose()?;
+    }
+    let log = match (&mut log, &recording) {
+        (Ok(l), Some(r)) if l.kind == LogKind::Estimates => {
+            l.add_recording_inputs(r);
+            log?
+        }
+        _ => log?,
+    };
     let config_path = options
         .config
         .clone()
         .or_else(|| log.metadata.get("config").map(PathBuf::from))
         .filter(|p| p.is_file());
     let config = config_path.as_deref().map(Config::load).transpose()?;
-    let ts = config
-        .as_ref()
-        .map_or(0.01, |c| c.engine.sample_time_ms as f64 * 1e-3);
+    let ts = match (&config, &recording) {
+        (Some(c), _) => c.engine.sample_time_ms as f64 * 1e-3,
+        (None, Some(r)) => r.sample_time_s,
+        (None, None) => 0.01,
+    };
+    // The alarms' σ the file was made with (an estimates file says), else the configuration's.
+    let alarm_sigma = log
+        .metadata
+        .get("alarm_sigma")
+        .and_then(|s| parse_list(s))
+        .or_else(|| config.as_ref().map(|c| c.alarms.sigma.clone()))
+        .unwrap_or_default();
+    let fault_targets: Vec<String> = log.metadata.get("fault_targets").map_or_else(
+        || {
+            config
+                .as_ref()
+                .and_then(|c| crate::analyze::run::plant_of_config(&c.path).ok())
+                .map(|p| p.faults.iter().map(|f| f.target.clone()).collect())
+                .unwrap_or_default()
+        },
+        |t| t.split(',').map(str::to_owned).collect(),
+    );
     let report = Report {
         log: &log,
         config: config.as_ref(),
         recording: recording.as_ref().filter(|r| r.has_truth),
+        recording_path: recording_path.as_deref(),
         ts,
+        alarm_sigma: &alarm_sigma,
+        fault_targets: &fault_targets,
     };
     let figures = report.figures();
     let html = report.page(&figures, options);
@@ -233,7 +274,24 @@ struct Report<'a> {
     log: &'a LogTables,
     config: Option<&'a Config>,
     recording: Option<&'a Recording>,
+    /// The recording's file.
+    recording_path: Option<&'a Path>,
     ts: f64,
+    /// Fault-free σ of each fault channel's estimate (the alarms').
+    alarm_sigma: &'a [f64],
+    /// The target (actuator or sensor) of each fault channel.
+    fault_targets: &'a [String],
+}
+
+/// `[1.0, 2.5]` (Rust's `Debug` of a list of numbers) → its numbers.
+fn parse_list(text: &str) -> Option<Vec<f64>> {
+    let inner = text.trim().strip_prefix('[')?.strip_suffix(']')?;
+    inner
+        .split(',')
+        .map(str::trim)
+        .filter(|s| !s.is_empty())
+        .map(|s| s.parse().ok())
+        .collect()
 }
 
 /// The settling at start that the y axes leave out [s]: the observer's alarm start-up (10 s
@@ -247,15 +305,20 @@ fn settle_s(config: Option<&Config>) -> f64 {
 }
 
 impl Report<'_> {
-    /// Time of every record of `table` [s]: its sample number times the sample time.
+    /// Time of every record of `table` [s]: the time the file gives, else its sample number
+    /// times the sample time.
     fn times(&self, table: &Table) -> Vec<f64> {
-        table.samples.iter().map(|&k| k as f64 * self.ts).collect()
+        table
+            .times_s
+            .clone()
+            .unwrap_or_else(|| table.samples.iter().map(|&k| k as f64 * self.ts).collect())
     }
 
     fn span(&self) -> (f64, f64) {
         self.log.table("/inputs").map_or((0.0, 1.0), |t| {
-            let first = t.samples.first().copied().unwrap_or(0) as f64 * self.ts;
-            let last = t.samples.last().copied().unwrap_or(0) as f64 * self.ts;
+            let times = self.times(t);
+            let first = times.first().copied().unwrap_or(0.0);
+            let last = times.last().copied().unwrap_or(0.0);
             (first, last.max(first + self.ts))
         })
     }
@@ -480,16 +543,13 @@ impl Report<'_> {
             return Vec::new();
         };
         let times = self.times(faults);
-        let plant = self
-            .config
-            .and_then(|c| crate::analyze::run::plant_of_config(&c.path).ok());
         let mut charts = Vec::new();
         for (j, field) in faults.fields.iter().enumerate() {
             let mut chart = self.chart(&format!("Fault channel {}: {field}", j + 1), field);
             chart
                 .lines
                 .extend(self.line(faults, &times, field, "estimate f̂", false));
-            if let Some(sigma) = self.config.and_then(|c| c.alarms.sigma.get(j)) {
+            if let Some(sigma) = self.alarm_sigma.get(j) {
                 let v = RAISE_SIGMAS * sigma;
                 chart.levels.push(Level {
                     name: format!("raise threshold +{RAISE_SIGMAS}σ"),
@@ -500,11 +560,8 @@ impl Report<'_> {
                     value: -v,
                 });
             }
-            let target = plant
-                .as_ref()
-                .and_then(|p| p.faults.get(j))
-                .map(|f| f.target.clone());
-            if let (Some(r), Some(target)) = (self.recording, target.as_deref()) {
+            let target = self.fault_targets.get(j).map(String::as_str);
+            if let (Some(r), Some(target)) = (self.recording, target) {
                 chart.windows = self.windows(Some(target));
                 let of_target: Vec<usize> = r
                     .faults
@@ -575,7 +632,7 @@ impl Report<'_> {
         for (name, title, member) in groups {
             let mut chart = self.chart(
                 title,
-                if sigma.is_some() {
+                if sigma.is_some() || table.fields.iter().any(|f| f.starts_with("z_")) {
                     "residual / σ [-]"
                 } else {
                     "residual [unit of the signal]"
@@ -592,9 +649,14 @@ impl Report<'_> {
                     .and_then(|s| s.get(i).copied())
                     .filter(|s| *s > 0.0)
                     .unwrap_or(1.0);
-                // The whitened residual: over its σ and its operating-point scale.
-                let scaled: Vec<f64> = match scale_table.and_then(|t| t.column(r)) {
-                    Some(k) if k.len() == values.len() => {
+                // The whitened residual: as an estimates file gives it, else the residual over
+                // its σ and its operating-point scale.
+                let scaled: Vec<f64> = match (
+                    table.column(&format!("z_{r}")),
+                    scale_table.and_then(|t| t.column(r)),
+                ) {
+                    (Some(z), _) => z.to_vec(),
+                    (None, Some(k)) if k.len() == values.len() => {
                         values.iter().zip(k).map(|(v, k)| v / (k * s)).collect()
                     }
                     _ => values.iter().map(|v| v / s).collect(),
@@ -788,7 +850,11 @@ impl Report<'_> {
         );
         let _ = write!(
             html,
-            "<table><tr><th>daemon log</th><td>{}</td></tr>",
+            "<table><tr><th>{}</th><td>{}</td></tr>",
+            match self.log.kind {
+                LogKind::Daemon => "daemon log",
+                LogKind::Estimates => "estimates (fdid analyze)",
+            },
             escape(
                 &self
                     .log
@@ -806,7 +872,7 @@ impl Report<'_> {
                 escape(&c.path.display().to_string())
             );
         }
-        if let Some(p) = &options.recording {
+        if let Some(p) = self.recording_path {
             let _ = write!(
                 html,
                 "<tr><th>truth</th><td>{}</td></tr>",
@@ -858,7 +924,7 @@ impl Report<'_> {
             }
         }
         html.push_str("<h2>Figures</h2>");
-        if self.log.table("/diagnosis/residuals").is_none() {
+        if self.log.kind == LogKind::Daemon && self.log.table("/diagnosis/residuals").is_none() {
             let _ = write!(
                 html,
                 "<p>This log holds no residuals (<code>log.residuals = false</code>, as \

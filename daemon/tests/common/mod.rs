@@ -1,11 +1,13 @@
 //! Helpers shared by the daemon's integration tests: a configuration on the shipped files,
-//! and the input frames of a steady operating point.
+//! the input frames of a steady operating point, and the `fdid` binary run from the
+//! repository's root.
 
 #![allow(dead_code, clippy::unwrap_used)]
 
 pub mod recordings;
 
 use std::path::Path;
+use std::process::{Command, Output};
 
 use fdid::config::{Config, SignalRef};
 use fdid::run::Setup;
@@ -16,6 +18,32 @@ use fdid_dbc::Dbc;
 pub use fdid_e2e::daemon_config::{
     SIGMA, shipped_config_text as config_text, shipped_diagnosis_section, workspace_root as root,
 };
+
+/// The `fdid` binary under test, run from the repository's root.
+pub fn fdid_binary() -> Command {
+    let mut command = Command::new(env!("CARGO_BIN_EXE_fdid"));
+    command.current_dir(root());
+    command
+}
+
+/// Runs `command`; its stdout, or the test's failure with both its outputs when it failed.
+pub fn succeeds(command: &mut Command) -> String {
+    let output = command.output().unwrap();
+    let stdout = String::from_utf8_lossy(&output.stdout).into_owned();
+    assert!(
+        output.status.success(),
+        "{command:?} failed:\n{stdout}\n{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    stdout
+}
+
+/// Runs `command`, which must fail; its stderr.
+pub fn fails(command: &mut Command) -> String {
+    let Output { status, stderr, .. } = command.output().unwrap();
+    assert!(!status.success(), "{command:?} succeeded");
+    String::from_utf8_lossy(&stderr).into_owned()
+}
 
 /// 120 s in full load (16 m/s) with a stuck pitch sensor and a converter offset, so that the
 /// bank isolates a sensor and the observer's torque channel alarms.

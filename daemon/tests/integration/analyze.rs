@@ -7,16 +7,13 @@
 
 use std::fs::File;
 use std::io::BufWriter;
-use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::path::Path;
 
 use synth::output::mcap::McapRunWriter;
 use synth::scenario::parse_scenario;
 use synth::sim::Simulation;
 
-fn root() -> PathBuf {
-    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
-}
+use crate::common::{fails, fdid_binary, root, succeeds};
 
 fn record(path: &Path, seed: u64, faults: bool) {
     let faults = if faults {
@@ -82,19 +79,15 @@ fn analyze_scores_a_recording_and_writes_the_estimates() {
     );
     record(&run, 3, true);
     record(&calibration, 4, false);
-    let output = Command::new(env!("CARGO_BIN_EXE_fdid"))
-        .current_dir(root())
-        .args(["analyze", "--input"])
-        .arg(&run)
-        .arg("--calibrate")
-        .arg(&calibration)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&output.stdout);
-    let stderr = String::from_utf8_lossy(&output.stderr);
-    assert!(output.status.success(), "{stdout}\n{stderr}");
+    let stdout = succeeds(
+        fdid_binary()
+            .args(["analyze", "--input"])
+            .arg(&run)
+            .arg("--calibrate")
+            .arg(&calibration)
+            .arg("--out")
+            .arg(&out),
+    );
     println!("{stdout}");
     // One score line per fault window, with a detection delay and no false alarm.
     let lines: Vec<&str> = stdout
@@ -161,6 +154,50 @@ fn analyze_scores_a_recording_and_writes_the_estimates() {
         assert_eq!(counts.get(topic), Some(&26_000), "{topic}: {counts:?}");
     }
     assert_eq!(first_time, Some(0));
+
+    // `fdid report` on the estimates file finds the recording it names and shows the truth.
+    let page = dir.path().join("report.html");
+    let stdout = succeeds(
+        fdid_binary()
+            .args(["report", "--log"])
+            .arg(&out)
+            .arg("--out")
+            .arg(&page),
+    );
+    println!("{stdout}");
+    let html = std::fs::read_to_string(&page).unwrap();
+    assert!(html.contains("estimates (fdid analyze)"), "{html}");
+    assert!(html.contains(&run.display().to_string()));
+    assert!(html.contains("26000 (0.0–260.0 s at 10 ms)"));
+    // Every kind of figure: the verdicts, each channel against its injected fault, the
+    // bank's residuals and the commands.
+    for id in [
+        "timeline",
+        "fault-channel-1",
+        "fault-channel-2",
+        "residuals-speed",
+        "residuals-power",
+        "commands-torque",
+        "commands-pitch",
+    ] {
+        assert!(html.contains(&format!("<figure id=\"{id}\">")), "{id}");
+    }
+    for truth in [
+        "injected fault on generator_torque",
+        "injected fault on rotor_speed_m1",
+    ] {
+        assert!(html.contains(truth), "{truth}");
+    }
+    // The score from the bank's verdicts in the file: one row per fault, each isolated.
+    let score = html.split("<h2>Score</h2>").nth(1).unwrap();
+    let score = score.split("</table>").next().unwrap();
+    for fault in ["torque-actuator-loss", "rotor-speed-sensor-gain"] {
+        let row = score
+            .split("<tr>")
+            .find(|r| r.contains(fault))
+            .unwrap_or_else(|| panic!("{fault}: {score}"));
+        assert!(!row.contains("not isolated"), "{row}");
+    }
 }
 
 #[test]
@@ -169,26 +206,16 @@ fn analyze_takes_its_thresholds_from_the_configuration_and_names_a_bad_file() {
     let run = dir.path().join("run.mcap");
     record(&run, 5, false);
     // Without --calibrate or --alarm-sigma: the shipped configuration's σ, and its bank.
-    let output = Command::new(env!("CARGO_BIN_EXE_fdid"))
-        .current_dir(root())
-        .args(["analyze", "--input"])
-        .arg(&run)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&output.stdout);
-    assert!(output.status.success(), "{stdout}");
+    let stdout = succeeds(fdid_binary().args(["analyze", "--input"]).arg(&run));
     assert!(stdout.contains("fault-free σ 2.1094e1"), "{stdout}");
     assert!(stdout.contains("diagnosis bank: 24 residuals"), "{stdout}");
 
     // A configuration that is not there, and one whose [diagnosis] misses a residual.
-    let output = Command::new(env!("CARGO_BIN_EXE_fdid"))
-        .current_dir(root())
-        .args(["analyze", "--config", "no-such-fdid.toml", "--input"])
-        .arg(&run)
-        .output()
-        .unwrap();
-    assert!(!output.status.success());
-    let stderr = String::from_utf8_lossy(&output.stderr);
+    let stderr = fails(
+        fdid_binary()
+            .args(["analyze", "--config", "no-such-fdid.toml", "--input"])
+            .arg(&run),
+    );
     assert!(stderr.contains("no-such-fdid.toml"), "{stderr}");
     let shipped = std::fs::read_to_string(root().join("examples/fdid.toml")).unwrap();
     let broken = shipped
@@ -210,16 +237,13 @@ fn analyze_takes_its_thresholds_from_the_configuration_and_names_a_bad_file() {
         );
     let config = dir.path().join("fdid.toml");
     std::fs::write(&config, broken).unwrap();
-    let output = Command::new(env!("CARGO_BIN_EXE_fdid"))
-        .current_dir(root())
-        .args(["analyze", "--config"])
-        .arg(&config)
-        .arg("--input")
-        .arg(&run)
-        .output()
-        .unwrap();
-    assert!(!output.status.success());
-    let stderr = String::from_utf8_lossy(&output.stderr);
+    let stderr = fails(
+        fdid_binary()
+            .args(["analyze", "--config"])
+            .arg(&config)
+            .arg("--input")
+            .arg(&run),
+    );
     assert!(
         stderr.contains("fdid.toml") && stderr.contains("`pitch2_m2_model` is missing"),
         "{stderr}"
@@ -227,15 +251,12 @@ fn analyze_takes_its_thresholds_from_the_configuration_and_names_a_bad_file() {
 
     let bad = dir.path().join("bad-gains.toml");
     std::fs::write(&bad, "format = \"fdid-gains\"\nversion = 99\n").unwrap();
-    let output = Command::new(env!("CARGO_BIN_EXE_fdid"))
-        .current_dir(root())
-        .args(["analyze", "--alarm-sigma", "50,0.09", "--gains"])
-        .arg(&bad)
-        .arg("--input")
-        .arg(&run)
-        .output()
-        .unwrap();
-    assert!(!output.status.success());
-    let stderr = String::from_utf8_lossy(&output.stderr);
+    let stderr = fails(
+        fdid_binary()
+            .args(["analyze", "--alarm-sigma", "50,0.09", "--gains"])
+            .arg(&bad)
+            .arg("--input")
+            .arg(&run),
+    );
     assert!(stderr.contains("bad-gains.toml"), "{stderr}");
 }

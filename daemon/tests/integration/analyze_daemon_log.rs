@@ -7,13 +7,12 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 use std::sync::atomic::AtomicBool;
 
 use fdid::analyze::daemon_log::{ReplayOptions, replay};
 use fdid::demo::{DemoOptions, run};
 
-use crate::common::FAULTS_IN_FULL_LOAD;
+use crate::common::{FAULTS_IN_FULL_LOAD, fdid_binary, succeeds};
 
 /// Id of `Fdid_Heartbeat` (its frames carry the uptime and are not re-run).
 const HEARTBEAT_ID: u32 = 529;
@@ -113,20 +112,14 @@ fn analyze_re_runs_a_daemon_log_to_the_daemons_own_estimates_alarms_and_replies(
     let out = dir.path().join("demo");
     let config = demo(&out, None);
     let rerun_dir = dir.path().join("rerun");
-    let output = Command::new(env!("CARGO_BIN_EXE_fdid"))
-        .args(["analyze", "--input"])
-        .arg(out.join("log"))
-        .arg("--config")
-        .arg(&config)
-        .arg("--out")
-        .arg(&rerun_dir)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&output.stdout);
-    assert!(
-        output.status.success(),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&output.stderr)
+    let stdout = succeeds(
+        fdid_binary()
+            .args(["analyze", "--input"])
+            .arg(out.join("log"))
+            .arg("--config")
+            .arg(&config)
+            .arg("--out")
+            .arg(&rerun_dir),
     );
     eprintln!("{stdout}");
     assert!(stdout.contains("72000 received frames"), "{stdout}");

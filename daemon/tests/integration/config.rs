@@ -4,14 +4,13 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use std::path::Path;
-use std::process::Command;
 
 use fdid::config::Config;
 use fdid::run::Setup;
 
 use crate::common;
 
-use crate::common::root;
+use crate::common::{fails, fdid_binary, root, succeeds};
 
 /// A valid configuration's text, with `[files]` pointing at the shipped files.
 fn base(dir: &Path) -> String {
@@ -332,16 +331,10 @@ fn config_plant_fault_component_must_be_a_diagnosis_component() {
 
 #[test]
 fn config_check_command_accepts_the_shipped_configuration_and_explains_a_bad_one() {
-    let output = Command::new(env!("CARGO_BIN_EXE_fdid"))
-        .args(["check", "--config"])
-        .arg(root().join("examples/fdid.toml"))
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&output.stdout);
-    assert!(
-        output.status.success(),
-        "{stdout}{}",
-        String::from_utf8_lossy(&output.stderr)
+    let stdout = succeeds(
+        fdid_binary()
+            .args(["check", "--config"])
+            .arg(root().join("examples/fdid.toml")),
     );
     assert!(
         stdout.contains("ok. Plant benchmark wind turbine")
@@ -356,13 +349,7 @@ fn config_check_command_accepts_the_shipped_configuration_and_explains_a_bad_one
         format!("{}\n[bus]\nheartbeat_ms = 0\n", base(dir.path())),
     )
     .unwrap();
-    let output = Command::new(env!("CARGO_BIN_EXE_fdid"))
-        .args(["check", "--config"])
-        .arg(&path)
-        .output()
-        .unwrap();
-    assert!(!output.status.success());
-    let stderr = String::from_utf8_lossy(&output.stderr);
+    let stderr = fails(fdid_binary().args(["check", "--config"]).arg(&path));
     assert!(
         stderr.contains("bus.heartbeat_ms: must be at least 1"),
         "{stderr}"

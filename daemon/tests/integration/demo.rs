@@ -9,6 +9,8 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
+use crate::common::{fdid_binary, succeeds};
+
 /// Per topic, the messages of the finished MCAP files in `dir` (each must have its summary).
 fn topic_counts(dir: &Path) -> std::collections::BTreeMap<String, u64> {
     let mut counts = std::collections::BTreeMap::new();
@@ -41,14 +43,11 @@ fn demo_runs_the_benchmark_in_process_with_the_alarms_the_score_and_a_finished_l
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("demo");
     // The benchmark's first 1200 s: fault 5 (both speed sensors m2, 1000–1100 s).
-    let output = Command::new(env!("CARGO_BIN_EXE_fdid"))
-        .args(["demo", "--duration", "1200", "--out"])
-        .arg(&out)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&output.stdout);
-    let stderr = String::from_utf8_lossy(&output.stderr);
-    assert!(output.status.success(), "{stdout}\n{stderr}");
+    let stdout = succeeds(
+        fdid_binary()
+            .args(["demo", "--duration", "1200", "--out"])
+            .arg(&out),
+    );
     eprintln!("{stdout}");
 
     // The alarms: the two faulty sensors isolated at the onset, cleared after the window, and
@@ -95,16 +94,7 @@ fn demo_runs_the_benchmark_in_process_with_the_alarms_the_score_and_a_finished_l
     assert!(counts["/can/tx"] >= 2 * 120_000, "{counts:?}");
     // The setup it wrote is a valid daemon configuration.
     let config = out.join("setup/examples/fdid.toml");
-    let check = Command::new(env!("CARGO_BIN_EXE_fdid"))
-        .args(["check", "--config"])
-        .arg(&config)
-        .output()
-        .unwrap();
-    assert!(
-        check.status.success(),
-        "{}",
-        String::from_utf8_lossy(&check.stderr)
-    );
+    succeeds(fdid_binary().args(["check", "--config"]).arg(&config));
     assert!(out.join("turbine.mcap").is_file());
 }
 

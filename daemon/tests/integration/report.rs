@@ -8,7 +8,7 @@
 use std::path::Path;
 use std::process::Command;
 
-use crate::common::FAULTS_IN_FULL_LOAD;
+use crate::common::{FAULTS_IN_FULL_LOAD, fdid_binary, succeeds};
 
 /// The browser (Debian's `chromium`, installed by `.ci/run`): missing, the test fails.
 const CHROMIUM: &str = "chromium";
@@ -66,18 +66,12 @@ fn the_demos_report_opens_in_chromium_and_its_plots_draw() {
     let scenario = dir.path().join("faults.toml");
     std::fs::write(&scenario, FAULTS_IN_FULL_LOAD).unwrap();
     let out = dir.path().join("demo");
-    let output = Command::new(env!("CARGO_BIN_EXE_fdid"))
-        .args(["demo", "--scenario"])
-        .arg(&scenario)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&output.stdout);
-    assert!(
-        output.status.success(),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&output.stderr)
+    let stdout = succeeds(
+        fdid_binary()
+            .args(["demo", "--scenario"])
+            .arg(&scenario)
+            .arg("--out")
+            .arg(&out),
     );
     let (figures, series) = counts(&stdout);
     let page = out.join("report.html");
