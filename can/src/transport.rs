@@ -47,6 +47,25 @@ pub enum BusError {
     },
 }
 
+/// `ENODEV` on Linux: no such device.
+const ENODEV: i32 = 19;
+/// `ENETDOWN` on Linux: the interface is down.
+const ENETDOWN: i32 = 100;
+
+impl BusError {
+    /// Whether opening failed because the interface is not there or not up (yet): a USB or
+    /// hot-plugged adapter that appears late, an interface still being set up. Waiting may
+    /// mend that, unlike a name that cannot be an interface, missing permissions, or a kernel
+    /// without CAN.
+    #[must_use]
+    pub fn is_missing_interface(&self) -> bool {
+        matches!(
+            self,
+            Self::Open { error, .. } if matches!(error.raw_os_error(), Some(ENODEV | ENETDOWN))
+        )
+    }
+}
+
 /// An async CAN bus endpoint (the daemon's loop).
 pub trait Transport {
     /// The interface name (for logs).

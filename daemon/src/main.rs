@@ -561,9 +561,7 @@ fn run_daemon(path: &Path) -> anyhow::Result<()> {
                 _ = tokio::signal::ctrl_c() => tracing::info!("SIGINT: stopping"),
             }
         };
-        if let Err(e) = service.ready() {
-            tracing::warn!("READY notification: {e}");
-        }
+        // READY=1 comes from the loop: once the bus is open and the first step ran.
         serve(&mut core, &mut connector, timing, &mut events, shutdown).await
     });
     if let Err(e) = service.stopping() {

@@ -6,10 +6,11 @@
 //! failed notification is not fatal to the daemon (systemd notices the missing `READY=1` or
 //! `WATCHDOG=1` on its own), so callers log it once as a warning and go on.
 //!
-//! The watchdog is to be pinged from the healthy control loop only — after a sample went
-//! through the engine — never from a timer task of its own: a hung or failing loop must stop
-//! the pings so that systemd restarts the daemon. [`Service::watchdog_if_due`] lets the loop
-//! call it every sample while sending at most one datagram per [`watchdog_interval`].
+//! The watchdog is to be pinged from turns of the control loop only — after a sample went
+//! through the engine, a heartbeat, or an attempt to reopen a failed interface — never from a
+//! timer task of its own: a hung loop must stop the pings so that systemd restarts the daemon,
+//! and only after `READY=1` (systemd arms the watchdog then). [`Service::watchdog_if_due`] lets
+//! the loop call it every turn while sending at most one datagram per [`watchdog_interval`].
 
 use std::time::{Duration, Instant};
 
@@ -87,7 +88,8 @@ impl Service {
         self.watchdog_interval
     }
 
-    /// `READY=1`: start-up is complete (configuration valid, bus open, engine running).
+    /// `READY=1`: start-up is complete (configuration valid, bus open, the loop's first turn
+    /// ran: its first heartbeat or step).
     pub fn ready(&self) -> Result<(), ServiceError> {
         self.send(&[NotifyState::Ready])
     }
@@ -99,6 +101,14 @@ impl Service {
     pub fn status(&self, status: &str) -> Result<(), ServiceError> {
         let line = status.replace(['\n', '\r'], " ");
         self.send(&[NotifyState::Status(&line)])
+    }
+
+    /// `EXTEND_TIMEOUT_USEC=…`: start-up needs up to `by` more from now (systemd ≥ 236; an
+    /// older one ignores it and its `TimeoutStartSec=` stands). Sent while the daemon waits
+    /// for a missing interface before `READY=1`.
+    pub fn extend_start_timeout(&self, by: Duration) -> Result<(), ServiceError> {
+        let usec = u32::try_from(by.as_micros()).unwrap_or(u32::MAX);
+        self.send(&[NotifyState::ExtendTimeoutUsec(usec)])
     }
 
     /// `STOPPING=1`: shutdown has begun (sent on SIGTERM/SIGINT, before the log is finished).

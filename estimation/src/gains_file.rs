@@ -629,9 +629,23 @@ impl GainsFile {
     ///
     /// # Errors
     /// [`GainsFileError::NonFinite`] or [`GainsFileError::Size`] when a matrix is not finite
-    /// or not of the size the header implies (`origin` = "(unsaved)"); nothing is rendered.
+    /// or not of the size the header implies, [`GainsFileError::Invalid`] for a sample time
+    /// that is not positive and finite (`origin` = "(unsaved)"); nothing is rendered.
     pub fn to_toml_string(&self) -> Result<String, GainsFileError> {
         self.check_self(UNSAVED)?;
+        // What the reader refuses is not written either (the runtime observer reports a bad
+        // sample time of a file built in code as its own error, so it is checked here).
+        if let Some(d) = self
+            .discrete
+            .as_ref()
+            .filter(|d| !(d.ts.is_finite() && d.ts > 0.0))
+        {
+            return Err(invalid(
+                UNSAVED,
+                "discrete.ts",
+                format!("{} s is not positive and finite", d.ts),
+            ));
+        }
         let info = &self.model;
         let units = [
             ("time", "s"),

@@ -467,37 +467,14 @@ fn flood_at_the_bus_limit_the_daemon_keeps_up_and_logs_every_frame() {
 fn notify_protocol_with_a_fake_notify_socket_on_the_bus() {
     let env = env();
     let dir = scratch();
-    let socket_path = dir.path().join("notify.sock");
-    let socket = std::os::unix::net::UnixDatagram::bind(&socket_path).unwrap();
-    socket
-        .set_read_timeout(Some(Duration::from_millis(100)))
-        .unwrap();
-    // The service manager's side: read every notification as it comes, as systemd does (an
-    // unread socket holds only a few datagrams, and then the daemon's next send waits).
-    let reading = Arc::new(AtomicBool::new(true));
-    let reader = {
-        let reading = reading.clone();
-        std::thread::spawn(move || {
-            let mut messages = Vec::new();
-            let mut buf = [0_u8; 4096];
-            while reading.load(Ordering::Relaxed) {
-                if let Ok(n) = socket.recv(&mut buf) {
-                    messages.push(String::from_utf8_lossy(&buf[..n]).into_owned());
-                }
-            }
-            while let Ok(n) = socket.recv(&mut buf) {
-                messages.push(String::from_utf8_lossy(&buf[..n]).into_owned());
-            }
-            messages
-        })
-    };
+    let notify = NotifyListener::start(dir.path().join("notify.sock"));
     let capture = Capture::start(&env.iface).unwrap();
     let mut daemon = Daemon::start_with(
         &env,
         &dir.path().join("daemon"),
         VM_BUS,
         &[
-            ("NOTIFY_SOCKET", socket_path.to_str().unwrap()),
+            ("NOTIFY_SOCKET", notify.path.to_str().unwrap()),
             ("WATCHDOG_USEC", "1000000"),
         ],
     )
@@ -514,8 +491,9 @@ fn notify_protocol_with_a_fake_notify_socket_on_the_bus() {
     .unwrap();
     assert!(capture.wait_for(COMMANDS_ID, 300, env.scaled(Duration::from_secs(10))));
     assert_eq!(daemon.terminate().unwrap(), Some(0));
-    reading.store(false, Ordering::Relaxed);
-    let messages = reader.join().unwrap();
+    // Every datagram sent before the exit is in the socket: let the reader take the last ones.
+    std::thread::sleep(Duration::from_millis(200));
+    let messages = notify.messages();
     let first = |needle: &str| messages.iter().position(|m| m.contains(needle));
     let ready = first("READY=1").expect("READY=1");
     let watchdog = first("WATCHDOG=1").expect("WATCHDOG=1 from the running loop");
@@ -1576,4 +1554,227 @@ fn demo_over_vcan0_gives_the_alarms_and_the_report_of_the_in_process_demo() {
     );
     let report = std::fs::read_to_string(d.join("bus/report.html")).unwrap();
     assert!(report.contains("<figure id=\"timeline\">"));
+}
+
+/// The service manager's side of the notify protocol for a test: a datagram socket whose
+/// messages a thread reads as they come (an unread socket holds only a few datagrams, and then
+/// the daemon's next send waits), readable while the daemon runs.
+struct NotifyListener {
+    path: std::path::PathBuf,
+    messages: Arc<std::sync::Mutex<Vec<String>>>,
+    reading: Arc<AtomicBool>,
+    reader: Option<std::thread::JoinHandle<()>>,
+}
+
+impl NotifyListener {
+    fn start(path: std::path::PathBuf) -> Self {
+        let socket = std::os::unix::net::UnixDatagram::bind(&path).unwrap();
+        socket
+            .set_read_timeout(Some(Duration::from_millis(50)))
+            .unwrap();
+        let messages = Arc::new(std::sync::Mutex::new(Vec::new()));
+        let reading = Arc::new(AtomicBool::new(true));
+        let reader = {
+            let (messages, reading) = (messages.clone(), reading.clone());
+            std::thread::spawn(move || {
+                let mut buf = [0_u8; 4096];
+                while reading.load(Ordering::Relaxed) {
+                    if let Ok(n) = socket.recv(&mut buf) {
+                        let text = String::from_utf8_lossy(&buf[..n]).into_owned();
+                        messages.lock().unwrap().push(text);
+                    }
+                }
+            })
+        };
+        Self {
+            path,
+            messages,
+            reading,
+            reader: Some(reader),
+        }
+    }
+
+    fn messages(&self) -> Vec<String> {
+        self.messages.lock().unwrap().clone()
+    }
+
+    fn contains(&self, needle: &str) -> bool {
+        self.messages().iter().any(|m| m.contains(needle))
+    }
+
+    /// Waits until a message contains `needle`, at most `timeout`.
+    fn wait_for(&self, needle: &str, timeout: Duration) -> bool {
+        let deadline = Instant::now() + timeout;
+        while Instant::now() < deadline {
+            if self.contains(needle) {
+                return true;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        self.contains(needle)
+    }
+}
+
+impl Drop for NotifyListener {
+    fn drop(&mut self) {
+        self.reading.store(false, Ordering::Relaxed);
+        if let Some(reader) = self.reader.take() {
+            let _ = reader.join();
+        }
+    }
+}
+
+/// A vcan interface of the test's own, created and deleted through netlink (the VM runs as
+/// root); deleted again when dropped.
+struct OwnInterface(&'static str);
+
+impl OwnInterface {
+    fn absent(name: &'static str) -> Self {
+        if let Ok(i) = socketcan::CanInterface::open(name) {
+            let _ = i.delete();
+        }
+        Self(name)
+    }
+
+    fn create(&self) {
+        let i = socketcan::CanInterface::create_vcan(self.0, None).unwrap();
+        i.bring_up().unwrap();
+    }
+
+    fn set_up(&self, up: bool) {
+        let i = socketcan::CanInterface::open(self.0).unwrap();
+        if up {
+            i.bring_up().unwrap();
+        } else {
+            i.bring_down().unwrap();
+        }
+    }
+}
+
+impl Drop for OwnInterface {
+    fn drop(&mut self) {
+        if let Ok(i) = socketcan::CanInterface::open(self.0) {
+            let _ = i.delete();
+        }
+    }
+}
+
+#[test]
+fn a_missing_interface_is_waited_for_an_outage_survived_and_sigterm_answered_during_one() {
+    let env = env();
+    let dir = scratch();
+    let iface = OwnInterface::absent("vcan7");
+    let notify = NotifyListener::start(dir.path().join("notify.sock"));
+    let config = dir.path().join("fdid.toml");
+    std::fs::write(
+        &config,
+        fdid_e2e::vcan::config_text(dir.path(), iface.0, VM_BUS),
+    )
+    .unwrap();
+    let stderr = std::fs::File::create(dir.path().join("stderr.log")).unwrap();
+    let stderr_text = || std::fs::read_to_string(dir.path().join("stderr.log")).unwrap();
+    let mut child = std::process::Command::new(&env.fdid)
+        .args(["run", "--config"])
+        .arg(&config)
+        .env("RUST_LOG", "info")
+        .env("NOTIFY_SOCKET", &notify.path)
+        .env("WATCHDOG_USEC", "2000000")
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::null())
+        .stderr(stderr)
+        .spawn()
+        .unwrap();
+
+    // No interface: the daemon waits, says so, extends its start-up and is not ready.
+    assert!(
+        notify.wait_for(
+            "STATUS=waiting for the interface",
+            env.scaled(Duration::from_secs(10))
+        ),
+        "{:?}\n{}",
+        notify.messages(),
+        stderr_text()
+    );
+    std::thread::sleep(env.scaled(Duration::from_secs(1)));
+    assert!(child.try_wait().unwrap().is_none(), "{}", stderr_text());
+    assert!(
+        notify.contains("EXTEND_TIMEOUT_USEC="),
+        "{:?}",
+        notify.messages()
+    );
+    assert!(!notify.contains("READY=1"), "{:?}", notify.messages());
+
+    // The adapter appears: the daemon opens it and is ready once it is on the bus (its first
+    // heartbeat; the turbine sends nothing yet).
+    iface.create();
+    assert!(
+        notify.wait_for("READY=1", env.scaled(Duration::from_secs(15))),
+        "{:?}\n{}",
+        notify.messages(),
+        stderr_text()
+    );
+    let before_outage = notify.messages().len();
+
+    // 5 s down, then up: the daemon lives through it and answers again.
+    iface.set_up(false);
+    std::thread::sleep(Duration::from_secs(5));
+    iface.set_up(true);
+    assert!(child.try_wait().unwrap().is_none(), "{}", stderr_text());
+    let during: Vec<String> = notify.messages()[before_outage..].to_vec();
+    assert!(
+        during.iter().any(|m| m.contains("WATCHDOG=1")),
+        "no watchdog during the outage: {during:?}"
+    );
+    let capture = Capture::start(iface.0).unwrap();
+    let samples: Vec<_> = steady_samples(&env).into_iter().take(200).collect();
+    send_samples(
+        iface.0,
+        sample_period(&env),
+        samples,
+        |_| Vec::new(),
+        Arc::new(AtomicBool::new(false)),
+    )
+    .join()
+    .unwrap();
+    assert!(
+        capture.wait_for(COMMANDS_ID, 150, env.scaled(Duration::from_secs(10))),
+        "{} commands after the outage\n{}",
+        capture.count(COMMANDS_ID),
+        stderr_text()
+    );
+
+    // Down again, and SIGTERM meanwhile: the daemon ends within a second, its log finished.
+    iface.set_up(false);
+    std::thread::sleep(env.scaled(Duration::from_millis(700)));
+    let asked = Instant::now();
+    fdid_e2e::vcan::signal(child.id(), "TERM").unwrap();
+    let limit = env.scaled(Duration::from_secs(1));
+    let status = loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            break status;
+        }
+        if asked.elapsed() > env.scaled(Duration::from_secs(20)) {
+            let _ = child.kill();
+            panic!("no exit 20 s after SIGTERM\n{}", stderr_text());
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    let took = asked.elapsed();
+    eprintln!("SIGTERM during an outage: exit {status} after {took:.3?} (limit {limit:.3?})");
+    assert!(status.success(), "{status}\n{}", stderr_text());
+    assert!(took <= limit, "{took:.3?} > {limit:.3?}\n{}", stderr_text());
+    assert!(notify.contains("STOPPING=1"), "{:?}", notify.messages());
+    let files: Vec<_> = std::fs::read_dir(dir.path().join("log"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert!(!files.is_empty());
+    for f in &files {
+        assert!(
+            f.extension().is_some_and(|e| e == "mcap"),
+            "{} is not finished",
+            f.display()
+        );
+        assert!(mcap_finished(&std::fs::read(f).unwrap()), "{}", f.display());
+    }
 }

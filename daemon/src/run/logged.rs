@@ -338,6 +338,36 @@ pub struct LoggedEvents {
     last_faulty: estimation::diagnosis::Components,
     /// Whether the residual-level topics are logged.
     residuals: bool,
+    /// Whether `READY=1` went out (after the loop's first turn on an open bus).
+    ready_sent: bool,
+    /// When the last `bus` event of the current wait was logged [ns].
+    last_waiting_event_ns: Option<u64>,
+}
+
+/// How much each attempt to open a missing interface extends systemd's start-up timeout.
+const START_EXTENSION: std::time::Duration = std::time::Duration::from_secs(10);
+/// At most one `bus` event per this while the interface is being waited for [ns].
+const WAITING_EVENT_INTERVAL_NS: u64 = 10_000_000_000;
+
+/// The `STATUS=` line after a step: what the daemon does (and why it passes the command
+/// through), then its counters.
+#[must_use]
+pub fn status_line(state: DaemonState, reasons: &[String], c: &super::Counters) -> String {
+    let doing = match state {
+        DaemonState::Starting => "starting".to_owned(),
+        DaemonState::Compensating => "compensating".to_owned(),
+        DaemonState::PassThrough if reasons.is_empty() => {
+            "passing the controller's command through (re-engage hold-off)".to_owned()
+        }
+        DaemonState::PassThrough => format!(
+            "passing the controller's command through ({})",
+            reasons.join(", ")
+        ),
+    };
+    format!(
+        "{doing}; {} steps, {} stale, {} malformed frames",
+        c.steps, c.stale_ticks, c.malformed
+    )
 }
 
 impl LoggedEvents {
@@ -358,6 +388,8 @@ impl LoggedEvents {
             service_error_logged: false,
             last_faulty: 0,
             residuals: false,
+            ready_sent: false,
+            last_waiting_event_ns: None,
         }
     }
 
@@ -376,6 +408,30 @@ impl LoggedEvents {
             self.numbers(topic, time_ns, sample);
         } else {
             self.values.clear();
+        }
+    }
+
+    /// `READY=1`, once: the bus is open and the loop's first turn ran (a step, or the first
+    /// heartbeat, which goes out right after the bus opened). Not the first step: that needs
+    /// the turbine's frames, and a controller off for maintenance must not fail the start.
+    fn mark_ready(&mut self) {
+        if !self.ready_sent {
+            self.ready_sent = true;
+            if let Err(e) = self.service.ready() {
+                self.service_error(&e);
+            }
+            self.last_status_s = u64::MAX;
+        }
+    }
+
+    /// The watchdog from a turn of the loop that ran no step (the bus failed, or is being
+    /// reopened): only after `READY=1`, as systemd arms the watchdog then; before it, the
+    /// start-up timeout applies.
+    fn watchdog_while_running(&mut self) {
+        if self.ready_sent
+            && let Err(e) = self.service.watchdog_if_due(Instant::now())
+        {
+            self.service_error(&e);
         }
     }
 
@@ -593,6 +649,7 @@ impl Events for LoggedEvents {
             self.event(t, severity, "state", message);
             self.last_state = state;
         }
+        self.mark_ready();
         // The watchdog from the loop's steps: a step runs every sample, and on a silent bus
         // every input timeout, so a hung loop stops it. Pass-through is a correct state, not a
         // reason to be restarted (its reasons are on the bus, in STATUS= and in the log).
@@ -602,25 +659,102 @@ impl Events for LoggedEvents {
         let secs = self.started.elapsed().as_secs();
         if secs != self.last_status_s {
             self.last_status_s = secs;
-            let status = format!(
-                "{state:?}; {} steps, {} stale, {} malformed frames",
-                c.steps, c.stale_ticks, c.malformed
-            );
+            let reasons: Vec<String> = HealthIssue::ALL
+                .iter()
+                .filter(|i| s.pass_through.contains(**i) || s.episode.contains(**i))
+                .map(|i| format!("{i:?}"))
+                .collect();
+            let status = status_line(state, &reasons, &c);
             if let Err(e) = self.service.status(&status) {
                 self.service_error(&e);
             }
         }
     }
 
+    fn bus_waiting(&mut self, error: &BusError, since_ns: u64, time_ns: u64) {
+        let waited_s = time_ns.saturating_sub(since_ns) as f64 * 1e-9;
+        let status = if self.ready_sent {
+            format!("bus down, reopening it for {waited_s:.0} s (outputs stopped): {error}")
+        } else {
+            // Before READY the start-up timeout runs: each attempt extends it, so that a
+            // hot-plugged adapter can be waited for as long as it takes.
+            if let Err(e) = self.service.extend_start_timeout(START_EXTENSION) {
+                self.service_error(&e);
+            }
+            format!("waiting for the interface for {waited_s:.0} s: {error}")
+        };
+        if let Err(e) = self.service.status(&status) {
+            self.service_error(&e);
+        }
+        // Each attempt is a turn of the loop: it is alive, waiting for its bus.
+        self.watchdog_while_running();
+        if self
+            .last_waiting_event_ns
+            .is_none_or(|t| time_ns.saturating_sub(t) >= WAITING_EVENT_INTERVAL_NS)
+        {
+            self.last_waiting_event_ns = Some(time_ns);
+            self.event(time_ns, Severity::Warning, "bus", status);
+        }
+    }
+
+    fn heartbeat(&mut self, core: &Core, _time_ns: u64) {
+        self.mark_ready();
+        // A heartbeat is a turn of the loop: on a bus where the turbine sends nothing (yet),
+        // no step runs, and the loop is alive all the same.
+        self.watchdog_while_running();
+        let secs = self.started.elapsed().as_secs();
+        if core.counters().steps == 0 && secs != self.last_status_s {
+            self.last_status_s = secs;
+            if let Err(e) = self
+                .service
+                .status("on the bus, waiting for the turbine's first input frame")
+            {
+                self.service_error(&e);
+            }
+        }
+    }
+
+    fn bus_open(&mut self, interface: &str, time_ns: u64) {
+        self.last_waiting_event_ns = None;
+        self.event(time_ns, Severity::Info, "bus", format!("{interface} open"));
+        let status = format!("{interface} open, waiting for the first sample");
+        if let Err(e) = self.service.status(&status) {
+            self.service_error(&e);
+        }
+        self.watchdog_while_running();
+    }
+
     fn bus_error(&mut self, error: &BusError) {
         let t = u64::try_from(self.started.elapsed().as_nanos()).unwrap_or(u64::MAX);
         self.event(t, Severity::Error, "bus", error.to_string());
+        self.watchdog_while_running();
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_status_line_says_what_the_daemon_does_and_why() {
+        let c = super::super::Counters {
+            steps: 12,
+            stale_ticks: 3,
+            malformed: 1,
+            ..Default::default()
+        };
+        assert_eq!(
+            status_line(DaemonState::Compensating, &[], &c),
+            "compensating; 12 steps, 3 stale, 1 malformed frames"
+        );
+        let reasons = ["InputStale".to_owned(), "ResidualExceeded".to_owned()];
+        assert_eq!(
+            status_line(DaemonState::PassThrough, &reasons, &c),
+            "passing the controller's command through (InputStale, ResidualExceeded); 12 \
+             steps, 3 stale, 1 malformed frames"
+        );
+        assert!(status_line(DaemonState::PassThrough, &[], &c).contains("re-engage hold-off"));
+    }
 
     #[test]
     fn every_topic_fits_the_log_with_and_without_the_diagnosis_bank() {

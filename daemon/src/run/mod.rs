@@ -79,6 +79,13 @@ pub trait Events {
     fn step(&mut self, _core: &Core) {}
     /// A bus problem (already counted).
     fn bus_error(&mut self, _error: &BusError) {}
+    /// The interface could not be opened (it is missing, or it failed and is being reopened):
+    /// the loop waits and tries again; waiting since `since_ns`, now `time_ns` (monotonic).
+    fn bus_waiting(&mut self, _error: &BusError, _since_ns: u64, _time_ns: u64) {}
+    /// The interface is open, at start or again after [`Events::bus_waiting`].
+    fn bus_open(&mut self, _interface: &str, _time_ns: u64) {}
+    /// The heartbeat went out: a turn of the loop that runs whether the turbine sends or not.
+    fn heartbeat(&mut self, _core: &Core, _time_ns: u64) {}
 }
 
 /// No callbacks.
@@ -116,10 +123,57 @@ async fn send<T: Transport>(
     }
 }
 
+/// Opens the bus through `connect`, trying again every `timing.reconnect` while it cannot be
+/// opened (first after a pause, unless `at_start`), until it opens
+/// (`Some`) or `shutdown` resolves first (`None`). Every failed
+/// attempt goes to [`Events::bus_waiting`] with the time the wait began. At start, an
+/// error that waiting cannot mend (anything but a missing interface,
+/// [`BusError::is_missing_interface`]) is returned at once: at start, a wrong name or missing
+/// permissions are the operator's to fix, not to wait out.
+async fn open_bus<C: Connect, S: Future<Output = ()>>(
+    connect: &mut C,
+    timing: &IoTiming,
+    events: &mut impl Events,
+    mut shutdown: std::pin::Pin<&mut S>,
+    now_ns: &impl Fn() -> u64,
+    at_start: bool,
+) -> Result<Option<C::Bus>, BusError> {
+    let since_ns = now_ns();
+    // After a failure the interface is given `timing.reconnect` first: reopened at once, a
+    // down interface would open and fail again in a tight loop.
+    let mut wait = !at_start;
+    loop {
+        if wait {
+            tokio::select! {
+                biased;
+                () = &mut shutdown => return Ok(None),
+                () = tokio::time::sleep(timing.reconnect) => {}
+            }
+        }
+        wait = true;
+        match connect.connect() {
+            Ok(bus) => {
+                events.bus_open(bus.interface(), now_ns());
+                return Ok(Some(bus));
+            }
+            Err(e) if at_start && !e.is_missing_interface() => return Err(e),
+            Err(e) => {
+                events.bus_waiting(&e, since_ns, now_ns());
+                tracing::warn!("{e}; trying again in {:?}", timing.reconnect);
+            }
+        }
+    }
+}
+
 /// Runs the daemon until `shutdown` completes. Returns the I/O counters.
 ///
+/// The interface is opened first, waited for while it is missing (a hot-plugged adapter);
+/// after it fails it is reopened every `timing.reconnect`. `shutdown` ends the loop in every
+/// state: waiting for the interface, reconnecting, or running.
+///
 /// # Errors
-/// Only when the first connection fails; later bus failures are retried.
+/// Only when the interface cannot be opened at start for a reason other than its absence
+/// ([`BusError::is_missing_interface`]); later bus failures are retried.
 pub async fn serve<C: Connect>(
     core: &mut Core,
     connect: &mut C,
@@ -130,15 +184,21 @@ pub async fn serve<C: Connect>(
     let started = Instant::now();
     let now_ns = || u64::try_from(started.elapsed().as_nanos()).unwrap_or(u64::MAX);
     let mut counters = IoCounters::default();
-    let mut bus = connect.connect()?;
+    tokio::pin!(shutdown);
+    let Some(mut bus) =
+        open_bus(connect, &timing, events, shutdown.as_mut(), &now_ns, true).await?
+    else {
+        return Ok(counters);
+    };
     let mut heartbeat = tokio::time::interval(timing.heartbeat);
     heartbeat.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
-    tokio::pin!(shutdown);
     let mut outgoing: Vec<Frame> = Vec::with_capacity(8);
     let mut sent: Vec<Frame> = Vec::with_capacity(8);
     loop {
         let mut received: Option<(Frame, u64)> = None;
         let mut stepped = false;
+        let mut failed = false;
+        let mut beat = false;
         // The time of this turn's event: the frame's, the clock's cut, the heartbeat's.
         let mut turn_ns = 0;
         let deadline = core
@@ -163,18 +223,7 @@ pub async fn serve<C: Connect>(
                 Err(e) => {
                     events.bus_error(&e);
                     tracing::error!("{e}; reopening in {:?}", timing.reconnect);
-                    loop {
-                        tokio::time::sleep(timing.reconnect).await;
-                        match connect.connect() {
-                            Ok(b) => {
-                                bus = b;
-                                counters.reconnects += 1;
-                                tracing::info!("{} reopened", bus.interface());
-                                break;
-                            }
-                            Err(e) => tracing::warn!("{e}"),
-                        }
-                    }
+                    failed = true;
                 }
             },
             () = sleep => {
@@ -184,6 +233,7 @@ pub async fn serve<C: Connect>(
             _ = heartbeat.tick() => {
                 turn_ns = now_ns();
                 core.on_heartbeat(turn_ns);
+                beat = true;
             }
         }
         // The outputs go on the bus first; the log hears of this turn's frame, step and sent
@@ -210,6 +260,20 @@ pub async fn serve<C: Connect>(
         }
         for frame in sent.drain(..) {
             events.frame(false, &frame, turn_ns);
+        }
+        if beat {
+            events.heartbeat(core, turn_ns);
+        }
+        if failed {
+            // Reopened outside the select above, so that shutdown is still heard meanwhile.
+            match open_bus(connect, &timing, events, shutdown.as_mut(), &now_ns, false).await? {
+                Some(b) => {
+                    bus = b;
+                    counters.reconnects += 1;
+                    tracing::info!("{} reopened", bus.interface());
+                }
+                None => break,
+            }
         }
     }
     Ok(counters)

@@ -5,6 +5,7 @@
 mod cli;
 mod drivetrain_stochastic;
 mod lmi;
+mod model_file_roundtrip;
 mod thesis_lmis;
 mod turbine_design;
 mod turbine_ts;

@@ -5,6 +5,7 @@
 mod analysis;
 mod discrete;
 mod gains_file;
+mod gains_file_roundtrip;
 mod golden;
 mod model_errors;
 mod runtime_alarm;
