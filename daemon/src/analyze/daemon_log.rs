@@ -125,36 +125,7 @@ pub struct ReplayOutcome {
 /// daemon's `/can/rx` channel) rather than a `synth` recording.
 #[must_use]
 pub fn is_daemon_log(path: &Path) -> bool {
-    if path.is_dir() {
-        return true;
-    }
-    let Ok(bytes) = std::fs::read(path) else {
-        return false;
-    };
-    let Ok(stream) = mcap::MessageStream::new(&bytes) else {
-        return false;
-    };
-    // The first messages tell: a daemon's log receives frames from its first step on.
-    stream
-        .take(1000)
-        .filter_map(Result::ok)
-        .any(|m| has_frame_schema(&m.channel))
-}
-
-fn has_frame_schema(channel: &mcap::Channel<'_>) -> bool {
-    channel.topic == CAN_RX_TOPIC
-        && channel
-            .schema
-            .as_ref()
-            .is_some_and(|s| s.name == CAN_FRAME_SCHEMA)
-}
-
-/// The files of the log at `path` ([`crate::mcap_log::read::log_files`]).
-///
-/// # Errors
-/// [`DaemonLogError`] when the folder cannot be read or holds no log file.
-pub fn log_files(path: &Path) -> Result<Vec<PathBuf>, DaemonLogError> {
-    Ok(crate::mcap_log::read::log_files(path)?)
+    path.is_dir() || crate::mcap_log::read::names_frames(path)
 }
 
 /// The sink of the re-run: the daemon's log events (when a log is written) and the timeline.
@@ -236,7 +207,7 @@ impl Replay {
 /// [`DaemonLogError`] naming the file, the message or the configuration.
 pub fn replay(options: &ReplayOptions) -> Result<ReplayOutcome, DaemonLogError> {
     let started = Instant::now();
-    let files = log_files(&options.input)?;
+    let files = crate::mcap_log::read::log_files(&options.input)?;
     let config = Config::load(&options.config)?;
     let sample_time_s = config.engine.sample_time_ms as f64 * 1e-3;
     let log_section = config.log.clone();

@@ -290,6 +290,57 @@ pub fn log_files(path: &Path) -> Result<Vec<PathBuf>, ReadError> {
     Ok(files)
 }
 
+/// How much of a file [`names_frames`] reads: the records before the first chunk (header,
+/// metadata, schemas, channels) are a few KiB.
+const HEAD_BYTES: u64 = 1024 * 1024;
+
+/// Whether the MCAP file at `path` is a daemon log: it names a `/can/rx` channel of CAN frames
+/// in its records up to the end of its first chunk, where the writer puts its schemas and
+/// channels as it creates the file (a `synth` recording names none). Reads at most the file's
+/// first MiB; `false` when it cannot be read.
+#[must_use]
+pub fn names_frames(path: &Path) -> bool {
+    use std::io::Read as _;
+    let mut head = Vec::new();
+    let read = std::fs::File::open(path).and_then(|f| f.take(HEAD_BYTES).read_to_end(&mut head));
+    let Some(body) = read.ok().and_then(|_| head.strip_prefix(MAGIC)) else {
+        return false;
+    };
+    let mut frame_schemas = Vec::new();
+    let mut names = |op: u8, record: &[u8]| match mcap::read::parse_record(op, record) {
+        Ok(mcap::records::Record::Schema { header, .. }) if header.name == CAN_FRAME_SCHEMA => {
+            frame_schemas.push(header.id);
+            false
+        }
+        Ok(mcap::records::Record::Channel(c)) => {
+            c.topic == CAN_RX_TOPIC && frame_schemas.contains(&c.schema_id)
+        }
+        _ => false,
+    };
+    let mut chunk = Vec::new();
+    for (op, record) in (Records {
+        rest: body,
+        cut: false,
+    }) {
+        match op {
+            OP_SCHEMA | OP_CHANNEL if names(op, record) => return true,
+            OP_CHUNK => {
+                let Ok(inner) = chunk_records(record, &mut chunk) else {
+                    return false;
+                };
+                return (Records {
+                    rest: inner,
+                    cut: false,
+                })
+                .any(|(op, record)| matches!(op, OP_SCHEMA | OP_CHANNEL) && names(op, record));
+            }
+            OP_DATA_END => return false,
+            _ => {}
+        }
+    }
+    false
+}
+
 /// Reads the whole log at `path` (a file, or a folder of rotated files).
 ///
 /// # Errors

@@ -161,7 +161,7 @@ fn intervals(times: &[f64], values: &[f64], level: f64, ts: f64) -> Vec<(f64, f6
 pub fn generate(options: &ReportOptions) -> Result<ReportOutcome, ReportError> {
     let started = Instant::now();
     // The log and the recording are read at the same time, on two threads.
-    let (mut log, recording) = std::thread::scope(|scope| {
+    let (log, recording) = std::thread::scope(|scope| {
         let recording = scope.spawn(|| {
             options
                 .recording
@@ -176,24 +176,22 @@ pub fn generate(options: &ReportOptions) -> Result<ReportOutcome, ReportError> {
         };
         (log, recording)
     });
-    let (mut recording, mut recording_path) = (recording?, options.recording.clone());
-    if log.as_ref().is_ok_and(|l| l.kind == LogKind::Estimates) && recording.is_none() {
-        // An estimates file names the recording it was made of.
-        recording_path = log
-            .as_ref()
-            .ok()
-            .and_then(|l| l.metadata.get("input"))
-            .map(PathBuf::from)
-            .filter(|p| p.is_file());
-        recording = recording_path.as_deref().map(Recording::load).transpose()?;
-    }
-    let log = match (&mut log, &recording) {
-        (Ok(l), Some(r)) if l.kind == LogKind::Estimates => {
-            l.add_recording_inputs(r);
-            log?
+    let (mut recording, mut log) = (recording?, log?);
+    let mut recording_path = options.recording.clone();
+    if log.kind == LogKind::Estimates {
+        if recording.is_none() {
+            // An estimates file names the recording it was made of.
+            recording_path = log
+                .metadata
+                .get("input")
+                .map(PathBuf::from)
+                .filter(|p| p.is_file());
+            recording = recording_path.as_deref().map(Recording::load).transpose()?;
         }
-        _ => log?,
-    };
+        if let Some(r) = &recording {
+            log.add_recording_inputs(r);
+        }
+    }
     let config_path = options
         .config
         .clone()

@@ -111,6 +111,16 @@ fn analyze_re_runs_a_daemon_log_to_the_daemons_own_estimates_alarms_and_replies(
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("demo");
     let config = demo(&out, None);
+    // A log file is told from a recording by the records before its first chunk.
+    let log_files = fdid::mcap_log::read::log_files(&out.join("log")).unwrap();
+    assert!(
+        log_files
+            .iter()
+            .all(|f| fdid::mcap_log::read::names_frames(f))
+    );
+    assert!(!fdid::mcap_log::read::names_frames(
+        &out.join("turbine.mcap")
+    ));
     let rerun_dir = dir.path().join("rerun");
     let stdout = succeeds(
         fdid_binary()
